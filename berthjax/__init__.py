@@ -1,0 +1,34 @@
+"""berthjax — a differentiable JAX simulator and auto-tuner for the automated
+berthing of a large, fully actuated ship.
+
+The plant (hull, thrusters, allocation) lives in small modules:
+:mod:`berthjax.vessel`, :mod:`berthjax.thrusters`, :mod:`berthjax.allocation`,
+:mod:`berthjax.environment`, and :mod:`berthjax.simulate` ties them into a
+pure, jittable, differentiable step and ``lax.scan`` rollout.
+"""
+
+from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
+from .environment import Environment
+from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step
+from .thrusters import ThrusterParams, ThrusterState
+from .vessel import VesselParams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Allocation",
+    "Environment",
+    "PlantState",
+    "Ship",
+    "StepReport",
+    "ThrusterParams",
+    "ThrusterState",
+    "VesselParams",
+    "allocate",
+    "astype",
+    "max_yaw_moment",
+    "pseudo_inverse",
+    "rollout",
+    "rollout_open_loop",
+    "step",
+]

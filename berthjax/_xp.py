@@ -1,0 +1,57 @@
+"""Array-namespace dispatch and gradient-safe elementary functions.
+
+The physics in :mod:`berthjax.vessel`, :mod:`berthjax.thrusters` and
+:mod:`berthjax.allocation` is written once, with operations that numpy and
+``jax.numpy`` share.  With JAX arrays (or tracers) it is jittable and
+differentiable; with numpy arrays the very same code runs as a plain numpy
+model, which is what the numpy baseline in ``experiments/`` measures.
+
+The ``safe_*`` helpers avoid the NaN gradients listed in
+``notes/jax-cpu-facts.md``: ``sqrt``/``norm`` at zero, ``atan2(0, 0)`` and
+division by zero.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+
+
+def xp_of(*xs):
+    """``jax.numpy`` if any argument is a JAX array or tracer, else ``numpy``."""
+    for x in xs:
+        if isinstance(x, jax.Array):
+            return jnp
+    return np
+
+
+def safe_norm2(a, b, eps: float = 1e-9):
+    """√(a² + b²) with a finite gradient at the origin (returns ≈ eps there)."""
+    xp = xp_of(a, b)
+    return xp.sqrt(a * a + b * b + eps * eps)
+
+
+def smooth_abs(x, eps: float = 1e-6):
+    """|x| smoothed within ``eps`` of zero: √(x² + eps²) − eps (zero at zero)."""
+    xp = xp_of(x)
+    return xp.sqrt(x * x + eps * eps) - eps
+
+
+def safe_atan2(y, x, tiny: float = 1e-12):
+    """``atan2`` whose value and gradient stay finite at (0, 0) (returns 0 there)."""
+    xp = xp_of(y, x)
+    zero = (x * x + y * y) < tiny
+    x_safe = xp.where(zero, 1.0, x)
+    y_safe = xp.where(zero, 0.0, y)
+    return xp.arctan2(y_safe, x_safe)
+
+
+def wrap_angle(a):
+    """Wrap an angle (rad) to [−π, π); the gradient is 1 everywhere."""
+    xp = xp_of(a)
+    return xp.mod(a + math.pi, TWO_PI) - math.pi
