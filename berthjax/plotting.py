@@ -1,0 +1,60 @@
+"""Figures (matplotlib, Agg backend): trajectories with hull outlines and time series."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def hull_outline(north: float, east: float, psi: float, L: float, B: float) -> np.ndarray:
+    """Closed pentagon (pointed bow) of a hull L × B at pose (N, E, ψ); returns (6, 2) [east, north]."""
+    pts = np.array([[0.5 * L, 0.0], [0.35 * L, 0.5 * B], [-0.5 * L, 0.5 * B], [-0.5 * L, -0.5 * B], [0.35 * L, -0.5 * B], [0.5 * L, 0.0]])
+    c, s = math.cos(psi), math.sin(psi)
+    n = north + c * pts[:, 0] - s * pts[:, 1]
+    e = east + s * pts[:, 0] + c * pts[:, 1]
+    return np.column_stack([e, n])
+
+
+def plot_turning_circle(result: dict, path: str, L: float, B: float) -> None:
+    """Trajectory (east right, north up) with hull outlines, and the time series of u, r and N."""
+    plt = _plt()
+    tr = result["trajectory"]
+    t, eta, nu, tau = tr["t"], tr["eta"], tr["nu"], tr["tau"]
+    fig = plt.figure(figsize=(11, 5.5))
+    ax = fig.add_subplot(1, 2, 1)
+    ax.plot(eta[:, 1], eta[:, 0], lw=1.2, color="C0", label="track")
+    every = max(1, len(t) // 24)
+    for k in range(0, len(t), every):
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        ax.fill(o[:, 0], o[:, 1], fc="none", ec="0.3", lw=0.7)
+    R = result.get("turning_radius_m")
+    if R:
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(result["centre_east_m"] + R * np.sin(th), result["centre_north_m"] + R * np.cos(th), "--", color="C3", lw=0.8,
+                label=f"fitted circle R = {R:.0f} m")
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("turning circle at 4 m/s, " + ("with TA" if result.get("thrust_allocation") else "ideal actuators"))
+    ax.grid(alpha=0.3)
+    for i, (y, lab) in enumerate(((nu[:, 0], "u [m/s]"), (np.degrees(nu[:, 2]), "r [deg/s]"), (tau[:, 2] / 1e6, "N [MN·m]"))):
+        a = fig.add_subplot(3, 2, 2 * (i + 1))
+        a.plot(t, y, lw=1)
+        a.set_ylabel(lab)
+        a.grid(alpha=0.3)
+        if i == 2:
+            a.set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
