@@ -9,7 +9,7 @@ pure, jittable, differentiable step and ``lax.scan`` rollout.
 
 from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
 from .environment import Environment
-from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step
+from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step, to_numpy
 from .thrusters import ThrusterParams, ThrusterState
 from .vessel import VesselParams
 
@@ -31,4 +31,5 @@ __all__ = [
     "rollout",
     "rollout_open_loop",
     "step",
+    "to_numpy",
 ]

@@ -7,6 +7,9 @@ One step of length dt (s), from commanded τ_cmd to the next state:
    over the step (zero-order hold, as a digital controller would);
 3. actuators advance exactly over dt (slew limit, first-order lag);
 4. the hull (η, ν) advances by classical RK4 under τ, wind and current.
+   The wind load is evaluated once per step at the step's initial state and
+   held, like the thrust (the relative wind changes on the hull's time scales,
+   ≥ 20 s, not within 0.1 s); the current enters every RK4 stage exactly.
 
 RK4 at dt = 0.1 s: the fastest hull mode (yaw, ~20 s at zero speed) is two
 orders of magnitude slower than dt, so RK4's error is far below the model's
@@ -33,9 +36,9 @@ from .allocation import Allocation, allocate
 from .environment import Environment
 from .pytree import pytree_dataclass
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
-from .vessel import VesselParams, vessel_derivative
+from .vessel import VesselParams, current_ned, hull_derivative, wind_force
 
-__all__ = ["Ship", "PlantState", "StepReport", "step", "rollout", "rollout_open_loop", "astype"]
+__all__ = ["Ship", "PlantState", "StepReport", "step", "rollout", "rollout_open_loop", "astype", "to_numpy"]
 
 
 @pytree_dataclass
@@ -94,8 +97,8 @@ class StepReport:
         return cls(z, z, z, jnp.ones((), dtype))
 
 
-def _rk4(vp: VesselParams, eta, nu, tau, env, dt):
-    f = lambda e, n: vessel_derivative(vp, e, n, tau, env)  # noqa: E731
+def _rk4(vp: VesselParams, eta, nu, tau_ext, c_n, c_e, dt):
+    f = lambda e, n: hull_derivative(vp, e, n, tau_ext, c_n, c_e)  # noqa: E731
     k1e, k1n = f(eta, nu)
     k2e, k2n = f(eta + 0.5 * dt * k1e, nu + 0.5 * dt * k1n)
     k3e, k3n = f(eta + 0.5 * dt * k2e, nu + 0.5 * dt * k2n)
@@ -118,8 +121,28 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
         tau = thrust_force(ship.thrusters, state.thr, u)
         thr = actuate(ship.thrusters, state.thr, al.alpha_c, al.thrust_c, dt)
         report = StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
-    eta, nu = _rk4(ship.vessel, state.eta, state.nu, tau, env, dt)
+    tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
+    c_n, c_e = current_ned(env)
+    eta, nu = _rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
     return PlantState(eta, nu, thr), report
+
+
+def _split(tree):
+    """Split each small 1-D leaf of a pytree into its scalar components.
+
+    The scan carry is kept as scalars so that, once vmapped, every state
+    component is its own contiguous (batch,) array: XLA:CPU then fuses the step
+    into element-wise loops instead of re-assembling (batch, 3) blocks each
+    step (measured 1.2–1.4× faster in ``experiments/bench_plant.py``).
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    parts = tuple(tuple(x[i] for i in range(x.shape[0])) if (x.ndim == 1 and x.shape[0] <= 8) else x for x in leaves)
+    return parts, treedef
+
+
+def _join(parts, treedef):
+    leaves = [jnp.stack(p) if isinstance(p, tuple) else p for p in parts]
+    return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
 Controller = Callable[[Any, PlantState, Any, StepReport], tuple[Any, Any]]
@@ -148,15 +171,18 @@ def rollout(
     env = Environment.calm() if env is None else env
     dtype = state0.eta.dtype
 
-    def body(carry, k):
-        x, c, rep = carry
+    carry0, treedef = _split((state0, ctrl_state0, StepReport.idle(dtype)))
+
+    def body(parts, k):
+        x, c, rep = _join(parts, treedef)
         t = k.astype(dtype) * dt
         tau_cmd, c = controller(t, x, c, rep)
         x, rep = step(ship, x, tau_cmd, env, dt, ideal)
         out = (t + dt, x, rep) if record else None
-        return (x, c, rep), out
+        return _split((x, c, rep))[0], out
 
-    (x, c, _), traj = jax.lax.scan(body, (state0, ctrl_state0, StepReport.idle(dtype)), jnp.arange(n_steps))
+    parts, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
+    x, c, _ = _join(parts, treedef)
     return x, c, traj
 
 
@@ -166,14 +192,16 @@ def rollout_open_loop(ship: Ship, state0: PlantState, taus, env: Environment | N
     env = Environment.calm() if env is None else env
     dtype = state0.eta.dtype
 
-    def body(carry, xs):
-        x, t = carry
-        x, rep = step(ship, x, xs, env, dt, ideal)
-        t = t + dt
-        return (x, t), ((t, x, rep) if record else None)
+    carry0, treedef = _split((state0, jnp.zeros((), dtype)))
 
-    (x, _), traj = jax.lax.scan(body, (state0, jnp.zeros((), dtype)), jnp.asarray(taus, dtype))
-    return x, traj
+    def body(parts, tau_cmd):
+        x, t = _join(parts, treedef)
+        x, rep = step(ship, x, tau_cmd, env, dt, ideal)
+        t = t + dt
+        return _split((x, t))[0], ((t, x, rep) if record else None)
+
+    parts, traj = jax.lax.scan(body, carry0, jnp.asarray(taus, dtype))
+    return _join(parts, treedef)[0], traj
 
 
 def astype(tree, dtype):
@@ -187,3 +215,11 @@ def astype(tree, dtype):
         return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
 
     return jax.tree_util.tree_map(cast, tree)
+
+
+def to_numpy(tree):
+    """The same pytree with numpy float64 leaves: the model functions then run as
+    plain numpy (same code, no JAX) — the numpy baseline of the benchmarks."""
+    import numpy as np
+
+    return jax.tree_util.tree_map(lambda x: np.asarray(x, dtype=np.float64), tree)

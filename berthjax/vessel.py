@@ -35,7 +35,10 @@ Damping D(ν_r)ν_r (valid from 0 to ~5 m/s) is the sum of
 * cross-flow drag by strip theory with Hoerner's 2-D coefficient
   (Fossen 2021 ch. 6; Hoerner 1965, digitised by Leite et al. 1998):
   Y = −½ρ T C_d ∫ |v_r + x r| (v_r + x r) dx,
-  N = −½ρ T C_d ∫ x |v_r + x r| (v_r + x r) dx, trapezoid rule over ±L/2.
+  N = −½ρ T C_d ∫ x |v_r + x r| (v_r + x r) dx over ±L/2, by fixed
+  8-node Gauss–Legendre quadrature: exact where the cross-flow keeps its sign
+  along the hull, ≤ 2·10⁻³ relative where it changes sign (a 16-strip
+  trapezoid rule errs by up to 2·10⁻² there, at twice the cost).
 
 Wind loads use Blendermann (1994) coefficients, see :func:`wind_force`.
 
@@ -57,12 +60,15 @@ from .pytree import pytree_dataclass
 __all__ = [
     "VesselParams",
     "mass_matrix",
+    "ittc_resistance",
     "coriolis_matrix",
     "coriolis_force",
     "damping_force",
     "wind_force",
     "kinematics",
     "vessel_derivative",
+    "hull_derivative",
+    "current_ned",
     "kinetic_energy",
     "hoerner_cd2d",
 ]
@@ -107,8 +113,8 @@ class VesselParams:
     divided by U): ``Yv`` (N·s/m per m/s), ``Yr`` (N·s per m/s), ``Nv``
     (N·s per m/s), ``Nr`` (N·m·s per m/s).  Negative for a stable hull.
 
-    Cross-flow: ``Cd2d`` (-), strip stations ``x_strip`` (m, from midships,
-    positive forward) and trapezoid weights ``w_strip`` (m).
+    Cross-flow: ``Cd2d`` (-), quadrature stations ``x_strip`` (m, from
+    midships, positive forward) and Gauss–Legendre weights ``w_strip`` (m).
 
     Wind (Blendermann 1994): frontal and lateral projected windage areas
     ``A_F``, ``A_L`` (m²), length overall ``L_oa`` (m), ``s_L`` (m, centroid of
@@ -167,7 +173,7 @@ class VesselParams:
         *,
         rho: float = RHO_WATER,
         r66_over_L: float = 0.25,
-        time_constants: tuple[float, float, float] = (172.0, 87.0, 23.0),
+        time_constants: tuple[float | None, float, float] = (None, 87.0, 23.0),
         u_blend: float = 2.0,
         k_form: float = 0.2,
         A_F: float | None = None,
@@ -175,7 +181,7 @@ class VesselParams:
         L_oa: float | None = None,
         s_L: float = 0.0,
         wind_coefficients: tuple[float, float, float] = (0.90, 0.40, 0.80),
-        n_strips: int = 16,
+        n_strips: int = 8,
     ) -> "VesselParams":
         """Build a hull from its main particulars (all SI).
 
@@ -190,8 +196,12 @@ class VesselParams:
           ½ρL²U, ½ρL³U, ½ρL⁴U for damping); A26 symmetrised as
           ½(Y_ṙ + N_v̇).
         * Low-speed damping D_ii = M_ii / T_i with ``time_constants`` (T1, T2,
-          T6) in s; the defaults are Fossen's supply-vessel time constants
-          scaled to L = 294 m by Bis scaling (see ``notes``).
+          T6) in s.  T2 = 87 s and T6 = 23 s are Fossen's supply-vessel time
+          constants scaled to L = 294 m by Bis scaling.  T1 = None (default)
+          takes D11 as the secant of the ITTC resistance at 1 m/s instead: the
+          Bis-scaled T1 ≈ 172 s would give ~1 MN at 4 m/s, six times the
+          ITTC resistance, and a blended drag curve that *falls* with speed
+          between 1.3 and 2.9 m/s (T1 ≈ 4000 s here).
         * Wetted surface: Denny–Mumford, S_w = 1.7·L·T + ∇/T.
         * Windage: when not given, A_L = 35 m × L and A_F = 45 m × B, the
           profile of a cruise ship whose superstructure stands ~35–45 m above
@@ -236,18 +246,24 @@ class VesselParams:
         Nv = half_rho * L**3 * Nv_p
         Nr = half_rho * L**4 * Nr_p
 
+        S_w = 1.7 * L * T + nabla / T  # Denny–Mumford
         T1, T2, T6 = time_constants
         for name, val in (("T1", T1), ("T2", T2), ("T6", T6)):
-            _check_positive(f"time_constants.{name}", val)
-        D11 = (m + A11) / T1
+            if not (name == "T1" and val is None):
+                _check_positive(f"time_constants.{name}", val)
+        if T1 is None:
+            # Secant of the ITTC curve at 1 m/s: the low-speed line meets the
+            # resistance curve there, so the blended surge drag stays monotone.
+            D11 = float(ittc_resistance(1.0, L, S_w, k_form, rho, NU_WATER)) / 1.0
+        else:
+            D11 = (m + A11) / T1
         D22 = (m + A22) / T2
         D66 = (Iz + A66) / T6
 
-        S_w = 1.7 * L * T + nabla / T  # Denny–Mumford
-        x = np.linspace(-0.5 * L, 0.5 * L, n_strips)
-        w = np.full(n_strips, L / (n_strips - 1))
-        w[0] *= 0.5
-        w[-1] *= 0.5
+        if n_strips < 2:
+            raise ValueError(f"from_particulars: n_strips must be >= 2, got {n_strips}")
+        t_gl, w_gl = np.polynomial.legendre.leggauss(n_strips)
+        x, w = 0.5 * L * t_gl, 0.5 * L * w_gl
         CDt, CDl_AF, delta = wind_coefficients
         A_L = 35.0 * L if A_L is None else A_L
         A_F = 45.0 * B if A_F is None else A_F
@@ -329,15 +345,18 @@ def coriolis_matrix(p: VesselParams, nu_r):
     return xp.stack([xp.stack([z, z, c13]), xp.stack([z, z, c23]), xp.stack([-c13, -c23, z])])
 
 
-def coriolis_force(p: VesselParams, nu_r):
-    """C(ν_r)ν_r written component-wise (N, N, N·m) — the fast form."""
-    u, v, r = nu_r[0], nu_r[1], nu_r[2]
-    xp = xp_of(nu_r, p.m)
-    return xp.stack([
+def _coriolis_components(p: VesselParams, u, v, r):
+    return (
         -(p.m + p.A22) * v * r - p.A26 * r * r,
         (p.m + p.A11) * u * r,
         (p.A22 - p.A11) * u * v + p.A26 * u * r,
-    ])
+    )
+
+
+def coriolis_force(p: VesselParams, nu_r):
+    """C(ν_r)ν_r written component-wise (N, N, N·m) — the fast form."""
+    xp = xp_of(nu_r, p.m)
+    return xp.stack(_coriolis_components(p, nu_r[0], nu_r[1], nu_r[2]))
 
 
 def _manoeuvring_block(p: VesselParams, xp, U):
@@ -348,6 +367,42 @@ def _manoeuvring_block(p: VesselParams, xp, U):
     ])
 
 
+def ittc_resistance(u, L, S_w, k_form, rho, nu_kin):
+    """ITTC-1957 frictional resistance with form factor (N, signed with u):
+    R = ½ρ S_w (1 + k) C_f |u| u, C_f = 0.075 / (log10 Rn − 2)², Rn = L|u|/ν
+    (Rn floored smoothly near u = 0, where R → 0 anyway)."""
+    xp = xp_of(u, L)
+    Rn = L * xp.sqrt(u * u + 1e-4) / nu_kin
+    Cf = 0.075 / (xp.log10(Rn) - 2.0) ** 2
+    return 0.5 * rho * S_w * (1.0 + k_form) * Cf * xp.abs(u) * u
+
+
+def _damping_components(p: VesselParams, u, v, r):
+    xp = xp_of(u, v, r, p.m)
+    sigma = 1.0 - xp.tanh((u / p.u_blend) ** 2)
+    X_ittc = ittc_resistance(u, p.L, p.S_w, p.k_form, p.rho, p.nu_kin)
+    U = smooth_abs(u)
+    # Clarke (1983) derivatives less the linearised added-mass Coriolis C_A*.
+    Y_m = -p.Yv * U * v - (p.Yr + p.A11) * U * r
+    N_m = -(p.Nv + p.A22 - p.A11) * U * v - (p.Nr + p.A26) * U * r
+    # Cross-flow drag by strip theory (fixed quadrature), unrolled over the
+    # stations: element-wise work XLA fuses, instead of a minor-axis reduction.
+    k = 0.5 * p.rho * p.T * p.Cd2d
+    Y_cf = 0.0
+    N_cf = 0.0
+    for j in range(p.x_strip.shape[-1]):
+        x_j = p.x_strip[..., j]
+        a = v + x_j * r
+        q = (k * p.w_strip[..., j]) * xp.abs(a) * a
+        Y_cf = Y_cf + q
+        N_cf = N_cf + x_j * q
+    return (
+        sigma * p.D11 * u + (1.0 - sigma) * X_ittc,
+        sigma * p.D22 * v + Y_m + Y_cf,
+        sigma * p.D66 * r + N_m + N_cf,
+    )
+
+
 def damping_force(p: VesselParams, nu_r):
     """D(ν_r)ν_r (N, N, N·m): low-speed linear + ITTC surge + Clarke − C_A* + cross-flow.
 
@@ -355,26 +410,7 @@ def damping_force(p: VesselParams, nu_r):
     with finite gradients at ν_r = 0.
     """
     xp = xp_of(nu_r, p.m)
-    u, v, r = nu_r[0], nu_r[1], nu_r[2]
-    sigma = 1.0 - xp.tanh((u / p.u_blend) ** 2)
-    # ITTC-1957 friction line with form factor; Rn floored smoothly near u = 0.
-    Rn = p.L * xp.sqrt(u * u + 1e-4) / p.nu_kin
-    Cf = 0.075 / (xp.log10(Rn) - 2.0) ** 2
-    X_ittc = 0.5 * p.rho * p.S_w * (1.0 + p.k_form) * Cf * xp.abs(u) * u
-    U = smooth_abs(u)
-    # Clarke (1983) derivatives less the linearised added-mass Coriolis C_A*.
-    Y_m = -p.Yv * U * v - (p.Yr + p.A11) * U * r
-    N_m = -(p.Nv + p.A22 - p.A11) * U * v - (p.Nr + p.A26) * U * r
-    # Cross-flow drag by strip theory (trapezoid rule).
-    vx = v + p.x_strip * r
-    q = 0.5 * p.rho * p.T * p.Cd2d * p.w_strip * xp.abs(vx) * vx
-    Y_cf = xp.sum(q, axis=-1)
-    N_cf = xp.sum(q * p.x_strip, axis=-1)
-    return xp.stack([
-        sigma * p.D11 * u + (1.0 - sigma) * X_ittc,
-        sigma * p.D22 * v + Y_m + Y_cf,
-        sigma * p.D66 * r + N_m + N_cf,
-    ])
+    return xp.stack(_damping_components(p, nu_r[0], nu_r[1], nu_r[2]))
 
 
 def wind_force(p: VesselParams, env: Environment, psi, nu):
@@ -418,28 +454,50 @@ def kinematics(eta, nu):
     return xp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
 
 
-def vessel_derivative(p: VesselParams, eta, nu, tau, env: Environment):
-    """(η̇, ν̇) of the hull under generalised thruster force τ = [X, Y, N] (N, N, N·m).
+def current_ned(env: Environment):
+    """Current velocity in NED, (V_N, V_E) in m/s (constant over a step)."""
+    xp = xp_of(env.current_speed)
+    return env.current_speed * xp.cos(env.current_towards), env.current_speed * xp.sin(env.current_towards)
 
-    Solves M ν̇_r = τ + τ_wind − C(ν_r)ν_r − D(ν_r)ν_r with the closed-form
-    inverse of M (block-diagonal: surge, and the 2×2 sway–yaw block), then
-    adds ν̇_c.  Component-wise throughout (no per-vessel matrix products).
+
+def hull_derivative(p: VesselParams, eta, nu, tau_ext, c_north, c_east):
+    """(η̇, ν̇) under an external generalised force τ_ext = [X, Y, N] (N, N, N·m)
+    — thrusters plus wind — and a current (c_north, c_east) in NED (m/s).
+
+    Solves M ν̇_r = τ_ext − C(ν_r)ν_r − D(ν_r)ν_r with the closed-form inverse
+    of M (block-diagonal: surge, and the 2×2 sway–yaw block), then adds ν̇_c.
+    Component-wise throughout (no per-vessel matrix products); cos ψ and
+    sin ψ are computed once and shared by the kinematics and the current's
+    body-frame components.  This is the right-hand side the integrator calls.
     """
-    xp = xp_of(eta, nu, tau, p.m)
-    psi = eta[2]
-    u_c, v_c = current_body(env, psi)
-    nu_r = xp.stack([nu[0] - u_c, nu[1] - v_c, nu[2]])
-    f = tau + wind_force(p, env, psi, nu) - coriolis_force(p, nu_r) - damping_force(p, nu_r)
+    xp = xp_of(eta, nu, tau_ext, p.m)
+    c, s = xp.cos(eta[2]), xp.sin(eta[2])
+    u, v, r = nu[0], nu[1], nu[2]
+    u_c = c * c_north + s * c_east
+    v_c = -s * c_north + c * c_east
+    u_r, v_r = u - u_c, v - v_c
+    cx, cy, cn = _coriolis_components(p, u_r, v_r, r)
+    dx, dy, dn = _damping_components(p, u_r, v_r, r)
+    f0 = tau_ext[0] - cx - dx
+    f1 = tau_ext[1] - cy - dy
+    f2 = tau_ext[2] - cn - dn
     M11 = p.m + p.A11
     M22 = p.m + p.A22
     M66 = p.Iz + p.A66
-    det = M22 * M66 - p.A26 * p.A26
-    du_r = f[0] / M11
-    dv_r = (M66 * f[1] - p.A26 * f[2]) / det
-    dr = (M22 * f[2] - p.A26 * f[1]) / det
-    r = nu[2]
+    inv_det = 1.0 / (M22 * M66 - p.A26 * p.A26)
+    du_r = f0 / M11
+    dv_r = (M66 * f1 - p.A26 * f2) * inv_det
+    dr = (M22 * f2 - p.A26 * f1) * inv_det
     nu_dot = xp.stack([du_r + r * v_c, dv_r - r * u_c, dr])
-    return kinematics(eta, nu), nu_dot
+    eta_dot = xp.stack([c * u - s * v, s * u + c * v, r])
+    return eta_dot, nu_dot
+
+
+def vessel_derivative(p: VesselParams, eta, nu, tau, env: Environment):
+    """(η̇, ν̇) of the hull under thruster force τ = [X, Y, N] (N, N, N·m) in
+    environment ``env``, with the wind load evaluated at this very state."""
+    c_n, c_e = current_ned(env)
+    return hull_derivative(p, eta, nu, tau + wind_force(p, env, eta[2], nu), c_n, c_e)
 
 
 def kinetic_energy(p: VesselParams, nu_r):

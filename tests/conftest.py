@@ -1,0 +1,16 @@
+import os
+
+# Tests run on the CPU; keep XLA from grabbing every core's worth of threads per test.
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import berthjax as bj  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def ship():
+    return bj.Ship.default()
+

@@ -1,0 +1,54 @@
+"""The command line: turning circle calibration, JSON contract, one-line errors (exit 2)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from berthjax.cli import main
+
+
+@pytest.mark.parametrize("no_ta", [False, True])
+def test_turning_circle_calibration(tmp_path, no_ta):
+    """Seed §8.2.2: maximum yaw moment at 4 m/s, speed held → R ≈ 1500 m (±10 %)."""
+    out = tmp_path / "r.json"
+    argv = ["run", "turning-circle", "--out", str(out)] + (["--no-ta"] if no_ta else [])
+    assert main(argv) == 0
+    res = json.loads(out.read_text())
+    assert 1350.0 <= res["turning_radius_m"] <= 1650.0
+    assert res["thrust_allocation"] is (not no_ta)
+    assert res["status"] == "completed"
+    assert res["steady_speed_m_s"] == pytest.approx(4.0, abs=0.05)
+    for key in ("collided", "min_clearance_m", "duration_s", "cross_track_rms_m", "berth_position_error_m", "time_to_berth_s"):
+        assert key in res
+    assert res["time_to_berth_s"] is None  # missing numbers are null, never a fake 0
+
+
+def test_plot_is_written(tmp_path):
+    png = tmp_path / "tc.png"
+    assert main(["run", "turning-circle", "--out", str(tmp_path / "r.json"), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["run", "no-such-scenario"], "unknown scenario"),
+        (["run", "turning-circle", "--out", "/no/such/dir/r.json"], "does not exist"),
+        (["run"], "scenario"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_errors_are_one_line_exit_2(tmp_path, argv, needle):
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+    assert os.listdir(tmp_path) == []  # nothing half-written
+
+
+def test_scenarios_lists_turning_circle(capsys):
+    assert main(["scenarios"]) == 0
+    assert "turning-circle" in capsys.readouterr().out
