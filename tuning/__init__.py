@@ -1,0 +1,1 @@
+"""Gradient tuners built on berthjax (optax). Nothing here yet; the core never imports this package."""
