@@ -58,3 +58,39 @@ def plot_turning_circle(result: dict, path: str, L: float, B: float) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_plan(m, res, path: str, title: str | None = None) -> None:
+    """Harbour (land grey), dilated margin (light), grid path, smoothed path, start and goal."""
+    plt = _plt()
+    H, W = m.shape
+    fig_w = 10.0
+    fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * H / W * 0.9 + 0.8)))
+    draw_map(ax, m, res.options.safety_margin)
+    n = int(res.mask.sum())
+    ax.plot(res.grid_path[:, 1], res.grid_path[:, 0], color="C1", lw=0.8, alpha=0.8, label="A* grid path")
+    ax.plot(res.path[:n, 1], res.path[:n, 0], color="C0", lw=1.8, label="smoothed path")
+    ax.plot(res.start.east, res.start.north, "o", color="green", ms=7, label="start")
+    ax.plot(res.goal[1], res.goal[0], "o", color="red", ms=7, label="goal")
+    if m.berth is not None:
+        ax.plot(m.berth.east, m.berth.north, "s", color="red", ms=5, mfc="none", label="berth $P_b^f$")
+    ax.set_title(title or (f"{m.name}: {res.length_m:.0f} m, search {res.runtime_s:.2f} s, "
+                           f"min clearance {res.min_clearance_m:.0f} m, min radius {res.min_turn_radius_m:.0f} m"), fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def draw_map(ax, m, margin_m: float | None = None) -> None:
+    """Land in grey and, if given, the dilated safety margin in light grey, in metres."""
+    from .costmap import dilate
+
+    img = np.where(m.free, 1.0, 0.55)
+    if margin_m:
+        grown = dilate(m.free, margin_m, m.resolution)
+        img = np.where(m.free & ~grown, 0.85, img)
+    ax.imshow(img, cmap="gray", vmin=0, vmax=1, extent=m.extent_m, origin="upper", interpolation="nearest")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal")
