@@ -185,7 +185,7 @@ def _astar(wpad, sr, sc, sd, gr, gc, dirs, cells, ncell, length, turn, heading_a
     din = np.full(ncells, -1, np.int64)  # thesis mode: incoming direction of a cell
     # Heading-aware mode expands a cell once per incoming direction: cache each
     # edge's cost factor (max weight; +inf = blocked) the first time it is checked.
-    edge_w = np.full((ncells if heading_aware else 1, D), np.nan, np.float32)
+    edge_w = np.full((ncells if heading_aware else 1, D), np.nan)
     keys = np.empty(1 << 16, np.float64)
     vals = np.empty(1 << 16, np.int64)
     n = 0

@@ -178,6 +178,9 @@ def plan(m: HarbourMap, start: Pose | None = None, goal: tuple[float, float] | N
                         f"({start.north:.0f}, {start.east:.0f}) with a {opts.safety_margin:.0f} m safety margin")
     cost = path_cost(res.cells, cm.weight, opts.connect, opts.turn_penalty, m.resolution, heading)
     centres = res.cells.astype(float) + 0.5
+    H = m.shape[0]
+    for i, (n_, e_) in ((0, (start.north, start.east)), (-1, goal)):  # exact end points (same cells)
+        centres[i] = (H - (n_ - m.origin[0]) / m.resolution, (e_ - m.origin[1]) / m.resolution)
     dense, ok, _ = smooth_path(centres, cm.free)
     north, east = m.to_world(dense[:, 0] - 0.5, dense[:, 1] - 0.5)
     pts = np.column_stack([north, east])
