@@ -229,6 +229,13 @@ def _astar(wpad, sr, sc, sd, gr, gc, dirs, cells, ncell, length, turn, heading_a
                 tc = turn[d_in, d]
                 if not tc < np.inf:
                     continue
+            ncell_id = rr * W + cc
+            t = ncell_id * D + d if heading_aware else ncell_id
+            if closed[t]:
+                continue
+            # lower bound of the new cost (w_max ≥ w0): skip the line check when it cannot improve
+            if gs + length[d] * res * w0 + tc >= g[t]:
+                continue
             cached = heading_aware and not np.isnan(edge_w[cell, d])
             if cached:
                 wmax = edge_w[cell, d]
@@ -248,10 +255,6 @@ def _astar(wpad, sr, sc, sd, gr, gc, dirs, cells, ncell, length, turn, heading_a
                     edge_w[cell, d] = wmax if ok else np.inf
                 if not ok:
                     continue
-            ncell_id = rr * W + cc
-            t = ncell_id * D + d if heading_aware else ncell_id
-            if closed[t]:
-                continue
             gn = gs + length[d] * res * wmax + tc
             if gn < g[t]:
                 g[t] = gn
