@@ -70,35 +70,41 @@ def bspline(ctrl: np.ndarray, samples_per_span: int = 24) -> np.ndarray:
     return np.vstack(out)
 
 
-def smooth_path(pts: np.ndarray, free: np.ndarray, max_repairs: int = 30) -> tuple[np.ndarray, bool, np.ndarray]:
+def smooth_path(pts: np.ndarray, free: np.ndarray, max_repairs: int = 40, samples_per_span: int = 24) -> tuple[np.ndarray, bool, np.ndarray]:
     """Prune, smooth and verify a path of continuous (row, col) points.
 
-    Returns (dense smoothed points, ok, control points).
+    Returns (dense path, ok, control points).  If the spline cannot be kept in
+    free space, the pruned polyline itself is returned (free by construction,
+    but with corners) and ``ok`` is False.
     """
-    keep = set(prune(pts, free).tolist())
+    pruned = prune(pts, free)
+    keep = set(pruned.tolist())
     for _ in range(max_repairs + 1):
         idx = np.array(sorted(keep))
-        ctrl = pts[idx]
-        dense = bspline(ctrl)
-        bad = ~points_free(np.vstack([_densify(dense)]), free)
-        if not bad.any():
-            return dense, True, ctrl
-        # find which control spans produced the bad samples and restore grid vertices there
-        dd = _densify(dense)
-        bad_pts = dd[bad]
+        dense = bspline(pts[idx], samples_per_span)
+        spans = np.repeat(np.arange(len(dense) - 1) // samples_per_span, 1)
+        bad = np.where(~points_free(dense, free))[0]
+        # also check between samples
+        mids = 0.5 * (dense[:-1] + dense[1:])
+        bad = np.union1d(bad, np.where(~points_free(mids, free))[0])
+        if len(bad) == 0 and bool(points_free(_densify(dense), free).all()):
+            return dense, True, pts[idx]
+        if len(bad) == 0:
+            bad = np.where(~points_free(dense, free) | ~points_free(np.vstack([mids, dense[-1:]]), free))[0]
         added = False
-        for bp in bad_pts[:: max(1, len(bad_pts) // 8)]:
-            k = int(np.argmin(np.hypot(*(pts - bp).T)))
-            lo = max(0, k - 3)
-            hi = min(len(pts), k + 4)
-            for m in range(lo, hi):
-                if m not in keep:
-                    keep.add(m)
+        n_ctrl = len(idx)
+        for j in bad:
+            sp = int(spans[min(j, len(spans) - 1)])  # span sp uses padded control points sp..sp+3
+            lo = max(0, sp - 2)
+            hi = min(n_ctrl - 1, sp + 1)
+            for mm in range(idx[lo], idx[hi] + 1):
+                if mm not in keep:
+                    keep.add(mm)
                     added = True
         if not added:
             break
-    dense = bspline(pts[np.array(sorted(keep))])
-    return dense, bool(points_free(_densify(dense), free).all()), pts[np.array(sorted(keep))]
+    poly = pts[pruned]
+    return _densify(poly, 0.5), False, poly
 
 
 def _densify(pts: np.ndarray, step: float = 0.25) -> np.ndarray:
