@@ -16,11 +16,6 @@ import tempfile
 import time
 from typing import Callable
 
-SCENARIOS: dict[str, str] = {
-    "turning-circle": "seed §8.2.2: maximum yaw moment at 4 m/s, speed held; reports turning_radius_m (seed: ~1500 m)",
-}
-
-
 class UserError(Exception):
     """An error in what the user asked for: reported in one line, exit status 2."""
 
@@ -87,34 +82,45 @@ def _result_json(metrics: dict) -> dict:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .scenarios import SCENARIOS, run_scenario
+    from .simulate import Ship
+
     if args.scenario not in SCENARIOS:
         raise UserError(f"unknown scenario '{args.scenario}' (known: {', '.join(sorted(SCENARIOS))})")
     for opt in ("out", "plot"):
         _check_output(getattr(args, opt), opt)
-    from .manoeuvres import turning_circle
-    from .simulate import Ship
-
     ship = Ship.default()
     t0 = time.perf_counter()
-    res = turning_circle(ship, ideal=args.no_ta)
+    res = run_scenario(args.scenario, ideal=args.no_ta)
     wall = time.perf_counter() - t0
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
-    metrics["scenario"] = args.scenario
-    metrics["collided"] = False
     metrics["wall_time_s"] = wall
     out = _result_json(metrics)
-    R = out["turning_radius_m"]
-    print(f"turning-circle ({'ideal actuators' if args.no_ta else 'with thrust allocation'}): "
-          f"R = {R:.0f} m" if R is not None else "turning-circle: diverged", file=sys.stderr if args.out is None else sys.stdout)
+    mode = "ideal actuators" if args.no_ta else "with thrust allocation"
+    summary = ", ".join(f"{k} = {out[k]:.3g}" for k in ("turning_radius_m", "max_heading_deviation_deg",
+                        "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s") if out.get(k) is not None)
+    print(f"{args.scenario} ({mode}): {out['status']}; {summary}", file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
     else:
         _atomic_write(args.out, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"))
     if args.plot is not None:
-        from .plotting import plot_turning_circle
+        from . import plotting
 
-        _atomic_write(args.plot, lambda tmp: plot_turning_circle(res, tmp, float(ship.vessel.L), float(ship.vessel.B)))
+        L, B = float(ship.vessel.L), float(ship.vessel.B)
+        if args.scenario == "turning-circle":
+            _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
+        else:
+            _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
     return 0 if out["status"] != "diverged" else 1
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import SCENARIOS
+
+    for name, (desc, _) in SCENARIOS.items():
+        print(f"{name:20s} {desc}")
+    return 0
 
 
 def _parse_floats(text: str, n: tuple[int, ...], flag: str) -> list[float]:
@@ -163,12 +169,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from .plotting import plot_plan
 
         _atomic_write(args.plot, lambda tmp: plot_plan(m, res, tmp))
-    return 0
-
-
-def cmd_scenarios(args: argparse.Namespace) -> int:
-    for name, desc in SCENARIOS.items():
-        print(f"{name:18s} {desc}")
     return 0
 
 

@@ -94,3 +94,54 @@ def draw_map(ax, m, margin_m: float | None = None) -> None:
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal")
+
+
+def plot_dp(result: dict, path: str, L: float, B: float, title: str = "") -> None:
+    """DP step like the thesis's Figs. 8.16–8.19: track with hull outlines, η vs η_d,
+    commanded vs produced τ, azimuth angles and thrusts."""
+    plt = _plt()
+    tr = result["trajectory"]
+    t, eta, eta_d, tc, tau = tr["t"], tr["eta"], tr["eta_d"], tr["tau_cmd"], tr["tau"]
+    fig = plt.figure(figsize=(13, 8))
+    ax = fig.add_subplot(1, 3, 1)
+    every = max(1, len(t) // 10)
+    for k in range(0, len(t), every):
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        ax.fill(o[:, 0], o[:, 1], fc="none", ec="0.4", lw=0.7)
+    o = hull_outline(tr["target"][0], tr["target"][1], tr["target"][2], L, B)
+    ax.fill(o[:, 0], o[:, 1], fc="none", ec="C3", lw=1.2, ls="--", label="final pose")
+    ax.plot(eta[:, 1], eta[:, 0], color="C0", lw=1.2, label="track")
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    panels = [
+        ("north [m]", eta[:, 0], eta_d[:, 0]), ("east [m]", eta[:, 1], eta_d[:, 1]),
+        ("ψ [deg]", np.degrees(eta[:, 2]), np.degrees(eta_d[:, 2])),
+        ("X [kN]", tau[:, 0] / 1e3, tc[:, 0] / 1e3), ("Y [kN]", tau[:, 1] / 1e3, tc[:, 1] / 1e3),
+        ("N [MN·m]", tau[:, 2] / 1e6, tc[:, 2] / 1e6),
+    ]
+    for i, (lab, a, b) in enumerate(panels):
+        axp = fig.add_subplot(4, 3, 2 + 3 * (i % 3) + (i // 3))  # η in the middle column, τ on the right
+        axp.plot(t, a, lw=1, label="actual" if i < 3 else "produced τ")
+        axp.plot(t, b, lw=1, ls="--", label="η_d" if i < 3 else "commanded τ")
+        axp.set_ylabel(lab, fontsize=8)
+        axp.grid(alpha=0.3)
+        axp.tick_params(labelsize=7)
+        if i in (0, 3):
+            axp.legend(fontsize=7)
+    ax_a = fig.add_subplot(4, 3, 11)
+    ax_a.plot(t, np.degrees(tr["alpha"]), lw=1)
+    ax_a.set_ylabel("azimuth α [deg]", fontsize=8)
+    ax_a.set_xlabel("t [s]")
+    ax_a.grid(alpha=0.3)
+    ax_f = fig.add_subplot(4, 3, 12)
+    ax_f.plot(t, tr["thrust"] / 1e3, lw=1)
+    ax_f.legend(["port az", "stbd az", "tunnel"], fontsize=7)
+    ax_f.set_ylabel("thrust [kN]", fontsize=8)
+    ax_f.set_xlabel("t [s]")
+    ax_f.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -158,6 +158,7 @@ def rollout(
     dt: float = 0.1,
     ideal: bool = False,
     record: bool = True,
+    record_controller: bool = False,
 ):
     """Closed-loop rollout over ``jax.lax.scan``.
 
@@ -166,7 +167,8 @@ def rollout(
     :class:`StepReport`, for anti-windup).  Returns
     ``(final_plant_state, final_ctrl_state, trajectory)`` where ``trajectory``
     is ``(t, PlantState, StepReport)`` stacked over the steps (state *after*
-    each step) if ``record`` else ``None``.
+    each step) if ``record`` else ``None``; with ``record_controller`` the
+    controller state after each step is appended: ``(t, PlantState, StepReport, ctrl)``.
     """
     env = Environment.calm() if env is None else env
     dtype = state0.eta.dtype
@@ -178,7 +180,9 @@ def rollout(
         t = k.astype(dtype) * dt
         tau_cmd, c = controller(t, x, c, rep)
         x, rep = step(ship, x, tau_cmd, env, dt, ideal)
-        out = (t + dt, x, rep) if record else None
+        out = None
+        if record:
+            out = (t + dt, x, rep, c) if record_controller else (t + dt, x, rep)
         return _split((x, c, rep))[0], out
 
     parts, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))

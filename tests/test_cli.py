@@ -49,6 +49,16 @@ def test_errors_are_one_line_exit_2(tmp_path, argv, needle):
     assert os.listdir(tmp_path) == []  # nothing half-written
 
 
-def test_scenarios_lists_turning_circle(capsys):
+def test_scenarios_lists_builtins(capsys):
     assert main(["scenarios"]) == 0
-    assert "turning-circle" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "turning-circle" in out and "dp-step-100m-10deg" in out and "dp-step-100m-0deg" in out
+
+
+def test_run_dp_step(tmp_path):
+    out, png = tmp_path / "r.json", tmp_path / "dp.png"
+    assert main(["run", "dp-step-100m-0deg", "--out", str(out), "--plot", str(png)]) == 0
+    res = json.loads(out.read_text())
+    assert res["status"] == "berthed" and res["turning_radius_m"] is None
+    assert res["berth_position_error_m"] < 0.5 and res["max_heading_deviation_deg"] > 0
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,74 @@
+"""Nonlinear MIMO PID dynamic-positioning controller (thesis eqs. 7.2–7.6; Fossen 2011 §12.2.10).
+
+In vessel-parallel coordinates, with the NED error η̃ = η − η_d (heading
+wrapped to [−π, π)) and R = R(ψ):
+
+    τ = −τ̂_wind − Kp Rᵀ η̃ − Kd (ν − Rᵀ η̇_d) − Ki Rᵀ z + [M Rᵀ η̈_d],   ż = η̃,
+
+with diagonal gains per DOF (surge, sway, yaw).  The thesis had to set Ki = 0
+with thrust allocation because its allocation was a black box without a
+saturation signal; here the integrator uses **conditional integration**: it
+is frozen in every step whose previous allocation report was saturated
+(``scale < 1``), the standard anti-windup for a clamped actuator.  The wind
+feed-forward τ̂_wind and the reference-acceleration feed-forward M Rᵀ η̈_d are
+optional (off in the thesis).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ._xp import wrap_angle
+from .pytree import pytree_dataclass
+from .reference_model import RefModelState
+
+__all__ = ["DPGains", "dp_control"]
+
+
+@pytree_dataclass
+class DPGains:
+    """Diagonal gains per DOF [surge, sway, yaw]: Kp (N/m, N/m, N·m/rad), Kd (N·s/m, N·s/m, N·m·s/rad),
+    Ki (N/(m·s), N/(m·s), N·m/(rad·s)), and the reference-acceleration feed-forward weight (0 or 1)."""
+
+    Kp: jnp.ndarray
+    Kd: jnp.ndarray
+    Ki: jnp.ndarray
+    accel_ff: jnp.ndarray
+
+    @classmethod
+    def thesis_with_ta(cls) -> "DPGains":
+        """Table 8.4 (with TA): Kp = diag(2e5, 2e5, 6e7), Kd = diag(6e6, 6e6, 6e5), Ki = 0."""
+        return cls(jnp.array([2e5, 2e5, 6e7]), jnp.array([6e6, 6e6, 6e5]), jnp.zeros(3), jnp.asarray(0.0))
+
+    @classmethod
+    def thesis_without_ta(cls) -> "DPGains":
+        """Table 8.3 (without TA): Kp = diag(2e6, 2e6, 2e9), Kd = diag(3e7, 3e7, 3e7), Ki = diag(3e5, 3e5, 5e4)."""
+        return cls(jnp.array([2e6, 2e6, 2e9]), jnp.array([3e7, 3e7, 3e7]), jnp.array([3e5, 3e5, 5e4]), jnp.asarray(0.0))
+
+
+def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_diag=None, tau_wind_hat=None):
+    """One step of the DP law.  Returns (τ = [X, Y, N], z⁺).
+
+    Args:
+        eta, nu: measured pose (m, m, rad) and body velocity (m/s, m/s, rad/s).
+        ref: reference-model state (η_d, η̇_d, η̈_d) in NED.
+        z: integrator state ∫η̃ dt in NED (m·s, m·s, rad·s).
+        saturated: bool, the previous step's allocation saturated (freezes the integrator).
+        M_diag: (3,) diagonal of M for the acceleration feed-forward (needed if gains.accel_ff ≠ 0).
+        tau_wind_hat: (3,) estimated wind load to cancel, or None.
+    """
+    psi = eta[2]
+    c, s = jnp.cos(psi), jnp.sin(psi)
+
+    def to_body(v):  # Rᵀ(ψ) v for v = [N, E, ψ]-like
+        return jnp.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
+
+    e = jnp.stack([eta[0] - ref.eta_d[0], eta[1] - ref.eta_d[1], wrap_angle(eta[2] - ref.eta_d[2])])
+    nu_tilde = nu - to_body(ref.nu_d)
+    tau = -gains.Kp * to_body(e) - gains.Kd * nu_tilde - gains.Ki * to_body(z)
+    if M_diag is not None:
+        tau = tau + gains.accel_ff * M_diag * to_body(ref.a_d)
+    if tau_wind_hat is not None:
+        tau = tau - tau_wind_hat
+    z_next = jnp.where(saturated, z, z + e * dt)
+    return tau, z_next
