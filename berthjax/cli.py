@@ -98,7 +98,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = _result_json(metrics)
     mode = "ideal actuators" if args.no_ta else "with thrust allocation"
     summary = ", ".join(f"{k} = {out[k]:.3g}" for k in ("turning_radius_m", "max_heading_deviation_deg",
-                        "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s") if out.get(k) is not None)
+                        "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s", "cross_track_rms_m",
+                        "cross_track_steady_m") if out.get(k) is not None)
     print(f"{args.scenario} ({mode}): {out['status']}; {summary}", file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
@@ -110,6 +111,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         L, B = float(ship.vessel.L), float(ship.vessel.B)
         if args.scenario == "turning-circle":
             _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
+        elif args.scenario.startswith("pf-"):
+            _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
         else:
             _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
     return 0 if out["status"] != "diverged" else 1

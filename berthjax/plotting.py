@@ -145,3 +145,42 @@ def plot_dp(result: dict, path: str, L: float, B: float, title: str = "") -> Non
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_path_following(result: dict, path: str, L: float, B: float, title: str = "") -> None:
+    """Path following like the thesis's Figs. 8.9–8.11: path and track with hull outlines,
+    cross-track error, commanded vs produced yaw moment, azimuth angles."""
+    plt = _plt()
+    tr = result["trajectory"]
+    t, eta, e = tr["t"], tr["eta"], tr["e"]
+    fig = plt.figure(figsize=(13, 7))
+    ax = fig.add_subplot(1, 2, 1)
+    ax.plot(tr["path"][:, 1], tr["path"][:, 0], color="C3", lw=1.2, label="path")
+    ax.plot(eta[:, 1], eta[:, 0], color="C0", lw=1.2, label="ship")
+    every = max(1, len(t) // 20)
+    for k in range(0, len(t), every):
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        ax.fill(o[:, 0], o[:, 1], fc="none", ec="0.35", lw=0.6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    a1 = fig.add_subplot(3, 2, 2)
+    a1.plot(t, e, lw=1)
+    a1.set_ylabel("cross-track e [m]")
+    a1.grid(alpha=0.3)
+    a2 = fig.add_subplot(3, 2, 4)
+    a2.plot(t, tr["tau"][:, 2] / 1e6, lw=1, label="produced")
+    a2.plot(t, np.clip(tr["tau_cmd"][:, 2] / 1e6, -100, 100), lw=1, ls="--", label="commanded (clipped ±100)")
+    a2.set_ylabel("N [MN·m]")
+    a2.legend(fontsize=7)
+    a2.grid(alpha=0.3)
+    a3 = fig.add_subplot(3, 2, 6)
+    a3.plot(t, np.degrees(tr["alpha"]), lw=1)
+    a3.set_ylabel("azimuth α [deg]")
+    a3.set_xlabel("t [s]")
+    a3.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -94,6 +94,97 @@ def dp_step(ship: Ship | None = None, ideal: bool = False, sway: float = 100.0, 
     return res
 
 
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "window"))
+def _pf_rollout(ship: Ship, path, los, ll, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool, window: int = 32):
+    from .guidance import los_yaw_rate
+    from .low_level import surge_speed_pi, yaw_rate_control
+    from .path import project
+
+    def controller(t, x, c, rep):
+        idx, integ, _, _ = c
+        idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, window)
+        r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+        N = yaw_rate_control(ll, x.nu[2], r_d)
+        X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
+        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, e, s_arc)
+
+    from .vessel import damping_force
+
+    integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
+    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0))
+    _, _, (t, xs, reps, (_, _, es, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal, record=True,
+                                                 record_controller=True)
+    return t, xs, reps, es, ss
+
+
+def path_following(points_ne, start: tuple[float, float, float], duration: float, ideal: bool = False, ship: Ship | None = None,
+                   speed: float = 4.0, dt: float = 0.1, los=None, gains=None, env: Environment | None = None,
+                   steady_from: float | None = None, sigma_m: float = 50.0) -> dict:
+    """Follow a path with the LOS kinematic controller + yaw-rate and surge controllers (thesis §8.2)."""
+    from .guidance import LOSParams
+    from .low_level import LowLevelGains
+    from .path import make_path
+
+    ship = Ship.default() if ship is None else ship
+    path = make_path(points_ne, sigma_m=sigma_m)
+    los = LOSParams.thesis(ship) if los is None else los
+    ll = LowLevelGains.thesis(ship) if gains is None else gains
+    env = Environment.calm() if env is None else env
+    x0 = PlantState.initial(north=start[0], east=start[1], heading=start[2], speed=speed)
+    n = int(round(duration / dt))
+    t, xs, reps, es, ss = jax.device_get(_pf_rollout(ship, path, los, ll, x0, jnp.float32(speed), env, n, jnp.float32(dt), ideal))
+    eta = np.asarray(xs.eta, float)
+    finite = bool(np.all(np.isfinite(eta)))
+    s_end = float(np.asarray(path.s)[int(path.n_valid) - 1])
+    arrived_idx = np.where(np.asarray(ss) >= s_end - 1.0)[0]
+    k_end = int(arrived_idx[0]) if len(arrived_idx) else len(t)
+    e = np.asarray(es, float)[:k_end]
+    res = {
+        "status": "diverged" if not finite else ("arrived" if len(arrived_idx) else "timeout"),
+        "collided": None,
+        "duration_s": float(t[k_end - 1]) if k_end > 0 else 0.0,
+        "cross_track_rms_m": float(np.sqrt(np.mean(e**2))) if finite and len(e) else None,
+        "cross_track_max_m": float(np.abs(e).max()) if finite and len(e) else None,
+        "sum_e2": float(np.sum(e**2)) if finite else None,
+        "thrust_allocation": not ideal,
+    }
+    if steady_from is not None and finite:
+        sel = (np.asarray(t)[:k_end] >= steady_from)
+        res["cross_track_steady_m"] = float(np.mean(np.abs(e[sel]))) if sel.any() else None
+    res["trajectory"] = {"t": t[:k_end], "eta": eta[:k_end], "nu": np.asarray(xs.nu)[:k_end], "e": e,
+                         "tau_cmd": np.asarray(reps.tau_cmd)[:k_end], "tau": np.asarray(reps.tau)[:k_end],
+                         "alpha": np.asarray(xs.thr.alpha)[:k_end], "thrust": np.asarray(xs.thr.thrust)[:k_end],
+                         "path": np.asarray(path.points)[: int(path.n_valid)]}
+    return res
+
+
+def _pf_straight(ideal: bool) -> dict:
+    from .path import straight_path
+
+    return path_following(straight_path((0.0, 0.0), 0.0, 12000.0), (0.0, 500.0, 0.0), 3300.0, ideal)
+
+
+def _pf_circle(ideal: bool) -> dict:
+    from .path import circle_path
+
+    # start on the circle's west point heading north, turning to starboard (clockwise on the chart)
+    pts = circle_path((0.0, 1500.0), 1500.0, start_angle_deg=270.0, turns=1.25, clockwise=True)
+    return path_following(pts, (0.0, 0.0, 0.0), 3000.0, ideal, steady_from=1500.0)
+
+
+def _pf_planned(ideal: bool) -> dict:
+    from .maps import load_map
+    from .planner import plan
+
+    m = load_map("rijeka")
+    res = plan(m)
+    n = int(res.mask.sum())
+    pts = res.path[:n] * 10.0
+    heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
+    length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+    return path_following(pts, (pts[0, 0], pts[0, 1], heading), length / 4.0 * 1.3, ideal, sigma_m=100.0)
+
+
 def _turning_circle(ideal: bool) -> dict:
     from .manoeuvres import turning_circle
 
@@ -103,6 +194,9 @@ def _turning_circle(ideal: bool) -> dict:
 SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
     "turning-circle": ("seed §8.2.2: maximum yaw moment at 4 m/s, speed held; reports turning_radius_m (seed: ~1500 m)",
                        _turning_circle),
+    "pf-straight": ("thesis §8.2.1: path following from 500 m off a straight path at 4 m/s", _pf_straight),
+    "pf-circle": ("thesis §8.2.2: path following on a R = 1500 m circle at 4 m/s", _pf_circle),
+    "pf-planned": ("thesis §8.2.3: path following on the planner's rijeka path scaled x10", _pf_planned),
     "dp-step-100m-10deg": ("thesis §8.4: DP from rest, 100 m sway step and 10° heading step (reference model, PID)",
                            lambda ideal: dp_step(ideal=ideal, heading_step_deg=10.0)),
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",

@@ -1,0 +1,77 @@
+"""Paths, Serret–Frenet projection, the LOS kinematic controller (eqs. 5.1–5.4) and low-level laws."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import berthjax as bj
+from berthjax.guidance import LOSParams, los_yaw_rate
+from berthjax.low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
+from berthjax.path import circle_path, make_path, project, straight_path
+from berthjax.scenarios import run_scenario
+
+
+def test_projection_on_a_straight_path():
+    p = make_path(straight_path((0.0, 0.0), 0.0, 1000.0, 10.0), n_max=200)
+    assert int(p.n_valid) == 101 and bool(p.mask[100]) and not bool(p.mask[101])
+    idx, e, chi, kap, s = project(p, jnp.float32(455.0), jnp.float32(30.0), jnp.asarray(40), 16)
+    assert int(idx) == 45 and float(e) == pytest.approx(30.0) and float(chi) == pytest.approx(0.0)
+    assert float(s) == pytest.approx(455.0) and abs(float(kap)) < 1e-9
+    # to port of a northbound path is negative
+    assert float(project(p, jnp.float32(455.0), jnp.float32(-12.0), jnp.asarray(45), 16)[1]) == pytest.approx(-12.0)
+
+
+def test_projection_window_keeps_cost_constant_and_tracks_progress():
+    p = make_path(straight_path((0.0, 0.0), 90.0, 5000.0, 10.0))
+    idx = jnp.asarray(0)
+    for east in np.arange(5.0, 4000.0, 100.0):  # the ship advances less than the window per call
+        idx, e, *_ = project(p, jnp.float32(5.0), jnp.float32(east), idx, 16)
+    assert int(idx) == 390 and float(e) == pytest.approx(-5.0)  # heading east, north of the path is port
+
+
+def test_curvature_of_a_circle_is_one_over_r():
+    R = 1500.0
+    p = make_path(circle_path((0.0, R), R, 270.0, 1.0, clockwise=True), sigma_m=30.0)
+    k = np.asarray(p.kappa)[20 : int(p.n_valid) - 20]
+    np.testing.assert_allclose(k, 1.0 / R, rtol=2e-3)  # clockwise = starboard = positive
+    p2 = make_path(circle_path((0.0, -R), R, 90.0, 1.0, clockwise=False), sigma_m=30.0)
+    np.testing.assert_allclose(np.asarray(p2.kappa)[20 : int(p2.n_valid) - 20], -1.0 / R, rtol=2e-3)
+
+
+def test_los_law_hand_computed(ship):
+    los = LOSParams.thesis(ship).replace(Yv_U=jnp.asarray(0.0))  # without the sideslip term
+    e, kappa = 300.0, 1.0 / 2000.0
+    nu = jnp.array([4.0, 0.0, 0.0])
+    r_d, chi_d, chi_t = los_yaw_rate(los, jnp.float32(e), jnp.float32(0.0), jnp.float32(kappa), jnp.float32(0.0), nu)
+    chi_d_ref = math.atan(-e / 600.0)  # eq. 5.1
+    gain = 1.0 / (1.0 - float(los.M11) / float(los.M22))
+    # on the path's heading: χ_SF = 0, ė = 0 ⇒ χ̇_d = 0, U_d = U
+    expect = gain * (kappa * 4.0 - 0.01 * (0.0 - chi_d_ref))
+    assert float(chi_d) == pytest.approx(chi_d_ref, rel=1e-6)
+    assert float(r_d) == pytest.approx(expect, rel=1e-5)
+
+
+def test_los_gradients_are_finite_at_zero_speed(ship):
+    los = LOSParams.thesis(ship)
+    g = jax.grad(lambda nu: los_yaw_rate(los, 10.0, 0.3, 0.0, math.pi, nu)[0])(jnp.zeros(3))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_low_level_laws(ship):
+    g = LowLevelGains.thesis(ship)
+    assert float(yaw_rate_control(g, 0.001, 0.002)) == pytest.approx(-float(g.N_r) * 0.001 + 1e11 * 0.001, rel=1e-6)
+    X, integ = surge_speed_pi(g, 3.0, 4.0, 10.0, False, 0.1)
+    assert float(X) == pytest.approx(2e6 * (1.0 + 0.01 * 10.0)) and float(integ) == pytest.approx(10.1)
+    _, frozen = surge_speed_pi(g, 3.0, 4.0, 10.0, True, 0.1)
+    assert float(frozen) == 10.0
+
+
+@pytest.mark.parametrize("name", ["pf-straight", "pf-circle"])
+def test_path_following_scenarios_converge(name):
+    res = run_scenario(name, ideal=True)
+    assert res["status"] == "arrived"
+    e = res["trajectory"]["e"]
+    assert abs(e[-1]) < 100.0 and np.all(np.isfinite(e))
