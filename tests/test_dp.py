@@ -35,20 +35,21 @@ def test_reference_model_matches_analytic_third_order_step(omega):
 
 def test_reference_model_velocity_and_acceleration_are_consistent():
     p = RefModelParams.thesis()
-    s = ref_model_init(jnp.zeros(3))
-    etas, nus = [], []
-    for _ in range(300):
+
+    def body(s, _):
         s = ref_model_step(p, s, jnp.array([50.0, 0.0, 0.0]), 0.1)
-        etas.append(float(s.eta_d[0]))
-        nus.append(float(s.nu_d[0]))
+        return s, (s.eta_d[0], s.nu_d[0])
+
+    _, (etas, nus) = jax.lax.scan(body, ref_model_init(jnp.zeros(3)), None, length=300)
+    etas, nus = np.asarray(etas, float), np.asarray(nus, float)
     np.testing.assert_allclose(np.gradient(etas, 0.1)[5:-5], nus[5:-5], rtol=1e-3, atol=1e-6)
 
 
 def test_reference_model_takes_the_short_way_round():
     p = RefModelParams.thesis()
-    s = ref_model_init(jnp.array([0.0, 0.0, math.radians(175.0)]))
-    for _ in range(6000):
-        s = ref_model_step(p, s, jnp.array([0.0, 0.0, math.radians(-175.0)]), 0.1)
+    target = jnp.array([0.0, 0.0, math.radians(-175.0)])
+    s, _ = jax.lax.scan(lambda s, _: (ref_model_step(p, s, target, 0.1), None),
+                        ref_model_init(jnp.array([0.0, 0.0, math.radians(175.0)])), None, length=6000)
     assert float(s.eta_d[2]) == pytest.approx(math.radians(185.0), abs=1e-3)  # +10°, not −350° (0.3 % left after ωt = 10)
 
 
