@@ -1,0 +1,172 @@
+"""Virtual Potential Method for collision avoidance (thesis ch. 6, after Barisic 2012) — core laws.
+
+Pure JAX over fixed-size padded obstacle arrays (circles: centres (K, 2) in
+[north, east] m, radii (K,) m, mask (K,)); distances are measured to the
+obstacle *boundary*.  Positions are 2-D NED vectors x = [north, east].
+
+* Obstacle potential (6.4): P_o(d) = e^{A_o/d} − 1, acceleration (6.5, 6.14)
+  a_o = (A_o/d²) e^{A_o/d} n̂ with n̂ the outward unit normal (obstacle → ship).
+  d is floored at A_o/60 so e^{A_o/d} stays finite in float32 (the ship is
+  then inside the obstacle anyway).
+* Waypoint potential (6.10, 6.11): a_w = −min(A_w0 d/d_w0, A_w0) n̂_w, n̂_w
+  pointing from the waypoint to the ship (saturated attraction).
+* Rotor field (6.15–6.18): discriminator r_i = ŵ_i·n̂_i with ŵ_i the unit vector
+  from the obstacle's centre to the waypoint; for −1 < r_i ≤ 0 the rotation is
+  sign((ŵ_i × n̂_i)_z) (the short way round), for r_i = −1 an arbitrary fixed
+  direction, for r_i > 0 (obstacle already passed) none;
+  a_r = −(A_r/d²) e^{A_r/d} (ẑ_rot × n̂).
+* Local space (§6.5–6.6): obstacles whose boundary is within the sensor range,
+  inside the field of view (±FOV about the heading, counting the obstacle's
+  angular half-width), and not completely shadowed by a nearer obstacle.
+* Clustering (the thesis's proposed fix for Fig. 8.13): obstacles whose gap is
+  narrower than ``min_gap`` (the ship's beam plus margins) are merged — by the
+  transitive closure of the "too narrow" relation — into one circle enclosing
+  the whole cluster, before rotor directions are chosen.
+* Control derivation (6.19–6.28): with the total acceleration in the body
+  frame f_b = Rᵀ(ψ) a, r_c = atan2(T f_v, u + T f_u)/T, limited to |r_c| ≤ ω_max
+  and |ṙ_c| ≤ α_max (rate limit against the previous command).
+
+Polygon obstacles are not implemented yet.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from ._xp import safe_atan2, safe_norm2, wrap_angle
+from .pytree import pytree_dataclass
+
+__all__ = ["VPMParams", "Circles", "circle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
+           "local_space", "cluster", "vpm_accel", "yaw_rate_command"]
+
+
+@pytree_dataclass
+class VPMParams:
+    """Table 8.2 defaults: A_o = 1000 m, A_r = 2000 m, A_w0 = 0.3 m/s², d_w0 (m), sensor range 1500 m,
+    FOV ±45°; limits ω_max (rad/s), α_max (rad/s²); clustering gap (m)."""
+
+    A_o: jnp.ndarray
+    A_r: jnp.ndarray
+    A_w0: jnp.ndarray
+    d_w0: jnp.ndarray
+    sensor_range: jnp.ndarray
+    fov: jnp.ndarray
+    omega_max: jnp.ndarray
+    alpha_max: jnp.ndarray
+    min_gap: jnp.ndarray
+
+    @classmethod
+    def thesis(cls, omega_max: float = 4.0 / 1515.0, alpha_max: float = 4e-5, min_gap: float = 37.9 + 2 * 50.0) -> "VPMParams":
+        """Table 8.2; ω_max = U/R at 4 m/s on this ship's 1515 m turning circle, α_max ≈ N_max/M66."""
+        f = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+        return cls(f(1000.0), f(2000.0), f(0.3), f(100.0), f(1500.0), f(math.radians(45.0)), f(omega_max), f(alpha_max), f(min_gap))
+
+
+@pytree_dataclass
+class Circles:
+    """Padded circular obstacles: centres (K, 2) [north, east] m, radii (K,) m, mask (K,) bool."""
+
+    centres: jnp.ndarray
+    radii: jnp.ndarray
+    mask: jnp.ndarray
+
+
+def circle_geometry(x, obs: Circles):
+    """Boundary distance d (K,) (m, negative inside), outward normal n̂ (K, 2), centre distance ρ (K,)."""
+    rel = x[None, :] - obs.centres
+    rho = safe_norm2(rel[:, 0], rel[:, 1])
+    n = rel / rho[:, None]
+    return rho - obs.radii, n, rho
+
+
+def _exp_gain(A, d):
+    d = jnp.maximum(d, A / 60.0)
+    return A / (d * d) * jnp.exp(A / d)
+
+
+def obstacle_accel(A_o, d, n):
+    """(K, 2) repulsive accelerations (6.5, 6.14), m/s² (per unit A)."""
+    return _exp_gain(A_o, d)[:, None] * n
+
+
+def waypoint_accel(A_w0, d_w0, x, w):
+    """(2,) saturated attraction towards waypoint w (6.11), m/s²."""
+    rel = x - w
+    d = safe_norm2(rel[0], rel[1])
+    return -jnp.minimum(A_w0 * d / d_w0, A_w0) * rel / d
+
+
+def rotor_accel(A_r, d, n, centres, w):
+    """(K, 2) rotor accelerations (6.15–6.18)."""
+    wv = w[None, :] - centres
+    wn = safe_norm2(wv[:, 0], wv[:, 1])
+    w_hat = wv / wn[:, None]
+    r = jnp.sum(w_hat * n, axis=-1)  # discriminator (6.17)
+    cross_z = w_hat[:, 0] * n[:, 1] - w_hat[:, 1] * n[:, 0]
+    direction = jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
+    direction = jnp.where(r > 0.0, 0.0, direction)
+    a_hat = direction[:, None] * jnp.stack([-n[:, 1], n[:, 0]], axis=-1)  # ẑ × n̂ in the horizontal plane
+    return -_exp_gain(A_r, d)[:, None] * a_hat
+
+
+def local_space(p: VPMParams, x, psi, obs: Circles):
+    """Mask (K,) of obstacles in range, in the field of view and not completely shadowed."""
+    d, n, rho = circle_geometry(x, obs)
+    bearing = safe_atan2(obs.centres[:, 1] - x[1], obs.centres[:, 0] - x[0])
+    half = jnp.arcsin(jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0))
+    inside = d <= 0.0
+    in_range = obs.mask & (d <= p.sensor_range)
+    in_fov = (jnp.abs(wrap_angle(bearing - psi)) <= p.fov + half) | inside
+    cand = in_range & in_fov
+    # j is shadowed by i if i is nearer and i's angular interval contains j's
+    lo, hi = bearing - half, bearing + half
+    rel_lo = wrap_angle(lo[None, :] - bearing[:, None])  # j's interval seen from i's bearing
+    rel_hi = wrap_angle(hi[None, :] - bearing[:, None])
+    contains = (rel_lo >= -half[:, None]) & (rel_hi <= half[:, None])
+    nearer = rho[:, None] < rho[None, :]
+    shadow = cand[:, None] & nearer & contains & ~inside[None, :]
+    shadowed = jnp.any(shadow & ~jnp.eye(len(rho), dtype=bool), axis=0)
+    return cand & ~shadowed
+
+
+def cluster(p: VPMParams, obs: Circles) -> Circles:
+    """Merge obstacles whose gaps are narrower than ``min_gap`` into enclosing circles."""
+    K = obs.radii.shape[0]
+    dc = obs.centres[:, None, :] - obs.centres[None, :, :]
+    dist = safe_norm2(dc[..., 0], dc[..., 1])
+    gap = dist - obs.radii[:, None] - obs.radii[None, :]
+    adj = (gap < p.min_gap) & obs.mask[:, None] & obs.mask[None, :]
+    adj = adj | jnp.eye(K, dtype=bool)
+    reach = adj
+    for _ in range(max(1, math.ceil(math.log2(max(K, 2))))):  # transitive closure by squaring
+        reach = reach | (jnp.einsum("ij,jk->ik", reach.astype(jnp.float32), reach.astype(jnp.float32)) > 0)
+    rep = jnp.argmax(reach, axis=1)  # lowest index in each component
+    is_rep = (rep == jnp.arange(K)) & obs.mask
+    member = reach & obs.mask[None, :]  # member[i, j]: j in i's component
+    wts = member * obs.radii[None, :] ** 2
+    centre = (wts @ obs.centres) / jnp.maximum(jnp.sum(wts, axis=1, keepdims=True), 1e-9)
+    dcm = centre[:, None, :] - obs.centres[None, :, :]
+    reach_r = safe_norm2(dcm[..., 0], dcm[..., 1]) + obs.radii[None, :]
+    radius = jnp.max(jnp.where(member, reach_r, 0.0), axis=1)
+    return Circles(jnp.where(is_rep[:, None], centre, obs.centres), jnp.where(is_rep, radius, obs.radii), is_rep)
+
+
+def vpm_accel(p: VPMParams, x, psi, obs: Circles, w):
+    """Total decentralised control (2,) m/s² and the local-space mask (K,)."""
+    vis = local_space(p, x, psi, obs)
+    d, n, _ = circle_geometry(x, obs)
+    a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, obs.centres, w)
+    a = jnp.sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0) + waypoint_accel(p.A_w0, p.d_w0, x, w)
+    return a, vis
+
+
+def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, T):
+    """r_c from eqs. 6.22–6.24 with the limits 6.27–6.28 (rad/s)."""
+    c, s = jnp.cos(psi), jnp.sin(psi)
+    f_u = c * a[0] + s * a[1]
+    f_v = -s * a[0] + c * a[1]
+    r_c = safe_atan2(T * f_v, u + T * f_u) / T
+    r_c = jnp.clip(r_c, -p.omega_max, p.omega_max)
+    return jnp.clip(r_c, r_c_prev - p.alpha_max * T, r_c_prev + p.alpha_max * T)

@@ -1,0 +1,87 @@
+"""VPM core laws (thesis eqs. 6.4–6.28) on constructed cases."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax.vpm import (Circles, VPMParams, circle_geometry, cluster, local_space, obstacle_accel, rotor_accel,
+                          vpm_accel, waypoint_accel, yaw_rate_command)
+
+P = VPMParams.thesis()
+
+
+def circles(*specs):
+    c = np.array([[n, e] for n, e, _ in specs], np.float32)
+    r = np.array([rad for _, _, rad in specs], np.float32)
+    return Circles(jnp.asarray(c), jnp.asarray(r), jnp.ones(len(specs), bool))
+
+
+def test_potential_gradients_hand_computed():
+    d, n = jnp.array([400.0]), jnp.array([[-1.0, 0.0]])
+    a = obstacle_accel(1000.0, d, n)
+    np.testing.assert_allclose(np.asarray(a)[0], [-1000.0 / 400.0**2 * math.exp(2.5), 0.0], rtol=1e-5)
+    x, w = jnp.array([0.0, 0.0]), jnp.array([30.0, 40.0])  # 50 m away: linear region (d_w0 = 100)
+    np.testing.assert_allclose(np.asarray(waypoint_accel(0.3, 100.0, x, w)), [0.3 * 0.5 * 0.6, 0.3 * 0.5 * 0.8], rtol=1e-5)
+    w = jnp.array([3000.0, 4000.0])  # saturated
+    np.testing.assert_allclose(np.asarray(waypoint_accel(0.3, 100.0, x, w)), [0.18, 0.24], rtol=1e-5)
+
+
+def test_obstacle_accel_is_finite_at_the_boundary():
+    a = obstacle_accel(1000.0, jnp.array([0.0, -5.0]), jnp.array([[1.0, 0.0], [0.0, 1.0]]))
+    assert np.all(np.isfinite(np.asarray(a)))
+    g = jax.grad(lambda x: jnp.sum(vpm_accel(P, x, 0.0, circles((500.0, 0.0, 100.0)), jnp.array([3000.0, 0.0]))[0]))(
+        jnp.array([400.0, 0.0]))  # exactly on the boundary
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+@pytest.mark.parametrize("w_east, expect_sign", [(50.0, +1.0), (-50.0, -1.0)])
+def test_rotor_goes_the_short_way_round(w_east, expect_sign):
+    """Ship south of an obstacle heading north; waypoint beyond it, slightly east (west):
+    the rotor pushes east (west)."""
+    obs = circles((1000.0, 0.0, 100.0))
+    x, w = jnp.array([500.0, 0.0]), jnp.array([3000.0, w_east])
+    d, n, _ = circle_geometry(x, obs)
+    a = np.asarray(rotor_accel(2000.0, d, n, obs.centres, w))[0]
+    assert np.sign(a[1]) == expect_sign and abs(a[0]) < 1e-6 * abs(a[1])
+
+
+def test_rotor_is_off_once_the_obstacle_is_passed():
+    obs = circles((1000.0, 0.0, 100.0))
+    x, w = jnp.array([1300.0, 10.0]), jnp.array([3000.0, 0.0])  # north of it, waypoint further north
+    d, n, _ = circle_geometry(x, obs)
+    assert np.all(np.asarray(rotor_accel(2000.0, d, n, obs.centres, w)) == 0.0)
+
+
+def test_local_space_range_fov_and_shadow():
+    obs = circles((800.0, 0.0, 100.0),    # ahead, visible
+                  (1400.0, 0.0, 50.0),    # behind the first, completely shadowed
+                  (2000.0, 0.0, 100.0),   # out of range
+                  (0.0, 600.0, 100.0),    # abeam: outside ±45°
+                  (700.0, 500.0, 80.0))   # ahead-right at ~35°: visible
+    vis = np.asarray(local_space(P, jnp.array([0.0, 0.0]), 0.0, obs))
+    assert vis.tolist() == [True, False, False, False, True]
+    # turn the ship east: the abeam obstacle comes into view, the first leaves it
+    vis = np.asarray(local_space(P, jnp.array([0.0, 0.0]), math.pi / 2, obs))
+    assert vis[3] and not vis[0]
+
+
+def test_clustering_merges_narrow_gaps_only():
+    obs = circles((1000.0, -60.0, 50.0), (1000.0, 60.0, 50.0), (1000.0, 2000.0, 50.0))  # gap 20 m; far one apart
+    merged = cluster(P, obs)
+    m = np.asarray(merged.mask)
+    assert m.tolist() == [True, False, True]
+    assert float(merged.radii[0]) >= 110.0 - 1e-3  # encloses both
+    np.testing.assert_allclose(np.asarray(merged.centres[0]), [1000.0, 0.0], atol=1e-3)
+    assert float(merged.radii[2]) == 50.0
+
+
+def test_yaw_rate_command_limits():
+    a = jnp.array([0.0, 0.3])  # hard to starboard
+    r = yaw_rate_command(P, a, 0.0, 4.0, 0.0, 0.1)
+    assert float(r) == pytest.approx(float(P.alpha_max) * 0.1)  # rate-limited from 0
+    r = yaw_rate_command(P, a, 0.0, 4.0, float(P.omega_max), 0.1)
+    assert float(r) == pytest.approx(float(P.omega_max))  # saturated at ω_max
+    assert float(yaw_rate_command(P, jnp.array([0.0, -0.3]), 0.0, 4.0, 0.0, 0.1)) < 0
