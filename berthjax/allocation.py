@@ -22,7 +22,7 @@ Method (justified in the README's design notes):
 3. **Azimuth set-points**: α_c = atan2(f_y, f_x), F_c = |f|; when the reversed
    representation (α_c + π, −F_c) is nearer the present angle and within the
    astern limit, it is used instead; with (almost) no thrust the angle is
-   held.  While an azimuth is still turning, its thrust set-point is reduced
+   held (below 10⁻⁶ of capacity, ~2 N, with no thrust).  While an azimuth is still turning, its thrust set-point is reduced
    by max(cos(α − α_c), 0) so it does not push the wrong way (standard
    practice for slow azimuths).  The tunnel set-point is f_t / η_t(u).
 
@@ -91,9 +91,9 @@ def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState) -> Allocatio
     use_rev = (err_f > 0.5 * xp.pi) & (mag <= thr.az_rev)
     alpha_c = xp.where(use_rev, wrap_angle(alpha_f + xp.pi), alpha_f)
     F_c = xp.where(use_rev, -mag, mag)
-    idle = mag < 1e-3 * thr.az_max
+    idle = mag < 1e-6 * thr.az_max  # ~2 N: no direction to point at; hold the angle, no thrust
     alpha_c = xp.where(idle, state.alpha, alpha_c)
-    F_c = F_c * xp.maximum(xp.cos(state.alpha - alpha_c), 0.0)
+    F_c = xp.where(idle, 0.0, F_c * xp.maximum(xp.cos(state.alpha - alpha_c), 0.0))
     T_c = ft / tunnel_effectiveness(thr, u)
     return Allocation(
         alpha_c=alpha_c,
