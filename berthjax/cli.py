@@ -99,7 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     mode = "ideal actuators" if args.no_ta else "with thrust allocation"
     summary = ", ".join(f"{k} = {out[k]:.3g}" for k in ("turning_radius_m", "max_heading_deviation_deg",
                         "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s", "cross_track_rms_m",
-                        "cross_track_steady_m") if out.get(k) is not None)
+                        "cross_track_steady_m", "min_clearance_m") if out.get(k) is not None)
     print(f"{args.scenario} ({mode}): {out['status']}; {summary}", file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
@@ -111,7 +111,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         L, B = float(ship.vessel.L), float(ship.vessel.B)
         if args.scenario == "turning-circle":
             _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
-        elif args.scenario.startswith("pf-"):
+        elif args.scenario.startswith(("pf-", "vpm-")):
             _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
         else:
             _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{args.scenario}, {mode}"))

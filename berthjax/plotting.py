@@ -157,6 +157,11 @@ def plot_path_following(result: dict, path: str, L: float, B: float, title: str 
     ax = fig.add_subplot(1, 2, 1)
     ax.plot(tr["path"][:, 1], tr["path"][:, 0], color="C3", lw=1.2, label="path")
     ax.plot(eta[:, 1], eta[:, 0], color="C0", lw=1.2, label="ship")
+    th = np.linspace(0, 2 * np.pi, 100)
+    for k, (n0, e0, r0) in enumerate(tr.get("obstacles", [])):
+        ax.fill(e0 + r0 * np.sin(th), n0 + r0 * np.cos(th), color="0.3", label="obstacles" if k == 0 else None)
+    for k, (n0, e0, r0) in enumerate(tr.get("merged", [])):
+        ax.plot(e0 + r0 * np.sin(th), n0 + r0 * np.cos(th), ":", color="C1", lw=0.8, label="after clustering" if k == 0 else None)
     every = max(1, len(t) // 20)
     for k in range(0, len(t), every):
         o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)

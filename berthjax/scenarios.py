@@ -185,6 +185,91 @@ def _pf_planned(ideal: bool) -> dict:
     return path_following(pts, (pts[0, 0], pts[0, 1], heading), length / 4.0 * 1.3, ideal, sigma_m=100.0)
 
 
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "clustering"))
+def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool,
+                 clustering: bool):
+    from .collision import hull_circle_clearance
+    from .guidance import los_yaw_rate
+    from .low_level import surge_speed_pi, yaw_rate_control
+    from .path import project
+    from .vpm import cluster, vpm_accel, yaw_rate_command
+    from .vessel import damping_force
+
+    obs_used = cluster(vpm, obs) if clustering else obs
+    n_valid = path.n_valid
+
+    def controller(t, x, c, rep):
+        idx, integ, r_prev, _, _, _ = c
+        idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, 32)
+        r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+        s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[n_valid - 1])  # waypoint one sensor range ahead (§6.6)
+        w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
+        a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], obs_used, w)
+        active = jnp.any(vis)
+        r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, r_prev, x.nu[2]), dt)
+        r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way
+        N = yaw_rate_control(ll, x.nu[2], r_d)
+        X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
+        clear = jnp.min(jnp.where(obs.mask, hull_circle_clearance(x.eta, ship.vessel.L, ship.vessel.B, obs.centres, obs.radii), jnp.inf))
+        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, r_d, e, clear, active)
+
+    integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
+    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.asarray(False))
+    _, _, (t, xs, reps, (_, _, _, es, clears, actives)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
+                                                               record=True, record_controller=True)
+    return t, xs, reps, es, clears, actives, obs_used
+
+
+def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clustering=True, ship: Ship | None = None,
+                        speed: float = 4.0, dt: float = 0.1, vpm=None, env: Environment | None = None) -> dict:
+    """Path following with the VPM taking over while obstacles are in the local space (thesis §8.3).
+
+    ``obstacles``: list of (north, east, radius) circles, unknown to the planner.
+    """
+    from .guidance import LOSParams
+    from .low_level import LowLevelGains
+    from .path import make_path
+    from .vpm import Circles, VPMParams
+
+    ship = Ship.default() if ship is None else ship
+    path = make_path(points_ne)
+    vpm = VPMParams.thesis() if vpm is None else vpm
+    obs = Circles(jnp.asarray([[o[0], o[1]] for o in obstacles], jnp.float32), jnp.asarray([o[2] for o in obstacles], jnp.float32),
+                  jnp.ones(len(obstacles), bool))
+    env = Environment.calm() if env is None else env
+    x0 = PlantState.initial(north=start[0], east=start[1], heading=start[2], speed=speed)
+    n = int(round(duration / dt))
+    out = jax.device_get(_vpm_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, obs, x0,
+                                      jnp.float32(speed), env, n, jnp.float32(dt), ideal, clustering))
+    t, xs, reps, es, clears, actives, obs_used = out
+    eta = np.asarray(xs.eta, float)
+    finite = bool(np.all(np.isfinite(eta)))
+    clears = np.asarray(clears, float)
+    collided = bool(finite and np.any(clears <= 0.0))
+    res = {
+        "status": "diverged" if not finite else ("collided" if collided else "arrived"),
+        "collided": collided if finite else None,
+        "min_clearance_m": float(np.min(clears)) if finite else None,
+        "duration_s": float(duration),
+        "cross_track_rms_m": float(np.sqrt(np.mean(np.asarray(es) ** 2))) if finite else None,
+        "cross_track_max_m": float(np.max(np.abs(es))) if finite else None,
+        "vpm_active_s": float(np.sum(np.asarray(actives)) * dt),
+        "thrust_allocation": not ideal,
+        "clustering": clustering,
+    }
+    res["trajectory"] = {"t": t, "eta": eta, "nu": np.asarray(xs.nu), "e": np.asarray(es), "tau_cmd": np.asarray(reps.tau_cmd),
+                         "tau": np.asarray(reps.tau), "alpha": np.asarray(xs.thr.alpha), "thrust": np.asarray(xs.thr.thrust),
+                         "path": np.asarray(path.points)[: int(path.n_valid)], "obstacles": np.asarray(obstacles, float),
+                         "merged": np.column_stack([np.asarray(obs_used.centres), np.asarray(obs_used.radii)])[np.asarray(obs_used.mask)]}
+    return res
+
+
+def _vpm_single(ideal: bool) -> dict:
+    from .path import straight_path
+
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), [(5000.0, 0.0, 150.0)], (0.0, 0.0, 0.0), 3000.0, ideal)
+
+
 def _turning_circle(ideal: bool) -> dict:
     from .manoeuvres import turning_circle
 
@@ -197,6 +282,7 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
     "pf-straight": ("thesis §8.2.1: path following from 500 m off a straight path at 4 m/s", _pf_straight),
     "pf-circle": ("thesis §8.2.2: path following on a R = 1500 m circle at 4 m/s", _pf_circle),
     "pf-planned": ("thesis §8.2.3: path following on the planner's rijeka path scaled x10", _pf_planned),
+    "vpm-single": ("thesis §8.3.1: VPM avoiding a head-on circular obstacle (R = 150 m) on a straight path", _vpm_single),
     "dp-step-100m-10deg": ("thesis §8.4: DP from rest, 100 m sway step and 10° heading step (reference model, PID)",
                            lambda ideal: dp_step(ideal=ideal, heading_step_deg=10.0)),
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",

@@ -15,7 +15,7 @@ from berthjax.cli import _json_clean
 from berthjax.scenarios import SCENARIOS, run_scenario
 from berthjax.simulate import Ship
 
-COLUMNS = ["status", "cross_track_rms_m", "cross_track_max_m", "cross_track_steady_m", "max_heading_deviation_deg",
+COLUMNS = ["status", "collided", "min_clearance_m", "cross_track_rms_m", "cross_track_max_m", "cross_track_steady_m", "max_heading_deviation_deg",
            "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s", "turning_radius_m"]
 
 
@@ -47,7 +47,7 @@ def main():
             png = os.path.join(args.outdir, f"{name}-{mode}.png")
             if name == "turning-circle":
                 plotting.plot_turning_circle(res, png, L, B)
-            elif name.startswith("pf-"):
+            elif name.startswith(("pf-", "vpm-")):
                 plotting.plot_path_following(res, png, L, B, title=f"{name}, {mode}")
             else:
                 plotting.plot_dp(res, png, L, B, title=f"{name}, {mode}")

@@ -85,3 +85,26 @@ def test_yaw_rate_command_limits():
     r = yaw_rate_command(P, a, 0.0, 4.0, float(P.omega_max), 0.1)
     assert float(r) == pytest.approx(float(P.omega_max))  # saturated at ω_max
     assert float(yaw_rate_command(P, jnp.array([0.0, -0.3]), 0.0, 4.0, 0.0, 0.1)) < 0
+
+
+def test_hull_clearance_uses_the_outline():
+    from berthjax.collision import hull_circle_clearance
+
+    eta = jnp.array([0.0, 0.0, 0.0])  # heading north, hull 294 × 37.9
+    c = jnp.array([[0.0, 100.0], [200.0, 0.0], [0.0, 10.0]])
+    r = jnp.array([50.0, 10.0, 5.0])
+    np.testing.assert_allclose(np.asarray(hull_circle_clearance(eta, 294.0, 37.9, c, r)),
+                               [100.0 - 18.95 - 50.0, 200.0 - 147.0 - 10.0, -(18.95 - 10.0) - 5.0], atol=1e-3)
+    # turned 90°: the beam side now faces north
+    eta = jnp.array([0.0, 0.0, math.pi / 2])
+    assert float(hull_circle_clearance(eta, 294.0, 37.9, c, r)[1]) == pytest.approx(200.0 - 18.95 - 10.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("ideal", [True, False])
+def test_vpm_single_avoids_the_obstacle(ideal):
+    from berthjax.scenarios import run_scenario
+
+    res = run_scenario("vpm-single", ideal)
+    assert res["collided"] is False and res["min_clearance_m"] > 20.0
+    assert res["status"] == "arrived" and res["vpm_active_s"] > 0
+    assert res["cross_track_max_m"] < 1000.0
