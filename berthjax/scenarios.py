@@ -199,7 +199,7 @@ def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: 
     n_valid = path.n_valid
 
     def controller(t, x, c, rep):
-        idx, integ, r_prev, _, _, _ = c
+        idx, integ, r_prev = c[0], c[1], c[2]
         idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, 32)
         r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
         s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[n_valid - 1])  # waypoint one sensor range ahead (§6.6)
@@ -211,13 +211,14 @@ def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: 
         N = yaw_rate_control(ll, x.nu[2], r_d)
         X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
         clear = jnp.min(jnp.where(obs.mask, hull_circle_clearance(x.eta, ship.vessel.L, ship.vessel.B, obs.centres, obs.radii), jnp.inf))
-        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, r_d, e, clear, active)
+        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, r_d, e, clear, active, s_arc)
 
     integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
-    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.asarray(False))
-    _, _, (t, xs, reps, (_, _, _, es, clears, actives)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
+    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.asarray(False),
+          jnp.float32(0.0))
+    _, _, (t, xs, reps, (_, _, _, es, clears, actives, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
                                                                record=True, record_controller=True)
-    return t, xs, reps, es, clears, actives, obs_used
+    return t, xs, reps, es, clears, actives, ss, obs_used
 
 
 def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clustering=True, ship: Ship | None = None,
@@ -241,13 +242,15 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     n = int(round(duration / dt))
     out = jax.device_get(_vpm_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, obs, x0,
                                       jnp.float32(speed), env, n, jnp.float32(dt), ideal, clustering))
-    t, xs, reps, es, clears, actives, obs_used = out
+    t, xs, reps, es, clears, actives, ss, obs_used = out
+    s_end = float(np.asarray(path.s)[int(path.n_valid) - 1])
+    arrived = bool(np.any(np.asarray(ss) >= s_end - 1.0))
     eta = np.asarray(xs.eta, float)
     finite = bool(np.all(np.isfinite(eta)))
     clears = np.asarray(clears, float)
     collided = bool(finite and np.any(clears <= 0.0))
     res = {
-        "status": "diverged" if not finite else ("collided" if collided else "arrived"),
+        "status": "diverged" if not finite else ("collided" if collided else ("arrived" if arrived else "timeout")),
         "collided": collided if finite else None,
         "min_clearance_m": float(np.min(clears)) if finite else None,
         "duration_s": float(duration),
@@ -267,7 +270,38 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
 def _vpm_single(ideal: bool) -> dict:
     from .path import straight_path
 
-    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), [(5000.0, 0.0, 150.0)], (0.0, 0.0, 0.0), 3000.0, ideal)
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), [(5000.0, 0.0, 150.0)], (0.0, 0.0, 0.0), 3600.0, ideal)
+
+
+def _vpm_cluster(ideal: bool, clustering: bool = True) -> dict:
+    from .path import straight_path
+
+    obstacles = [(5000.0, -140.0, 90.0), (5000.0, 90.0, 90.0), (5180.0, -20.0, 90.0)]  # gaps ~50 m < beam + margins
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal, clustering)
+
+
+def _vpm_narrow(ideal: bool) -> dict:
+    from .path import straight_path
+
+    obstacles = [(n, side * 320.0, 100.0) for n in np.arange(4000.0, 7001.0, 500.0) for side in (-1.0, 1.0)]
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal)
+
+
+def _vpm_planned(ideal: bool) -> dict:
+    from .maps import load_map
+    from .planner import plan
+
+    m = load_map("rijeka")
+    res = plan(m)
+    n = int(res.mask.sum())
+    pts = res.path[:n] * 10.0
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    obstacles = []
+    for frac, rad in ((0.3, 120.0), (0.62, 100.0)):
+        k = int(np.searchsorted(s, frac * s[-1]))
+        obstacles.append((float(pts[k, 0]), float(pts[k, 1]), rad))
+    heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
+    return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal)
 
 
 def _turning_circle(ideal: bool) -> dict:
@@ -283,6 +317,10 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
     "pf-circle": ("thesis §8.2.2: path following on a R = 1500 m circle at 4 m/s", _pf_circle),
     "pf-planned": ("thesis §8.2.3: path following on the planner's rijeka path scaled x10", _pf_planned),
     "vpm-single": ("thesis §8.3.1: VPM avoiding a head-on circular obstacle (R = 150 m) on a straight path", _vpm_single),
+    "vpm-cluster": ("thesis §8.3.2: VPM and a cluster of three obstacles too close to pass between (merged by clustering)",
+                    _vpm_cluster),
+    "vpm-narrow": ("thesis §8.3.3: VPM through a 440 m passage between two rows of obstacles", _vpm_narrow),
+    "vpm-planned": ("thesis §8.3.4: VPM and unforeseen obstacles on the planner's rijeka path scaled x10", _vpm_planned),
     "dp-step-100m-10deg": ("thesis §8.4: DP from rest, 100 m sway step and 10° heading step (reference model, PID)",
                            lambda ideal: dp_step(ideal=ideal, heading_step_deg=10.0)),
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",

@@ -108,3 +108,19 @@ def test_vpm_single_avoids_the_obstacle(ideal):
     assert res["collided"] is False and res["min_clearance_m"] > 20.0
     assert res["status"] == "arrived" and res["vpm_active_s"] > 0
     assert res["cross_track_max_m"] < 1000.0
+
+
+@pytest.mark.parametrize("name", ["vpm-cluster", "vpm-narrow", "vpm-planned"])
+def test_vpm_scenarios_with_ta_end_without_collision(name):
+    from berthjax.scenarios import run_scenario
+
+    res = run_scenario(name, ideal=False)
+    assert res["status"] == "arrived" and res["collided"] is False and res["min_clearance_m"] > 20.0
+
+
+def test_cluster_without_clustering_collides_like_the_thesis():
+    """Fig. 8.13: the rotor fields of close obstacles steer the ship between them."""
+    from berthjax.scenarios import _vpm_cluster
+
+    assert _vpm_cluster(ideal=True, clustering=False)["collided"] is True
+    assert _vpm_cluster(ideal=True, clustering=True)["collided"] is False
