@@ -19,7 +19,7 @@ import numpy as np
 
 from .astar import path_cost, search
 from .costmap import build_costmap, distance_to_obstacles
-from .maps import HarbourMap, MapError, Pose
+from .maps import HarbourMap, Pose
 from .pathproc import curvature, resample, smooth_path
 
 __all__ = ["PlannerOptions", "PlanResult", "PlanError", "plan", "approach_point"]
@@ -200,6 +200,3 @@ def plan(m: HarbourMap, start: Pose | None = None, goal: tuple[float, float] | N
                       nodes_expanded=res.expanded, runtime_s=res.runtime_s, costmap_s=cm.seconds,
                       min_clearance_m=clearance, min_turn_radius_m=(1.0 / kmax) if kmax > 0 else math.inf,
                       smooth_ok=ok, start=start, goal=(float(goal[0]), float(goal[1])), options=opts)
-
-
-__all__ += ["MapError"]
