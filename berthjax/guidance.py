@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from ._xp import safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
-__all__ = ["LOSParams", "los_yaw_rate"]
+__all__ = ["LOSParams", "los_yaw_rate", "los_yaw_rate_model"]
 
 
 @pytree_dataclass
@@ -61,4 +61,41 @@ def los_yaw_rate(p: LOSParams, e, chi_p, kappa, psi, nu, v_c=0.0):
     side = -(Yv / p.M22) * (jnp.tan(beta) - v_c / (U * jnp.cos(beta))) * fade
     gain = 1.0 / (1.0 - p.M11 / p.M22)
     r_d = gain * (chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde + side)
+    return r_d, chi_d, chi_tilde
+
+
+def los_yaw_rate_model(p: LOSParams, vessel_params, e, chi_p, kappa, psi, nu, c_north=0.0, c_east=0.0):
+    """Eq. 5.2 with the sideslip dynamics taken from the hull model itself instead of
+    its linear approximation.
+
+    Eq. 5.2 solves χ̇ = r + β̇ = χ̇_des for r with the linear sway model
+    M22 v̇ = Y_v v − M11 U r, which gives the (1 − M11/M22)⁻¹ factor and the
+    Y_v tan β term.  Here v̇(ν) and a = ∂v̇/∂r come from the full model
+    (:func:`berthjax.vessel.hull_derivative`, with no thruster force) by
+    forward-mode differentiation, and r_d = (χ̇_des − (v̇ − a r)/U) / (1 + a/U);
+    for the linear model this is eq. 5.2 exactly.
+    """
+    import jax
+
+    from .vessel import hull_derivative
+
+    u, v = nu[0], nu[1]
+    U = safe_norm2(u, v)
+    beta = safe_atan2(v, u)
+    chi_sf = wrap_angle(psi + beta - chi_p)
+    chi_d = jnp.arctan(-e / p.delta)
+    chi_tilde = wrap_angle(chi_sf - chi_d)
+    e_dot = U * jnp.sin(chi_sf)
+    chi_d_dot = -p.delta * e_dot / (p.delta**2 + e * e)
+    U_d = U * jnp.cos(chi_sf)
+    chi_dot_des = chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde
+    eta = jnp.stack([jnp.zeros_like(psi), jnp.zeros_like(psi), psi])
+
+    def v_dot(r):
+        return hull_derivative(vessel_params, eta, jnp.stack([u, v, r]), jnp.zeros(3), c_north, c_east)[1][1]
+
+    vd, a = jax.jvp(v_dot, (nu[2],), (jnp.ones_like(nu[2]),))
+    fade = jnp.clip(u / p.u_low, 0.0, 1.0)
+    Us = jnp.maximum(U, 0.1)
+    r_d = (chi_dot_des - fade * (vd - a * nu[2]) / Us) / (1.0 + fade * a / Us)
     return r_d, chi_d, chi_tilde

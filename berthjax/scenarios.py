@@ -94,16 +94,20 @@ def dp_step(ship: Ship | None = None, ideal: bool = False, sway: float = 100.0, 
     return res
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "window"))
-def _pf_rollout(ship: Ship, path, los, ll, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool, window: int = 32):
-    from .guidance import los_yaw_rate
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "window", "law"))
+def _pf_rollout(ship: Ship, path, los, ll, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool, window: int = 32,
+                law: str = "thesis"):
+    from .guidance import los_yaw_rate, los_yaw_rate_model
     from .low_level import surge_speed_pi, yaw_rate_control
     from .path import project
 
     def controller(t, x, c, rep):
         idx, integ, _, _ = c
         idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, window)
-        r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+        if law == "model":
+            r_d, _, _ = los_yaw_rate_model(los, ship.vessel, e, chi_p, kappa, x.eta[2], x.nu)
+        else:
+            r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
         N = yaw_rate_control(ll, x.nu[2], r_d)
         X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
         return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, e, s_arc)
@@ -119,8 +123,14 @@ def _pf_rollout(ship: Ship, path, los, ll, x0: PlantState, u_d, env: Environment
 
 def path_following(points_ne, start: tuple[float, float, float], duration: float, ideal: bool = False, ship: Ship | None = None,
                    speed: float = 4.0, dt: float = 0.1, los=None, gains=None, env: Environment | None = None,
-                   steady_from: float | None = None, sigma_m: float = 50.0) -> dict:
-    """Follow a path with the LOS kinematic controller + yaw-rate and surge controllers (thesis §8.2)."""
+                   steady_from: float | None = None, sigma_m: float = 50.0, law: str = "thesis") -> dict:
+    """Follow a path with the LOS kinematic controller + yaw-rate and surge controllers (thesis §8.2).
+
+    ``law``: "thesis" (eq. 5.2 with its linear sideslip model) or "model" (the sideslip
+    dynamics from the hull model, :func:`berthjax.guidance.los_yaw_rate_model`).
+    """
+    if law not in ("thesis", "model"):
+        raise ValueError(f"unknown path-following law '{law}' (thesis, model)")
     from .guidance import LOSParams
     from .low_level import LowLevelGains
     from .path import make_path
@@ -132,7 +142,8 @@ def path_following(points_ne, start: tuple[float, float, float], duration: float
     env = Environment.calm() if env is None else env
     x0 = PlantState.initial(north=start[0], east=start[1], heading=start[2], speed=speed)
     n = int(round(duration / dt))
-    t, xs, reps, es, ss = jax.device_get(_pf_rollout(ship, path, los, ll, x0, jnp.float32(speed), env, n, jnp.float32(dt), ideal))
+    t, xs, reps, es, ss = jax.device_get(_pf_rollout(ship, path, los, ll, x0, jnp.float32(speed), env, n, jnp.float32(dt), ideal,
+                                                     law=law))
     eta = np.asarray(xs.eta, float)
     finite = bool(np.all(np.isfinite(eta)))
     s_end = float(np.asarray(path.s)[int(path.n_valid) - 1])

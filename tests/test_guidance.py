@@ -75,3 +75,15 @@ def test_path_following_scenarios_converge(name):
     assert res["status"] == "arrived"
     e = res["trajectory"]["e"]
     assert abs(e[-1]) < 100.0 and np.all(np.isfinite(e))
+
+
+def test_model_based_los_reduces_the_circle_offset():
+    """The thesis law's linear sideslip model leaves ~58 m on the 1500 m circle; the
+    model-based sideslip compensation removes most of it (ideal actuators)."""
+    from berthjax.scenarios import path_following
+
+    pts = circle_path((0.0, 1500.0), 1500.0, start_angle_deg=270.0, turns=1.25, clockwise=True)
+    thesis = path_following(pts, (0.0, 0.0, 0.0), 3000.0, True, steady_from=1500.0)
+    model = path_following(pts, (0.0, 0.0, 0.0), 3000.0, True, steady_from=1500.0, law="model")
+    assert model["cross_track_steady_m"] < 0.5 * thesis["cross_track_steady_m"]
+    assert thesis["cross_track_steady_m"] > 30.0
