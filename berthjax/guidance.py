@@ -45,8 +45,8 @@ class LOSParams:
         return cls(jnp.asarray(600.0), jnp.asarray(0.01), jnp.asarray(1.0), v.m + v.A11, v.m + v.A22, v.Yv, jnp.asarray(1.0))
 
 
-def los_yaw_rate(p: LOSParams, e, chi_p, kappa, psi, nu, v_c=0.0):
-    """Desired yaw rate r_d (rad/s) from eq. 5.2, and (χ_d, χ̃) for logging."""
+def _sf_errors(p: LOSParams, e, chi_p, kappa, psi, nu):
+    """U, β, χ_d (5.1), χ̃, the desired course rate χ̇_d + k_κ κ U_d − K1 χ̃, and the low-speed fade."""
     u, v = nu[0], nu[1]
     U = safe_norm2(u, v)
     beta = safe_atan2(v, u)
@@ -57,10 +57,16 @@ def los_yaw_rate(p: LOSParams, e, chi_p, kappa, psi, nu, v_c=0.0):
     chi_d_dot = -p.delta * e_dot / (p.delta**2 + e * e)
     U_d = U * jnp.cos(chi_sf)
     fade = jnp.clip(u / p.u_low, 0.0, 1.0)
+    return U, beta, chi_d, chi_tilde, chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde, fade
+
+
+def los_yaw_rate(p: LOSParams, e, chi_p, kappa, psi, nu, v_c=0.0):
+    """Desired yaw rate r_d (rad/s) from eq. 5.2, and (χ_d, χ̃) for logging."""
+    U, beta, chi_d, chi_tilde, chi_dot_des, fade = _sf_errors(p, e, chi_p, kappa, psi, nu)
     Yv = p.Yv_U * U
     side = -(Yv / p.M22) * (jnp.tan(beta) - v_c / (U * jnp.cos(beta))) * fade
     gain = 1.0 / (1.0 - p.M11 / p.M22)
-    r_d = gain * (chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde + side)
+    r_d = gain * (chi_dot_des + side)
     return r_d, chi_d, chi_tilde
 
 
@@ -79,23 +85,14 @@ def los_yaw_rate_model(p: LOSParams, vessel_params, e, chi_p, kappa, psi, nu, c_
 
     from .vessel import hull_derivative
 
+    U, _, chi_d, chi_tilde, chi_dot_des, fade = _sf_errors(p, e, chi_p, kappa, psi, nu)
     u, v = nu[0], nu[1]
-    U = safe_norm2(u, v)
-    beta = safe_atan2(v, u)
-    chi_sf = wrap_angle(psi + beta - chi_p)
-    chi_d = jnp.arctan(-e / p.delta)
-    chi_tilde = wrap_angle(chi_sf - chi_d)
-    e_dot = U * jnp.sin(chi_sf)
-    chi_d_dot = -p.delta * e_dot / (p.delta**2 + e * e)
-    U_d = U * jnp.cos(chi_sf)
-    chi_dot_des = chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde
     eta = jnp.stack([jnp.zeros_like(psi), jnp.zeros_like(psi), psi])
 
     def v_dot(r):
         return hull_derivative(vessel_params, eta, jnp.stack([u, v, r]), jnp.zeros(3), c_north, c_east)[1][1]
 
     vd, a = jax.jvp(v_dot, (nu[2],), (jnp.ones_like(nu[2]),))
-    fade = jnp.clip(u / p.u_low, 0.0, 1.0)
     Us = jnp.maximum(U, 0.1)
     r_d = (chi_dot_des - fade * (vd - a * nu[2]) / Us) / (1.0 + fade * a / Us)
     return r_d, chi_d, chi_tilde
