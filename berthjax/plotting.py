@@ -160,6 +160,8 @@ def plot_path_following(result: dict, path: str, L: float, B: float, title: str 
     th = np.linspace(0, 2 * np.pi, 100)
     for k, (n0, e0, r0) in enumerate(tr.get("obstacles", [])):
         ax.fill(e0 + r0 * np.sin(th), n0 + r0 * np.cos(th), color="0.3", label="obstacles" if k == 0 else None)
+    for k, poly in enumerate(tr.get("polygons", [])):
+        ax.fill(poly[:, 1], poly[:, 0], color="0.3", label="obstacles" if k == 0 and not len(tr.get("obstacles", [])) else None)
     for k, (n0, e0, r0) in enumerate(tr.get("merged", [])):
         ax.plot(e0 + r0 * np.sin(th), n0 + r0 * np.cos(th), ":", color="C1", lw=0.8, label="after clustering" if k == 0 else None)
     every = max(1, len(t) // 20)

@@ -197,9 +197,9 @@ def _pf_planned(ideal: bool) -> dict:
 
 
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "clustering"))
-def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool,
+def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, polys, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool,
                  clustering: bool):
-    from .collision import hull_circle_clearance
+    from .collision import hull_circle_clearance, hull_polygon_clearance
     from .guidance import los_yaw_rate
     from .low_level import surge_speed_pi, yaw_rate_control
     from .path import project
@@ -215,13 +215,15 @@ def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: 
         r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
         s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[n_valid - 1])  # waypoint one sensor range ahead (§6.6)
         w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
-        a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], obs_used, w)
+        a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], obs_used, w, polygons=polys)
         active = jnp.any(vis)
         r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, r_prev, x.nu[2]), dt)
         r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way
         N = yaw_rate_control(ll, x.nu[2], r_d)
         X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
         clear = jnp.min(jnp.where(obs.mask, hull_circle_clearance(x.eta, ship.vessel.L, ship.vessel.B, obs.centres, obs.radii), jnp.inf))
+        clear_p = jnp.min(jnp.where(polys.mask, hull_polygon_clearance(x.eta, ship.vessel.L, ship.vessel.B, polys), jnp.inf))
+        clear = jnp.minimum(clear, clear_p)
         return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, r_d, e, clear, active, s_arc)
 
     integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
@@ -233,11 +235,16 @@ def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, x0: PlantState, u_d, env: 
 
 
 def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clustering=True, ship: Ship | None = None,
-                        speed: float = 4.0, dt: float = 0.1, vpm=None, env: Environment | None = None) -> dict:
+                        speed: float = 4.0, dt: float = 0.1, vpm=None, env: Environment | None = None,
+                        polygons=None) -> dict:
     """Path following with the VPM taking over while obstacles are in the local space (thesis §8.3).
 
-    ``obstacles``: list of (north, east, radius) circles, unknown to the planner.
+    ``obstacles``: list of (north, east, radius) circles and ``polygons``: list of vertex lists
+    [[north, east], ...], all unknown to the planner.
     """
+    from .vpm import Polygons
+
+    polys = Polygons.from_lists(list(polygons or []))
     from .guidance import LOSParams
     from .low_level import LowLevelGains
     from .path import make_path
@@ -251,7 +258,7 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     env = Environment.calm() if env is None else env
     x0 = PlantState.initial(north=start[0], east=start[1], heading=start[2], speed=speed)
     n = int(round(duration / dt))
-    out = jax.device_get(_vpm_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, obs, x0,
+    out = jax.device_get(_vpm_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, obs, polys, x0,
                                       jnp.float32(speed), env, n, jnp.float32(dt), ideal, clustering))
     t, xs, reps, es, clears, actives, ss, obs_used = out
     s_end = float(np.asarray(path.s)[int(path.n_valid) - 1])
@@ -274,7 +281,8 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     res["trajectory"] = {"t": t, "eta": eta, "nu": np.asarray(xs.nu), "e": np.asarray(es), "tau_cmd": np.asarray(reps.tau_cmd),
                          "tau": np.asarray(reps.tau), "alpha": np.asarray(xs.thr.alpha), "thrust": np.asarray(xs.thr.thrust),
                          "path": np.asarray(path.points)[: int(path.n_valid)], "obstacles": np.asarray(obstacles, float),
-                         "merged": np.column_stack([np.asarray(obs_used.centres), np.asarray(obs_used.radii)])[np.asarray(obs_used.mask)]}
+                         "merged": np.column_stack([np.asarray(obs_used.centres), np.asarray(obs_used.radii)])[np.asarray(obs_used.mask)],
+                         "polygons": [np.asarray(p, float) for p in (polygons or [])]}
     return res
 
 
@@ -311,8 +319,15 @@ def _vpm_planned(ideal: bool) -> dict:
     for frac, rad in ((0.3, 120.0), (0.62, 100.0)):
         k = int(np.searchsorted(s, frac * s[-1]))
         obstacles.append((float(pts[k, 0]), float(pts[k, 1]), rad))
+    # and a rectangle (the thesis's "big rectangle") across the path further on
+    k = int(np.searchsorted(s, 0.45 * s[-1]))
+    d = pts[min(k + 5, n - 1)] - pts[k]
+    t = d / np.hypot(*d)
+    nrm = np.array([-t[1], t[0]])
+    c0 = pts[k]
+    rect = [list(c0 + 120 * t + 150 * nrm), list(c0 + 120 * t - 150 * nrm), list(c0 - 120 * t - 150 * nrm), list(c0 - 120 * t + 150 * nrm)]
     heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
-    return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal)
+    return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal, polygons=[rect])
 
 
 def _turning_circle(ideal: bool) -> dict:

@@ -26,7 +26,11 @@ obstacle *boundary*.  Positions are 2-D NED vectors x = [north, east].
   frame f_b = Rᵀ(ψ) a, r_c = atan2(T f_v, u + T f_u)/T, limited to |r_c| ≤ ω_max
   and |ṙ_c| ≤ α_max (rate limit against the previous command).
 
-Polygon obstacles are not implemented yet.
+Polygons (padded vertex arrays (P, V, 2) with a vertex mask) use the exact
+distance to their boundary (negative inside, by the crossing-number test),
+the outward normal from the nearest boundary point, their vertex centroid as
+the centre for the rotor discriminator and shadowing, and the largest angle
+their vertices subtend as angular half-width.  Clustering merges circles only.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ import jax.numpy as jnp
 from ._xp import safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
-__all__ = ["VPMParams", "Circles", "circle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
+__all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geometry", "obstacle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
            "local_space", "cluster", "vpm_accel", "yaw_rate_command"]
 
 
@@ -81,6 +85,84 @@ def circle_geometry(x, obs: Circles):
     return rho - obs.radii, n, rho
 
 
+@pytree_dataclass
+class Polygons:
+    """Padded polygons: vertices (P, V, 2) [north, east] m, vmask (P, V) bool (valid vertices first,
+    at least 3), mask (P,) bool."""
+
+    vertices: jnp.ndarray
+    vmask: jnp.ndarray
+    mask: jnp.ndarray
+
+    @classmethod
+    def from_lists(cls, polys, n_max: int | None = None, v_max: int | None = None) -> "Polygons":
+        """From a list of vertex lists [[north, east], ...] (m)."""
+        import numpy as np
+
+        P = max(1, len(polys) if n_max is None else n_max)
+        V = max([3] + [len(p) for p in polys]) if v_max is None else v_max
+        verts = np.zeros((P, V, 2), np.float32)
+        vm = np.zeros((P, V), bool)
+        for i, poly in enumerate(polys):
+            a = np.asarray(poly, np.float32)
+            if a.ndim != 2 or a.shape[1] != 2 or len(a) < 3:
+                raise ValueError(f"polygon {i} needs at least 3 [north, east] points")
+            verts[i, : len(a)] = a
+            verts[i, len(a):] = a[-1]
+            vm[i, : len(a)] = True
+        mask = np.arange(P) < len(polys)
+        return cls(jnp.asarray(verts), jnp.asarray(vm), jnp.asarray(mask))
+
+
+def polygon_geometry(x, polys: Polygons):
+    """Signed boundary distance d (P,) (negative inside), outward normal n̂ (P, 2), centroid (P, 2),
+    centroid distance ρ (P,), angular half-width (P,) rad."""
+    V = polys.vertices.shape[1]
+    idx = jnp.arange(V)
+    nxt = (idx + 1) % V
+    nxt = jnp.where(polys.vmask[:, nxt], nxt[None, :], 0)  # wrap to the first vertex after the last valid one
+    a = polys.vertices
+    b = jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
+    ab = b - a
+    L2 = jnp.maximum(jnp.sum(ab * ab, axis=-1), 1e-9)
+    t = jnp.clip(jnp.sum((x - a) * ab, axis=-1) / L2, 0.0, 1.0)
+    q = a + t[..., None] * ab
+    dq = x - q
+    dist = jnp.where(polys.vmask, safe_norm2(dq[..., 0], dq[..., 1]), jnp.inf)
+    k = jnp.argmin(dist, axis=1)
+    dmin = jnp.take_along_axis(dist, k[:, None], axis=1)[:, 0]
+    qk = jnp.take_along_axis(q, k[:, None, None], axis=1)[:, 0]
+    # crossing number (ray towards +east)
+    ya, yb = a[..., 0], b[..., 0]
+    cond = (ya > x[0]) != (yb > x[0])
+    den = jnp.where(jnp.abs(yb - ya) > 1e-12, yb - ya, 1e-12)
+    xint = a[..., 1] + (x[0] - ya) * (b[..., 1] - a[..., 1]) / den
+    crossings = jnp.sum(polys.vmask & cond & (x[1] < xint), axis=1)
+    inside = (crossings % 2) == 1
+    d = jnp.where(inside, -dmin, dmin)
+    rel = x - qk
+    n = rel / safe_norm2(rel[:, 0], rel[:, 1])[:, None] * jnp.where(inside, -1.0, 1.0)[:, None]
+    cnt = jnp.maximum(jnp.sum(polys.vmask, axis=1), 1)
+    centre = jnp.sum(jnp.where(polys.vmask[..., None], a, 0.0), axis=1) / cnt[:, None]
+    rc = centre - x
+    rho = safe_norm2(rc[:, 0], rc[:, 1])
+    bc = safe_atan2(rc[:, 1], rc[:, 0])
+    rv = a - x
+    bv = safe_atan2(rv[..., 1], rv[..., 0])
+    half = jnp.max(jnp.where(polys.vmask, jnp.abs(wrap_angle(bv - bc[:, None])), 0.0), axis=1)
+    half = jnp.where(inside, jnp.pi, half)
+    return d, n, centre, rho, half
+
+
+def obstacle_geometry(x, obs):
+    """(d, n̂, centre, ρ, angular half-width) for :class:`Circles` or :class:`Polygons`."""
+    if isinstance(obs, Polygons):
+        return polygon_geometry(x, obs)
+    d, n, rho = circle_geometry(x, obs)
+    half = jnp.arcsin(jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0))
+    return d, n, obs.centres, rho, half
+
+
 def _exp_gain(A, d):
     d = jnp.maximum(d, A / 60.0)
     return A / (d * d) * jnp.exp(A / d)
@@ -111,11 +193,11 @@ def rotor_accel(A_r, d, n, centres, w):
     return -_exp_gain(A_r, d)[:, None] * a_hat
 
 
-def local_space(p: VPMParams, x, psi, obs: Circles):
-    """Mask (K,) of obstacles in range, in the field of view and not completely shadowed."""
-    d, n, rho = circle_geometry(x, obs)
-    bearing = safe_atan2(obs.centres[:, 1] - x[1], obs.centres[:, 0] - x[0])
-    half = jnp.arcsin(jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0))
+def local_space(p: VPMParams, x, psi, obs):
+    """Mask (K,) of obstacles in range, in the field of view and not completely shadowed
+    (shadowing among obstacles of the same kind)."""
+    d, n, centres, rho, half = obstacle_geometry(x, obs)
+    bearing = safe_atan2(centres[:, 1] - x[1], centres[:, 0] - x[0])
     inside = d <= 0.0
     in_range = obs.mask & (d <= p.sensor_range)
     in_fov = (jnp.abs(wrap_angle(bearing - psi)) <= p.fov + half) | inside
@@ -153,13 +235,17 @@ def cluster(p: VPMParams, obs: Circles) -> Circles:
     return Circles(jnp.where(is_rep[:, None], centre, obs.centres), jnp.where(is_rep, radius, obs.radii), is_rep)
 
 
-def vpm_accel(p: VPMParams, x, psi, obs: Circles, w):
-    """Total decentralised control (2,) m/s² and the local-space mask (K,)."""
-    vis = local_space(p, x, psi, obs)
-    d, n, _ = circle_geometry(x, obs)
-    a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, obs.centres, w)
-    a = jnp.sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0) + waypoint_accel(p.A_w0, p.d_w0, x, w)
-    return a, vis
+def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None):
+    """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons)."""
+    a = waypoint_accel(p.A_w0, p.d_w0, x, w)
+    masks = []
+    for o in (obs,) if polygons is None else (obs, polygons):
+        vis = local_space(p, x, psi, o)
+        d, n, centres, _, _ = obstacle_geometry(x, o)
+        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w)
+        a = a + jnp.sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
+        masks.append(vis)
+    return a, jnp.concatenate(masks)
 
 
 def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, T):

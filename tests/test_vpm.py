@@ -124,3 +124,40 @@ def test_cluster_without_clustering_collides_like_the_thesis():
 
     assert _vpm_cluster(ideal=True, clustering=False)["collided"] is True
     assert _vpm_cluster(ideal=True, clustering=True)["collided"] is False
+
+
+def test_polygon_geometry():
+    from berthjax.vpm import Polygons, polygon_geometry
+
+    sq = Polygons.from_lists([[[0.0, 0.0], [0.0, 100.0], [100.0, 100.0], [100.0, 0.0]],
+                              [[500.0, 0.0], [600.0, 0.0], [550.0, 80.0]]], n_max=3, v_max=5)
+    d, n, c, rho, half = polygon_geometry(jnp.array([50.0, 130.0]), sq)
+    assert float(d[0]) == pytest.approx(30.0, abs=1e-4)
+    np.testing.assert_allclose(np.asarray(n[0]), [0.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(c[0]), [50.0, 50.0], atol=1e-4)
+    d, n, *_ = polygon_geometry(jnp.array([50.0, 90.0]), sq)  # inside, 10 m from the east side
+    assert float(d[0]) == pytest.approx(-10.0, abs=1e-4)
+    np.testing.assert_allclose(np.asarray(n[0]), [0.0, 1.0], atol=1e-6)  # inside: pushes out through the nearest side
+    assert not bool(sq.mask[2])
+
+
+def test_vpm_with_a_polygon_repels_and_sees_it():
+    from berthjax.vpm import Polygons
+
+    poly = Polygons.from_lists([[[900.0, -100.0], [900.0, 100.0], [1100.0, 100.0], [1100.0, -100.0]]])
+    none = circles((1e6, 1e6, 1.0))
+    a, vis = vpm_accel(P, jnp.array([500.0, 20.0]), 0.0, none, jnp.array([3000.0, 0.0]), polygons=poly)
+    assert np.asarray(vis).tolist() == [False, True]
+    a0, _ = vpm_accel(P, jnp.array([500.0, 20.0]), 0.0, none, jnp.array([3000.0, 0.0]))
+    assert float(a[0]) < float(a0[0])  # pushed back from the polygon
+
+
+def test_hull_polygon_clearance():
+    from berthjax.collision import hull_polygon_clearance
+    from berthjax.vpm import Polygons
+
+    sq = Polygons.from_lists([[[200.0, -50.0], [200.0, 50.0], [300.0, 50.0], [300.0, -50.0]]])
+    eta = jnp.array([0.0, 0.0, 0.0])  # bow at north = 147 m
+    assert float(hull_polygon_clearance(eta, 294.0, 37.9, sq)[0]) == pytest.approx(53.0, abs=1e-3)
+    eta = jnp.array([100.0, 0.0, 0.0])  # bow 47 m into the square
+    assert float(hull_polygon_clearance(eta, 294.0, 37.9, sq)[0]) < -40.0
