@@ -71,10 +71,14 @@ def _capacities(thr: ThrusterParams, u):
     return thr.az_max, tunnel_effectiveness(thr, u) * thr.tun_max
 
 
-def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState) -> Allocation:
-    """Allocate τ_cmd (N, N, N·m) at surge speed u (m/s) given the actuators' state."""
+def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState, P=None) -> Allocation:
+    """Allocate τ_cmd (N, N, N·m) at surge speed u (m/s) given the actuators' state.
+
+    ``P`` is :func:`pseudo_inverse` (thr), computed here if not given; rollouts pass
+    it in so it is computed once, outside the scanned step.
+    """
     xp = xp_of(tau_cmd, u, state.alpha, thr.az_x)
-    P = pseudo_inverse(thr)
+    P = pseudo_inverse(thr) if P is None else P
     f = P @ tau_cmd
     fx = xp.stack([f[0], f[2]])
     fy = xp.stack([f[1], f[3]])
@@ -103,7 +107,7 @@ def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState) -> Allocatio
     )
 
 
-def max_yaw_moment(thr: ThrusterParams, X, u):
+def max_yaw_moment(thr: ThrusterParams, X, u, P=None):
     """Largest yaw moment N ≥ 0 (N·m) that :func:`allocate` delivers unscaled
     together with surge force X (N) and Y = 0, at surge speed u (m/s).
 
@@ -113,7 +117,7 @@ def max_yaw_moment(thr: ThrusterParams, X, u):
     "TA asked for an unbounded yaw moment" made explicit.
     """
     xp = xp_of(X, u, thr.az_x)
-    P = pseudo_inverse(thr)
+    P = pseudo_inverse(thr) if P is None else P
     a = P[:, 0] * X
     b = P[:, 2]
     cap_az, cap_t = _capacities(thr, u)

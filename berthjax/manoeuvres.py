@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .allocation import max_yaw_moment
+from .allocation import max_yaw_moment, pseudo_inverse
 from .environment import Environment
 from .simulate import PlantState, Ship, rollout
 
@@ -44,11 +44,12 @@ def fit_circle(north: np.ndarray, east: np.ndarray) -> tuple[float, float, float
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "turn_starboard"))
 def _turn(ship: Ship, env: Environment, speed, n_steps: int, dt, ideal: bool, turn_starboard: bool):
     sign = 1.0 if turn_starboard else -1.0
+    P = pseudo_inverse(ship.thrusters)  # once, outside the scan
 
     def controller(t, x, integ, rep):
         e = speed - x.nu[0]
         X = KP_SURGE * (e + KI_SURGE * integ)
-        N = sign * max_yaw_moment(ship.thrusters, X, x.nu[0])
+        N = sign * max_yaw_moment(ship.thrusters, X, x.nu[0], P)
         return jnp.stack([X, jnp.zeros_like(X), N]), integ + e * dt
 
     x0 = PlantState.initial(speed=speed)

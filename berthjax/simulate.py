@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 
 from ._xp import xp_of
-from .allocation import Allocation, allocate
+from .allocation import Allocation, allocate, pseudo_inverse
 from .environment import Environment
 from .pytree import pytree_dataclass
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
@@ -108,8 +108,11 @@ def _rk4(vp: VesselParams, eta, nu, tau_ext, c_n, c_e, dt):
     return eta, nu
 
 
-def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal: bool = False):
-    """Advance the plant one step under commanded τ_cmd; returns (state, StepReport)."""
+def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal: bool = False, P=None):
+    """Advance the plant one step under commanded τ_cmd; returns (state, StepReport).
+
+    ``P``: the allocation's pseudo-inverse, precomputed by rollouts (else computed here).
+    """
     xp = xp_of(state.eta, tau_cmd)
     u = state.nu[0]
     if ideal:
@@ -117,7 +120,7 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
         report = StepReport(tau_cmd, tau_cmd, tau_cmd, xp.ones_like(u))
         thr = state.thr
     else:
-        al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr)
+        al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr, P)
         tau = thrust_force(ship.thrusters, state.thr, u)
         thr = actuate(ship.thrusters, state.thr, al.alpha_c, al.thrust_c, dt)
         report = StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
@@ -174,12 +177,13 @@ def rollout(
     dtype = state0.eta.dtype
 
     carry0, treedef = _split((state0, ctrl_state0, StepReport.idle(dtype)))
+    P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
 
     def body(parts, k):
         x, c, rep = _join(parts, treedef)
         t = k.astype(dtype) * dt
         tau_cmd, c = controller(t, x, c, rep)
-        x, rep = step(ship, x, tau_cmd, env, dt, ideal)
+        x, rep = step(ship, x, tau_cmd, env, dt, ideal, P)
         out = None
         if record:
             out = (t + dt, x, rep, c) if record_controller else (t + dt, x, rep)
@@ -197,10 +201,11 @@ def rollout_open_loop(ship: Ship, state0: PlantState, taus, env: Environment | N
     dtype = state0.eta.dtype
 
     carry0, treedef = _split((state0, jnp.zeros((), dtype)))
+    P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
 
     def body(parts, tau_cmd):
         x, t = _join(parts, treedef)
-        x, rep = step(ship, x, tau_cmd, env, dt, ideal)
+        x, rep = step(ship, x, tau_cmd, env, dt, ideal, P)
         t = t + dt
         return _split((x, t))[0], ((t, x, rep) if record else None)
 
