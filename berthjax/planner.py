@@ -79,6 +79,11 @@ class PlannerOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise PlanError(f"{where}: {name} must be a finite number >= 0, got {v!r}")
+        if not isinstance(self.heading_aware, bool):
+            raise PlanError(f"{where}: heading_aware must be true or false, got {self.heading_aware!r}")
+        if self.spacing is not None and (isinstance(self.spacing, bool) or not isinstance(self.spacing, (int, float))
+                                         or not math.isfinite(self.spacing) or self.spacing <= 0):
+            raise PlanError(f"{where}: spacing must be a finite number > 0, got {self.spacing!r}")
         if self.min_turn_radius is not None and not (isinstance(self.min_turn_radius, (int, float)) and self.min_turn_radius > 0):
             raise PlanError(f"{where}: min_turn_radius must be > 0, got {self.min_turn_radius!r}")
 

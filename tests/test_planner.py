@@ -172,6 +172,14 @@ def test_bad_map_files(tmp_path, body, needle):
         load_map(_write_map(tmp_path, body))
 
 
+def test_bad_planner_table(tmp_path):
+    for line, needle in (('heading_aware = "yes"', "heading_aware"), ('connect = "eight"', "connecting distance"),
+                         ("safety_margin = -3.0", "safety_margin")):
+        m = load_map(_write_map(tmp_path, BASE + "[planner]\n" + line + "\n"))
+        with pytest.raises(PlanError, match=needle):
+            PlannerOptions.for_map(m)
+
+
 def test_corrupt_image_and_no_water(tmp_path):
     p = _write_map(tmp_path, BASE)
     (tmp_path / "m.png").write_bytes(b"not a png")
