@@ -46,6 +46,24 @@ class DPGains:
         return cls(jnp.array([2e6, 2e6, 2e9]), jnp.array([3e7, 3e7, 3e7]), jnp.array([3e5, 3e5, 5e4]), jnp.asarray(0.0))
 
 
+    @classmethod
+    def pole_placement(cls, vessel, omega=0.05, zeta: float = 1.0, ki_factor: float = 0.1, accel_ff: float = 0.0) -> "DPGains":
+        """Per-DOF pole placement on the mass-dominated low-speed model M_ii ẍ = τ (Fossen 2011 §12.2.6):
+        Kp = M_ii ω², Kd = 2ζ M_ii ω, Ki = ki_factor · ω · Kp, with M_ii the diagonal of M = M_RB + M_A.
+
+        ``omega`` (rad/s, scalar or per DOF) is the closed-loop natural frequency; 0.05 rad/s is
+        three times the reference model's 1/60 rad/s, so the ship follows the reference closely,
+        and keeps the demanded forces within the thrusters' capacity for the thesis's 100 m step.
+        """
+        from .vessel import mass_matrix
+
+        M = mass_matrix(vessel)
+        Md = jnp.stack([M[0, 0], M[1, 1], M[2, 2]])
+        w = jnp.broadcast_to(jnp.asarray(omega, Md.dtype), (3,))
+        Kp = Md * w**2
+        return cls(Kp, 2.0 * zeta * Md * w, ki_factor * w * Kp, jnp.asarray(accel_ff, Md.dtype))
+
+
 def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_diag=None, tau_wind_hat=None):
     """One step of the DP law.  Returns (τ = [X, Y, N], z⁺).
 

@@ -191,3 +191,206 @@ def plot_path_following(result: dict, path: str, L: float, B: float, title: str 
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+_PHASE_COLOURS = ("C0", "C2", "C3", "k")
+
+
+def _mission_arrays(prep, result):
+    tr = result["trajectory"]
+    return tr, np.asarray(tr.t), np.asarray(tr.x.eta, float), np.asarray(tr.phase)
+
+
+def _draw_obstacles(ax, spec, label=True):
+    th = np.linspace(0, 2 * np.pi, 100)
+    first = label
+    for n0, e0, r0 in spec.circles:
+        ax.fill(e0 + r0 * np.sin(th), n0 + r0 * np.cos(th), color="C1", alpha=0.9, label="unforeseen obstacles" if first else None)
+        first = False
+    for poly in spec.polygons:
+        p = np.asarray(poly, float)
+        ax.fill(p[:, 1], p[:, 0], color="C1", alpha=0.9, label="unforeseen obstacles" if first else None)
+        first = False
+
+
+def quay_distances(prep, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances (m) of the bow and stern corners on the quay side to the quay line, over time.
+
+    The quay line runs along the berth heading through P_b^f, offset by half the beam plus the
+    fender gap measured at P_b^f on the quay side (the land field's distance there)."""
+    from .land import sample_sdf
+
+    L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
+    bf = prep.berth_final
+    psi = float(bf[2])
+    side = prep.quay_side
+    n_hat = np.array([-np.sin(psi), np.cos(psi)]) * side  # towards the quay
+    gap = float(np.asarray(sample_sdf(prep.world.land, bf[0] + n_hat[0] * B / 2, bf[1] + n_hat[1] * B / 2)))
+    gap = gap if np.isfinite(gap) and gap < 1e5 else 0.0
+    quay = bf[:2] + n_hat * (B / 2 + gap)
+    out = []
+    for x_b in (0.5 * L, -0.5 * L):
+        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+        y_b = side * B / 2
+        pn = eta[:, 0] + c * x_b - s * y_b
+        pe = eta[:, 1] + s * x_b + c * y_b
+        out.append((quay[0] - pn) * n_hat[0] + (quay[1] - pe) * n_hat[1])
+    return out[0], out[1]
+
+
+def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
+    """Harbour, planned path, trajectory coloured by phase with hull outlines, obstacles; and the
+    speed, cross-track error and hull clearance over time."""
+    plt = _plt()
+    tr, t, eta, ph = _mission_arrays(prep, result)
+    L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
+    fig = plt.figure(figsize=(14, 7.5))
+    ax = fig.add_axes([0.05, 0.08, 0.52, 0.84])
+    if prep.harbour is not None:
+        draw_map(ax, prep.harbour)
+    ax.plot(prep.plan_points[:, 1], prep.plan_points[:, 0], "--", color="0.4", lw=1.0, label="planned path")
+    _draw_obstacles(ax, prep.spec)
+    from .mission import PHASES
+
+    for i, name in enumerate(PHASES):
+        sel = ph == i
+        if sel.any():
+            e_ = np.where(sel, eta[:, 1], np.nan)
+            n_ = np.where(sel, eta[:, 0], np.nan)
+            ax.plot(e_, n_, color=_PHASE_COLOURS[i], lw=1.6, label=name)
+    every = max(1, len(t) // 25)
+    for k in list(range(0, len(t), every)) + [len(t) - 1]:
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        ax.fill(o[:, 0], o[:, 1], fc="none", ec=_PHASE_COLOURS[int(ph[k])], lw=0.6)
+    bi, bf = prep.berth_initial, prep.berth_final
+    ax.plot(bi[1], bi[0], "o", ms=5, mfc="none", color="C3", label="$P_b^i$")
+    ax.plot(bf[1], bf[0], "s", ms=5, mfc="none", color="k", label="$P_b^f$")
+    if prep.harbour is None:
+        ax.set_aspect("equal")
+        ax.set_xlabel("east [m]")
+        ax.set_ylabel("north [m]")
+    ax.legend(fontsize=7, loc="best")
+    r = {k: v for k, v in result.items() if k != "trajectory"}
+    ax.set_title(title or f"{r['scenario']}: {r['status']}, min clearance {r['min_clearance_m']:.1f} m", fontsize=9)
+    nu = np.asarray(tr.x.nu, float)
+    axes = [fig.add_axes([0.63, 0.08 + 0.3 * i, 0.35, 0.24]) for i in (2, 1, 0)]
+    axes[0].plot(t, nu[:, 0], lw=1, label="u")
+    axes[0].plot(t, nu[:, 1], lw=1, label="v")
+    u_d = np.where(np.asarray(tr.phase) <= 1, np.asarray(tr.u_d), np.nan)
+    axes[0].plot(t, u_d, "--", lw=1, label="$u_d$ (path following)")
+    axes[0].set_ylabel("speed [m/s]")
+    axes[0].legend(fontsize=7)
+    axes[1].plot(t, np.asarray(tr.e), lw=1)
+    axes[1].set_ylabel("cross-track e [m]")
+    cl = np.asarray(tr.clearance, float)
+    axes[2].semilogy(t, np.maximum(cl, 0.1), lw=1)
+    axes[2].set_ylabel("hull clearance [m]")
+    axes[2].set_xlabel("t [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        for i in range(1, 4):
+            te = float(np.asarray(r.get("_t_enter", [-1] * 4))[i]) if "_t_enter" in r else -1
+            if te > 0:
+                a.axvline(te, color=_PHASE_COLOURS[i], lw=0.6, ls=":")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_berthing(prep, result: dict, path: str, title: str = "") -> None:
+    """Berthing close-up: the last approach and sideways step with hull outlines and the quay,
+    and the bow/stern distances to the quay, heading error and sway speed over time."""
+    plt = _plt()
+    tr, t, eta, ph = _mission_arrays(prep, result)
+    L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
+    sel = ph >= 1
+    if not sel.any():
+        sel = np.ones_like(ph, bool)
+    k0 = int(np.argmax(sel))
+    fig = plt.figure(figsize=(14, 6.5))
+    ax = fig.add_axes([0.05, 0.1, 0.45, 0.82])
+    bf = prep.berth_final
+    span = 1.3 * L
+    if prep.harbour is not None:
+        draw_map(ax, prep.harbour)
+    ax.set_xlim(bf[1] - span, bf[1] + span)
+    ax.set_ylim(bf[0] - span, bf[0] + span)
+    ax.set_aspect("equal")
+    ax.plot(eta[k0:, 1], eta[k0:, 0], color="C0", lw=1.2)
+    dp = np.where(ph >= 1)[0]
+    pick = dp[np.linspace(0, len(dp) - 1, 12).astype(int)] if len(dp) else [len(t) - 1]
+    for k in pick:
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        ax.fill(o[:, 0], o[:, 1], fc="none", ec=_PHASE_COLOURS[int(ph[k])], lw=0.8)
+    o = hull_outline(bf[0], bf[1], bf[2], L, B)
+    ax.plot(o[:, 0], o[:, 1], "k--", lw=0.8, label="$P_b^f$")
+    _draw_obstacles(ax, prep.spec)
+    ax.legend(fontsize=7)
+    r = {k: v for k, v in result.items() if k != "trajectory"}
+    ax.set_title(title or f"berthing: position error {r['berth_position_error_m']:.2f} m, heading error "
+                 f"{r['berth_heading_error_deg']:.2f}°", fontsize=9)
+    bow, stern = quay_distances(prep, eta)
+    tt = t[k0:]
+    a1 = fig.add_axes([0.57, 0.7, 0.4, 0.24])
+    a1.plot(tt, bow[k0:], lw=1, label="bow corner")
+    a1.plot(tt, stern[k0:], lw=1, label="stern corner")
+    a1.set_ylabel("distance to quay [m]")
+    a1.set_ylim(bottom=min(0.0, float(np.nanmin(np.concatenate([bow[k0:], stern[k0:]])))))
+    a1.legend(fontsize=7)
+    a2 = fig.add_axes([0.57, 0.4, 0.4, 0.24])
+    eta_d = np.asarray(tr.eta_d, float)
+    dev = np.degrees((eta[:, 2] - eta_d[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    a2.plot(tt, np.where(ph[k0:] >= 1, dev[k0:], np.nan), lw=1, label="ψ − ψ_d")
+    a2.plot(tt, np.degrees((eta[k0:, 2] - bf[2] + np.pi) % (2 * np.pi) - np.pi), lw=1, label="ψ − ψ_b")
+    a2.set_ylabel("heading [deg]")
+    a2.set_ylim(-15, 15)
+    a2.legend(fontsize=7)
+    a3 = fig.add_axes([0.57, 0.1, 0.4, 0.24])
+    nu = np.asarray(tr.x.nu, float)
+    a3.plot(tt, nu[k0:, 0], lw=1, label="u")
+    a3.plot(tt, nu[k0:, 1], lw=1, label="v")
+    a3.set_ylabel("speed [m/s]")
+    a3.set_xlabel("t [s]")
+    a3.legend(fontsize=7)
+    for a in (a1, a2, a3):
+        a.grid(alpha=0.3)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def animate_mission(prep, result: dict, path: str, frames: int = 120, fps: int = 12) -> None:
+    """GIF of the mission (Pillow writer, which ships with matplotlib's dependencies)."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    tr, t, eta, ph = _mission_arrays(prep, result)
+    L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    if prep.harbour is not None:
+        draw_map(ax, prep.harbour)
+    else:
+        ax.set_aspect("equal")
+        pad = 500.0
+        ax.set_xlim(eta[:, 1].min() - pad, eta[:, 1].max() + pad)
+        ax.set_ylim(eta[:, 0].min() - pad, eta[:, 0].max() + pad)
+    ax.plot(prep.plan_points[:, 1], prep.plan_points[:, 0], "--", color="0.5", lw=0.8)
+    _draw_obstacles(ax, prep.spec, label=False)
+    (trail,) = ax.plot([], [], color="C0", lw=1.2)
+    (hull,) = ax.plot([], [], color="k", lw=1.0)
+    txt = ax.text(0.02, 0.97, "", transform=ax.transAxes, fontsize=8, va="top",
+                  bbox=dict(fc="white", ec="none", alpha=0.8))
+    from .mission import PHASES
+
+    ks = np.unique(np.linspace(0, len(t) - 1, max(2, frames)).astype(int))
+
+    def draw(i):
+        k = ks[i]
+        trail.set_data(eta[: k + 1, 1], eta[: k + 1, 0])
+        o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
+        hull.set_data(o[:, 0], o[:, 1])
+        hull.set_color(_PHASE_COLOURS[int(ph[k])])
+        txt.set_text(f"t = {t[k]:6.0f} s  {PHASES[int(ph[k])]}")
+        return trail, hull, txt
+
+    anim = FuncAnimation(fig, draw, frames=len(ks), blit=True)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=70)
+    plt.close(fig)

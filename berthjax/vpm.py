@@ -43,7 +43,7 @@ from ._xp import safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
 __all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geometry", "obstacle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
-           "local_space", "cluster", "vpm_accel", "yaw_rate_command"]
+           "local_space", "cluster", "vpm_accel", "yaw_rate_command", "pass_side_vector", "rotor_direction"]
 
 
 @pytree_dataclass
@@ -180,17 +180,41 @@ def waypoint_accel(A_w0, d_w0, x, w):
     return -jnp.minimum(A_w0 * d / d_w0, A_w0) * rel / d
 
 
-def rotor_accel(A_r, d, n, centres, w):
-    """(K, 2) rotor accelerations (6.15–6.18)."""
+def rotor_accel(A_r, d, n, centres, w, prefer=None):
+    """(K, 2) rotor accelerations (6.15–6.18).
+
+    ``prefer`` (K,) optionally forces the rotation where it is ±1 (0 = the discriminator's
+    choice): direction +1 passes the obstacle on the side of ŵ_i rotated by +90° (for a waypoint
+    due north, the east side), −1 on the other (see :func:`pass_side_vector`)."""
     wv = w[None, :] - centres
     wn = safe_norm2(wv[:, 0], wv[:, 1])
     w_hat = wv / wn[:, None]
     r = jnp.sum(w_hat * n, axis=-1)  # discriminator (6.17)
     cross_z = w_hat[:, 0] * n[:, 1] - w_hat[:, 1] * n[:, 0]
     direction = jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
+    if prefer is not None:
+        direction = jnp.where(prefer != 0, prefer, direction)
     direction = jnp.where(r > 0.0, 0.0, direction)
     a_hat = direction[:, None] * jnp.stack([-n[:, 1], n[:, 0]], axis=-1)  # ẑ × n̂ in the horizontal plane
     return -_exp_gain(A_r, d)[:, None] * a_hat
+
+
+def pass_side_vector(centres, w):
+    """(K, 2) unit vectors s₊ = ŵ_i rotated by +90° ([−ŵ_E, ŵ_N]): rotor direction +1 passes
+    obstacle i on its s₊ side, −1 on its −s₊ side."""
+    wv = w[None, :] - centres
+    wn = safe_norm2(wv[:, 0], wv[:, 1])
+    w_hat = wv / wn[:, None]
+    return jnp.stack([-w_hat[:, 1], w_hat[:, 0]], axis=-1)
+
+
+def rotor_direction(x, centres, w):
+    """(K,) the discriminator's rotor direction (6.15–6.18) before the passed-obstacle test."""
+    n = x[None, :] - centres
+    wv = w[None, :] - centres
+    cross_z = wv[:, 0] * n[:, 1] - wv[:, 1] * n[:, 0]
+    r = jnp.sum(wv * n, axis=-1) / jnp.maximum(safe_norm2(wv[:, 0], wv[:, 1]) * safe_norm2(n[:, 0], n[:, 1]), 1e-9)
+    return jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
 
 
 def local_space(p: VPMParams, x, psi, obs):
@@ -235,14 +259,21 @@ def cluster(p: VPMParams, obs: Circles) -> Circles:
     return Circles(jnp.where(is_rep[:, None], centre, obs.centres), jnp.where(is_rep, radius, obs.radii), is_rep)
 
 
-def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None):
-    """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons)."""
+def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None):
+    """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons).
+
+    ``prefer``: optional (K,) forced rotor directions for the circles (see :func:`rotor_accel`).
+    ``hull_d``: optional tuple of distances ((K,), (P,)) from the *hull outline* to each obstacle
+    (:mod:`berthjax.collision`) to use in the potentials instead of the distance from the point x:
+    a 294 m ship is not a point, and its stern swings 147 m from its centre."""
     a = waypoint_accel(p.A_w0, p.d_w0, x, w)
     masks = []
-    for o in (obs,) if polygons is None else (obs, polygons):
+    for i, o in enumerate((obs,) if polygons is None else (obs, polygons)):
         vis = local_space(p, x, psi, o)
         d, n, centres, _, _ = obstacle_geometry(x, o)
-        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w)
+        if hull_d is not None:
+            d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
+        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else None)
         a = a + jnp.sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
         masks.append(vis)
     return a, jnp.concatenate(masks)

@@ -105,7 +105,7 @@ heading_deg = 45.0
 speed = 4.0
 
 [berth]
-north = 3728.0
+north = 3722.0
 east = 3300.0
 heading_deg = 90.0
 

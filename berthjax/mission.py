@@ -1,0 +1,480 @@
+"""The whole berthing mission — follow, avoid, approach, berth — as one ``lax.scan``.
+
+Pure JAX: one step of the mission is :func:`mission_step`, a function of the
+ship, the world (path, obstacles, land, berth poses, weather), the gains and
+the mission parameters, all explicit pytrees; :func:`simulate_mission` scans
+it.  One mission or a ``vmap`` batch of ten thousand run the same code, and
+``jax.grad`` flows through it.  Planning (A*) happens once before, in numpy
+(:mod:`berthjax.runner`).
+
+Phases and their transitions (``phase`` is recorded each step):
+
+``TRANSIT``
+    Path following (thesis §5: LOS guidance, eq. 5.1–5.3, yaw-rate control
+    3.7, surge PI 3.9) at the cruise speed.  Whenever the VPM's local space
+    (§6.5–6.6) holds an unforeseen obstacle the VPM's yaw-rate command
+    (6.22–6.28) replaces the LOS one.  The speed set-point comes from
+    :func:`speed_setpoint`.
+``APPROACH``
+    Entered when the stopping profile towards the path's end falls below the
+    cruise speed, i.e. ``s_rem < handover_distance + (U² − u_h²)/(2·decel)``:
+    the speed is brought down along the last part of the path.  When the
+    remaining path is shorter than ``handover_distance`` (and the VPM is not
+    active) the DP controller takes over (``dp_on``): the reference model
+    (7.1) starts from the ship's current pose and velocity and is driven to
+    the initial berthing point P_b^i with the berth heading — the heading
+    turns parallel to the quay while the ship slows to a stop.
+``BERTH``
+    Entered once the ship is within ``align_position`` m, ``align_heading``
+    and ``align_speed`` of P_b^i: the reference model is re-targeted at the
+    final pose P_b^f (the thesis's sideways step, §8.4) and the nonlinear
+    PID (7.5) follows it.
+``DONE``
+    Berthed: within ``berth_position`` m, ``berth_heading``, ``berth_speed``
+    m/s and ``berth_yaw_rate`` of P_b^f continuously for ``berth_dwell`` s.
+
+Termination (``status``): ``BERTHED``; ``COLLIDED`` when the hull rectangle
+touches land (signed-distance field, :mod:`berthjax.land`) or an obstacle;
+``DIVERGED`` when the state turns non-finite.  A terminated mission is frozen
+(the plant state stops changing), so the result does not depend on how many
+steps are scanned after it ended — which is also what lets the host run the
+scan in segments and stop early.  Still running at the end = timeout.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from ._xp import wrap_angle
+from .allocation import pseudo_inverse
+from .collision import hull_circle_clearance, hull_polygon_clearance
+from .dp import DPGains, dp_control
+from .environment import Environment
+from .guidance import LOSParams, los_yaw_rate
+from .land import LandField, hull_land_clearance, hull_land_nearest
+from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
+from .path import Path, project
+from .pytree import pytree_dataclass, static_field
+from .reference_model import RefModelParams, RefModelState, ref_model_matrices, ref_model_step
+from .simulate import PlantState, Ship, StepReport, step
+from .vessel import damping_force, wind_force
+from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometry, pass_side_vector, rotor_direction, vpm_accel,
+                  yaw_rate_command)
+
+__all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
+           "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
+           "mission_init", "mission_step", "simulate_mission", "clearance", "yaw_rate_capability", "curve_speed",
+           "land_aware_rotor", "TURN_SPEEDS", "TURN_RADII"]
+
+TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
+PHASES = ("transit", "approach", "berth", "done")
+RUNNING, BERTHED, COLLIDED, DIVERGED = 0, 1, 2, 3
+STATUSES = ("running", "berthed", "collided", "diverged")
+
+
+# steady turning radius of the default ship at full yaw moment, with TA (experiments/turning_capability.py)
+TURN_SPEEDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
+TURN_RADII = (0.0, 43.5, 84.2, 129.1, 198.9, 328.2, 562.8, 948.9, 1515.3, 2295.8, 3332.9)
+
+
+def _f(v):
+    return jnp.asarray(v, jnp.float32)
+
+
+@pytree_dataclass
+class MissionParams:
+    """Mission logic (speeds m/s, distances m, angles rad, accelerations m/s², times s).
+
+    Attributes:
+        cruise_speed: U, the transit speed set-point.
+        decel: the deceleration the speed profile plans with (well inside the ~0.05 m/s² that
+            2 × 1.2 MN astern thrust gives this ship).
+        turn_speeds, turn_radii: the ship's steady turning radius R(u) (m) at full yaw moment against
+            surge speed u (m/s), measured with :func:`berthjax.manoeuvres.turning_circle` (default:
+            this ship, with TA: 43 m at 0.5 m/s, 199 m at 2 m/s, 1515 m at 4 m/s —
+            ``experiments/turning_capability.py``).  The yaw rate the ship can sustain is
+            u/R(u), divided by ``turn_margin``; it limits the LOS and VPM yaw-rate commands (and the
+            VPM's ω_max and α_max scale with it), and a bend of curvature κ ahead limits the speed
+            to the u with turn_margin·R(u) = 1/|κ|.
+        min_speed: floor of the curvature speed limit (steerage).
+        handover_distance, handover_speed: remaining path length at which DP takes over, and the
+            speed the profile plans to have there.
+        brake_speed, brake_margin, brake_cone: obstacle braking — an obstacle in the local space within
+            ±brake_cone of the heading limits the speed to √(brake_speed² + 2·decel·(d − brake_margin)).
+        vpm_speed: speed limit while the VPM is in command (a slower ship turns on a tighter circle).
+        vpm_waypoint_ahead: arc length from the ship's projection to the VPM's waypoint.  The thesis
+            puts it one sensor range (1500 m) ahead, which is right in open water; in a harbour the
+            straight line to a point 1500 m further along a bending fairway crosses the land the
+            planner went round (the corner-cutting the thesis saw in Fig. 8.15), so the default is
+            the LOS lookahead Δ = 600 m.
+        offtrack_distance: off the planned path the planner's clearance guarantee is gone, so the
+            speed limit falls linearly from U at e = 0 to brake_speed at |e| = offtrack_distance.
+        align_position, align_heading, align_speed: P_b^i reached (APPROACH → BERTH).
+        berth_position, berth_heading, berth_speed, berth_yaw_rate, berth_dwell: berthed (BERTH → DONE).
+        look_ahead: number of path samples the speed profile looks at (static).
+    """
+
+    cruise_speed: jnp.ndarray
+    decel: jnp.ndarray
+    turn_speeds: jnp.ndarray
+    turn_radii: jnp.ndarray
+    turn_margin: jnp.ndarray
+    min_speed: jnp.ndarray
+    handover_distance: jnp.ndarray
+    handover_speed: jnp.ndarray
+    brake_speed: jnp.ndarray
+    brake_margin: jnp.ndarray
+    brake_cone: jnp.ndarray
+    vpm_speed: jnp.ndarray
+    vpm_waypoint_ahead: jnp.ndarray
+    offtrack_distance: jnp.ndarray
+    align_position: jnp.ndarray
+    align_heading: jnp.ndarray
+    align_speed: jnp.ndarray
+    berth_position: jnp.ndarray
+    berth_heading: jnp.ndarray
+    berth_speed: jnp.ndarray
+    berth_yaw_rate: jnp.ndarray
+    berth_dwell: jnp.ndarray
+    look_ahead: int = static_field(default=16)
+
+    @classmethod
+    def default(cls, cruise_speed: float = 4.0) -> "MissionParams":
+        return cls(_f(cruise_speed), _f(0.01), _f(TURN_SPEEDS), _f(TURN_RADII), _f(1.3), _f(0.8), _f(250.0), _f(1.0), _f(1.5), _f(300.0),
+                   _f(math.radians(30.0)), _f(2.0), _f(600.0), _f(150.0), _f(5.0), _f(math.radians(2.0)), _f(0.2), _f(0.5), _f(math.radians(0.5)),
+                   _f(0.05), _f(math.radians(0.05)), _f(30.0))
+
+
+@pytree_dataclass
+class MissionGains:
+    """Every controller's parameters: LOS (Table 8.1), low level (Table 8.1), VPM (Table 8.2),
+    DP (Table 8.4 + integral action), reference model (Table 8.5), and the wind
+    feed-forward weight of both the path-following and the DP commands (0 = off, 1 = cancel
+    the measured wind load; the yaw-rate controller 3.7 has no integral action, so without it a
+    10 m/s beam wind leaves a steady course error of several degrees)."""
+
+    los: LOSParams
+    low_level: LowLevelGains
+    vpm: VPMParams
+    dp: DPGains
+    ref: RefModelParams
+    wind_ff: jnp.ndarray
+
+    @classmethod
+    def default(cls, ship: Ship) -> "MissionGains":
+        """The thesis's guidance, low-level, VPM and reference-model gains (Tables 8.1, 8.2, 8.5);
+        for DP, pole-placed PID gains (:meth:`DPGains.pole_placement`, ω = 0.05 rad/s) with the
+        integral action the thesis had to leave out with TA (its allocation gave no saturation
+        signal; ours does, so the integrator has anti-windup) and the wind feed-forward on.
+        Table 8.4's gains (Kd_ψ = 6·10⁵ N·m·s/rad, 10⁴ times under critical damping for this
+        ship's M66 = 4·10¹¹ kg·m²) let the heading lag 15° behind a 45° turn at the berth and
+        put the stern on the quay; without integral action a steady current or wind leaves a
+        permanent offset at the berth."""
+        dp = DPGains.pole_placement(ship.vessel, 0.05)
+        return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis(), dp, RefModelParams.thesis(),
+                   _f(1.0))
+
+
+@pytree_dataclass
+class MissionWorld:
+    """What the mission runs in: the planned path, unforeseen obstacles (padded), land, the berth
+    poses P_b^i and P_b^f ([N, E, ψ], m and rad), the weather and the hull's perimeter samples
+    (body frame, m; :func:`berthjax.land.hull_perimeter_body`)."""
+
+    path: Path
+    circles: Circles
+    polygons: Polygons
+    land: LandField
+    berth_initial: jnp.ndarray
+    berth_final: jnp.ndarray
+    env: Environment
+    perimeter: jnp.ndarray
+
+
+@pytree_dataclass
+class MissionState:
+    """Controller and bookkeeping state carried by the scan (plant state is separate).
+
+    k: step counter; k_stop: the mission is frozen from this step on (its duration); phase, status (ints above); dp_on: DP in command; idx: path segment;
+    integ: surge PI integrator (m); r_prev: last yaw-rate command (rad/s); ref: reference model;
+    z: DP integrator (NED, m·s, m·s, rad·s); dwell: time within the berthing tolerances (s).
+    Metrics: min_clearance (m), max_heading_dev (rad, while DP is active), sum_e2 (m²·steps) and
+    max_abs_e (m) of the cross-track error while following the path, n_follow (steps),
+    t_enter (4,) time each phase was entered (s, −1 = never), t_end (s, −1 = running),
+    t_berth (s, −1 = not berthed), sailed (m), vpm_steps.
+    """
+
+    k: jnp.ndarray
+    k_stop: jnp.ndarray
+    phase: jnp.ndarray
+    status: jnp.ndarray
+    dp_on: jnp.ndarray
+    idx: jnp.ndarray
+    integ: jnp.ndarray
+    r_prev: jnp.ndarray
+    ref: RefModelState
+    z: jnp.ndarray
+    dwell: jnp.ndarray
+    min_clearance: jnp.ndarray
+    max_heading_dev: jnp.ndarray
+    sum_e2: jnp.ndarray
+    max_abs_e: jnp.ndarray
+    n_follow: jnp.ndarray
+    t_enter: jnp.ndarray
+    t_end: jnp.ndarray
+    t_berth: jnp.ndarray
+    sailed: jnp.ndarray
+    vpm_steps: jnp.ndarray
+
+
+@pytree_dataclass
+class MissionRecord:
+    """Per-step record: t (s), plant state, phase, cross-track e (m), hull clearance (m), η_d,
+    speed set-point u_d (m/s), VPM active, commanded / produced τ."""
+
+    t: jnp.ndarray
+    x: PlantState
+    phase: jnp.ndarray
+    e: jnp.ndarray
+    clearance: jnp.ndarray
+    eta_d: jnp.ndarray
+    u_d: jnp.ndarray
+    vpm_active: jnp.ndarray
+    tau_cmd: jnp.ndarray
+    tau: jnp.ndarray
+
+
+def clearance(ship: Ship, world: MissionWorld, eta):
+    """Hull-outline clearance (m) to land, circles and polygons (negative = contact)."""
+    L, B = ship.vessel.L, ship.vessel.B
+    c_land = hull_land_clearance(world.land, eta, world.perimeter)
+    c_circ = jnp.min(jnp.where(world.circles.mask, hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii),
+                               jnp.inf))
+    c_poly = jnp.min(jnp.where(world.polygons.mask, hull_polygon_clearance(eta, L, B, world.polygons), jnp.inf))
+    return jnp.minimum(c_land, jnp.minimum(c_circ, c_poly))
+
+
+def _path_end(path: Path):
+    return path.s[path.n_valid - 1]
+
+
+def yaw_rate_capability(params: MissionParams, u):
+    """The yaw rate (rad/s) the ship can sustain at surge speed u: u / (turn_margin·R(u))."""
+    r_tab = jnp.asarray(params.turn_speeds[1:]) / jnp.asarray(params.turn_radii[1:])
+    speeds = params.turn_speeds[1:]
+    return jnp.interp(jnp.abs(u), speeds, r_tab) / params.turn_margin
+
+
+def curve_speed(params: MissionParams, kappa):
+    """The highest speed (m/s) at which the ship can turn on radius 1/|κ| (with the margin)."""
+    R = 1.0 / jnp.maximum(jnp.abs(kappa) * params.turn_margin, 1e-9)
+    return jnp.interp(R, params.turn_radii, params.turn_speeds)
+
+
+def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem):
+    """Look-ahead surge speed set-point (m/s): min of the cruise speed, the curvature limit
+    :func:`curve_speed` at ``look_ahead`` points ahead (reachable at ``decel``), and the stopping
+    profile √(u_h² + 2·decel·(s_rem − d_h)) towards the handover point."""
+    U = params.cruise_speed
+    reach = (U * U - params.min_speed**2) / (2 * params.decel)  # how far ahead a bend can matter
+    ahead = jnp.linspace(0.0, 1.0, params.look_ahead) * reach
+    kap = jnp.abs(jnp.interp(jnp.minimum(s_arc + ahead, _path_end(path)), path.s, path.kappa))
+    u_curve = jnp.maximum(curve_speed(params, kap), params.min_speed)
+    u_ahead = jnp.sqrt(u_curve**2 + 2 * params.decel * ahead)
+    u_stop = jnp.sqrt(params.handover_speed**2 + 2 * params.decel * jnp.maximum(s_rem - params.handover_distance, 0.0))
+    return jnp.minimum(jnp.minimum(U, jnp.min(u_ahead)), u_stop), u_stop
+
+
+def _obstacle_brake(params: MissionParams, world: MissionWorld, eta, vis_c, vis_p):
+    """Speed limit (m/s) from visible obstacles ahead (within ±brake_cone of the heading)."""
+    x = eta[:2]
+    lim = jnp.asarray(jnp.inf, eta.dtype)
+    for obs, vis in ((world.circles, vis_c), (world.polygons, vis_p)):
+        d, _, centres, _, _ = obstacle_geometry(x, obs)
+        bearing = jnp.arctan2(centres[:, 1] - x[1], centres[:, 0] - x[0] + 1e-9)
+        ahead = vis & (jnp.abs(wrap_angle(bearing - eta[2])) <= params.brake_cone)
+        u = jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d - params.brake_margin, 0.0))
+        lim = jnp.minimum(lim, jnp.min(jnp.where(ahead, u, jnp.inf)))
+    return lim
+
+
+def land_aware_rotor(world: MissionWorld, vpm: VPMParams, x, w):
+    """(K,) forced rotor directions for the circles: the VPM's clustering rule applied to land.
+
+    The discriminator (6.15–6.18) sends the ship round an obstacle the short way; if the water
+    between the obstacle and land on that side is narrower than ``vpm.min_gap`` (the clustering
+    gap: beam plus margins) while the other side is wider, the obstacle is treated as joined to
+    the land and the ship is sent round the other side.  The gap on a side is the land field's
+    distance at the obstacle's boundary point on that side, perpendicular to the waypoint
+    direction (a lower bound on the passage width).  0 = keep the discriminator's choice."""
+    from .land import sample_sdf
+
+    c = world.circles
+    s_plus = pass_side_vector(c.centres, w)
+    p_plus = c.centres + c.radii[:, None] * s_plus
+    p_minus = c.centres - c.radii[:, None] * s_plus
+    g_plus = sample_sdf(world.land, p_plus[:, 0], p_plus[:, 1])
+    g_minus = sample_sdf(world.land, p_minus[:, 0], p_minus[:, 1])
+    d0 = rotor_direction(x, c.centres, w)
+    g_chosen = jnp.where(d0 > 0, g_plus, g_minus)
+    g_other = jnp.where(d0 > 0, g_minus, g_plus)
+    flip = (g_chosen < vpm.min_gap) & (g_other > g_chosen)
+    return jnp.where(flip, -d0, 0.0)
+
+
+def _where(c, a, b):
+    return jax.tree_util.tree_map(lambda u, v: jnp.where(c, u, v), a, b)
+
+
+def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: PlantState, start_phase: int = TRANSIT,
+                 k_stop: int = 2**31 - 1) -> MissionState:
+    """Initial mission state.  ``start_phase`` TRANSIT (at x0's speed, surge integrator preset to
+    hold it) or BERTH (DP from x0 straight to P_b^f, the thesis's §8.4 set-up)."""
+    dt = x0.eta.dtype
+    u0 = x0.nu[0]
+    ll = gains.low_level
+    integ0 = damping_force(ship.vessel, jnp.stack([u0, 0.0 * u0, 0.0 * u0]))[0] / (ll.Kp_s * ll.Ki_s)
+    c, s = jnp.cos(x0.eta[2]), jnp.sin(x0.eta[2])
+    v_ned = jnp.stack([c * x0.nu[0] - s * x0.nu[1], s * x0.nu[0] + c * x0.nu[1], x0.nu[2]])
+    berth = start_phase == BERTH
+    t_enter = jnp.full(4, -1.0, dt).at[start_phase].set(0.0)
+    z = jnp.zeros((), dt)
+    return MissionState(
+        k=jnp.asarray(0, jnp.int32), k_stop=jnp.asarray(k_stop, jnp.int32), phase=jnp.asarray(start_phase, jnp.int32), status=jnp.asarray(RUNNING, jnp.int32),
+        dp_on=jnp.asarray(berth), idx=jnp.asarray(0, jnp.int32), integ=jnp.where(berth, 0.0, integ0).astype(dt),
+        r_prev=z, ref=RefModelState(x0.eta, v_ned, jnp.zeros(3, dt)), z=jnp.zeros(3, dt), dwell=z,
+        min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
+        n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
+        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32))
+
+
+def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
+                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32):
+    """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+
+    Returns (x⁺, m⁺, rep⁺, record)."""
+    dtype = x.eta.dtype
+    t = m.k.astype(dtype) * dt
+    eta, nu = x.eta, x.nu
+    saturated = rep.scale < 1.0
+    path, vpm = world.path, gains.vpm
+    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
+
+    # --- path following with the VPM (TRANSIT / APPROACH before the DP handover) -----------------
+    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window)
+    s_end = _path_end(path)
+    s_rem = jnp.maximum(s_end - s_arc, 0.0)
+    r_los, _, _ = los_yaw_rate(gains.los, e, chi_p, kappa, eta[2], nu)
+    s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
+    w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
+    # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
+    # ground χ = ψ + β (β the crab angle from current and wind), not the heading.
+    U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
+    chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    prefer = land_aware_rotor(world, vpm, eta[:2], w)
+    L, B = ship.vessel.L, ship.vessel.B
+    hull_d = (hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii),
+              hull_polygon_clearance(eta, L, B, world.polygons))
+    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d)
+    # land, which the planner went round but the VPM's waypoint attraction does not know, repels
+    # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
+    d_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
+    a = a + obstacle_accel(vpm.A_o, jnp.maximum(d_land, 1e-3)[None], n_land[None, :])[0]
+    K = world.circles.radii.shape[0]
+    following = ~m.dp_on
+    active = jnp.any(vis) & following
+    w_max = yaw_rate_capability(params, nu[0])
+    vpm_u = vpm.replace(omega_max=w_max, alpha_max=vpm.alpha_max * w_max / vpm.omega_max)
+    r_vpm = yaw_rate_command(vpm_u, a, chi, U_g, jnp.where(m.vpm_steps > 0, m.r_prev, nu[2]), dt)
+    r_vpm = jnp.where(active, r_vpm, 0.0)
+    r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -w_max, w_max)
+    u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem)
+    u_d = jnp.minimum(u_d, _obstacle_brake(params, world, eta, vis[:K], vis[K:]))
+    u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
+    off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
+    u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
+    N = yaw_rate_control(gains.low_level, nu[2], r_d)
+    X, integ = surge_speed_pi(gains.low_level, nu[0], u_d, m.integ, saturated, dt)
+    tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
+    tau_pf = jnp.stack([X, jnp.zeros_like(X), N]) - gains.wind_ff * tau_wind  # measured-wind feed-forward
+
+    # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
+    handover = following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active
+    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
+    ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
+    z0 = jnp.where(handover, 0.0, m.z)
+    dp_on = m.dp_on | handover
+    target = jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial)
+    ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
+    tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+
+    tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
+    x1, rep1 = step(ship, x, tau_cmd, world.env, dt, ideal, P)
+
+    # --- phase logic and termination on the new state ----------------------------------------------
+    t1 = t + dt
+    finite = jnp.all(jnp.isfinite(x1.eta)) & jnp.all(jnp.isfinite(x1.nu))
+    eta1 = jnp.where(finite, x1.eta, eta)
+    nu1 = jnp.where(finite, x1.nu, nu)
+    clear = clearance(ship, world, eta1)
+    speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
+    phase = m.phase
+    phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
+    d_i = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_initial[:2]) ** 2) + 1e-12)
+    aligned = (m.phase == APPROACH) & dp_on & (d_i <= params.align_position) & (
+        jnp.abs(wrap_angle(eta1[2] - world.berth_initial[2])) <= params.align_heading) & (speed1 <= params.align_speed)
+    phase = jnp.where(aligned, BERTH, phase)
+    d_f = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_final[:2]) ** 2) + 1e-12)
+    in_tol = (m.phase == BERTH) & (d_f <= params.berth_position) & (
+        jnp.abs(wrap_angle(eta1[2] - world.berth_final[2])) <= params.berth_heading) & (speed1 <= params.berth_speed) & (
+        jnp.abs(nu1[2]) <= params.berth_yaw_rate)
+    dwell = jnp.where(in_tol, m.dwell + dt, 0.0)
+    berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
+    phase = jnp.where(berthed, DONE, phase)
+    status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED, RUNNING)))
+
+    running = (m.status == RUNNING) & (m.k < m.k_stop)
+    dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
+    follow_now = running & following
+    new = MissionState(
+        k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, r_prev=r_d, ref=ref, z=z, dwell=dwell,
+        min_clearance=jnp.minimum(m.min_clearance, clear),
+        max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
+        sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),
+        n_follow=m.n_follow + follow_now.astype(jnp.int32),
+        t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
+        t_end=jnp.where(status != RUNNING, t1, m.t_end),
+        t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
+        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32))
+    # a terminated mission is frozen (only the step counter moves)
+    m_out = _where(running, new, m.replace(k=m.k + 1))
+    x_out = _where(running & finite, x1, x)
+    rep_out = _where(running, rep1, rep)
+    record = MissionRecord(t=t1, x=x_out, phase=m_out.phase, e=e, clearance=clear, eta_d=m_out.ref.eta_d, u_d=u_d,
+                           vpm_active=active, tau_cmd=tau_cmd, tau=rep_out.tau)
+    return x_out, m_out, rep_out, record
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window"))
+def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
+                     rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = True,
+                     window: int = 32):
+    """Scan :func:`mission_step` ``n_steps`` times from (x0, m0, rep0).
+
+    Returns ((x, m, rep) final, MissionRecord stacked over the steps or None).  Calling it
+    again with the returned final carry continues the same mission exactly (segments)."""
+    rep0 = StepReport.idle(x0.eta.dtype) if rep0 is None else rep0
+    P = None if ideal else pseudo_inverse(ship.thrusters)
+    mats = ref_model_matrices(gains.ref, dt)
+
+    def body(carry, _):
+        x, m, rep = carry
+        x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window)
+        return (x, m, rep), (rec if record else None)
+
+    return jax.lax.scan(body, (x0, m0, rep0), None, length=n_steps)

@@ -1,0 +1,253 @@
+"""Host side of a mission: scenario → plan (numpy A*) → world pytree → segmented scan → metrics.
+
+:func:`prepare` does everything that happens once before the scan (loading
+the map, planning to P_b^i, building the land field and the padded obstacle
+arrays); :func:`run_mission` then advances :func:`berthjax.mission.simulate_mission`
+in fixed-length segments (one compiled function), stops as soon as the
+mission has terminated, and turns the final state and the record into the
+``result.json`` metrics.  Segments only change when the host looks: the
+trajectory is identical to a single scan over the whole duration.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import mission as M
+from .environment import Environment
+from .land import LandField, hull_perimeter_body, land_field, open_water
+from .maps import HarbourMap, MapError, Pose, load_map
+from .path import make_path
+from .planner import PlannerOptions, PlanError, approach_point, plan
+from .scenario_file import MissionSpec, ScenarioError
+from .simulate import PlantState, Ship
+from .vpm import Circles, Polygons
+
+__all__ = ["Prepared", "prepare", "run_mission", "result_metrics", "MAX_CIRCLES", "MAX_POLYGONS"]
+
+MAX_CIRCLES = 16
+MAX_POLYGONS = 4
+
+
+@dataclass
+class Prepared:
+    """Everything the scan needs, plus what the figures need (map, plan)."""
+
+    spec: MissionSpec
+    ship: Ship
+    world: M.MissionWorld
+    gains: M.MissionGains
+    params: M.MissionParams
+    x0: PlantState
+    m0: M.MissionState
+    harbour: HarbourMap | None
+    plan_points: np.ndarray
+    berth_initial: np.ndarray
+    berth_final: np.ndarray
+    quay_side: float  # +1: the quay lies to starboard of the berth heading, −1 to port
+    berth_gap: float  # hull clearance to land (or obstacles) at P_b^f (m): the fender gap
+    plan_seconds: float
+
+
+def _pose_from(spec_pose: dict | None, default: Pose | None, what: str, where: str, speed: bool) -> Pose:
+    if spec_pose is None:
+        if default is None:
+            raise ScenarioError(f"{where}: no [{what}] given and the map has none")
+        return default
+    base = default or Pose(0.0, 0.0, 0.0, 0.0)
+    return Pose(spec_pose.get("north", base.north), spec_pose.get("east", base.east),
+                spec_pose.get("heading_deg", base.heading_deg), spec_pose.get("speed", base.speed if speed else 0.0))
+
+
+def _obstacles(spec: MissionSpec) -> tuple[Circles, Polygons]:
+    if len(spec.circles) > MAX_CIRCLES:
+        raise ScenarioError(f"{spec.path}: at most {MAX_CIRCLES} circular obstacles, got {len(spec.circles)}")
+    if len(spec.polygons) > MAX_POLYGONS:
+        raise ScenarioError(f"{spec.path}: at most {MAX_POLYGONS} polygon obstacles, got {len(spec.polygons)}")
+    K = MAX_CIRCLES
+    cen = np.zeros((K, 2), np.float32)
+    rad = np.ones(K, np.float32)
+    mask = np.zeros(K, bool)
+    for i, (n, e, r) in enumerate(spec.circles):
+        cen[i], rad[i], mask[i] = (n, e), r, True
+    cen[len(spec.circles):] = 1e7  # far away, masked out
+    polys = Polygons.from_lists(spec.polygons, n_max=MAX_POLYGONS, v_max=max([8] + [len(p) for p in spec.polygons]))
+    return Circles(jnp.asarray(cen), jnp.asarray(rad), jnp.asarray(mask)), polys
+
+
+def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains | None = None,
+            params: M.MissionParams | None = None) -> Prepared:
+    """Load the map, plan, and build the world.  Raises ScenarioError / MapError / PlanError with one line."""
+    ship = Ship.default() if ship is None else ship
+    gains = M.MissionGains.default(ship) if gains is None else gains
+    p = M.MissionParams.default()
+    if spec.mission:
+        p = p.replace(**{k: jnp.asarray(v, jnp.float32) for k, v in spec.mission.items()})
+    params = p if params is None else params
+    harbour = load_map(spec.map) if spec.map is not None else None
+    where = spec.path
+    start = _pose_from(spec.start, harbour.start if harbour else None, "start", where, speed=True)
+    berth = _pose_from(spec.berth, harbour.berth if harbour else None, "berth", where, speed=False)
+    try:
+        env = Environment.from_degrees(**spec.environment)
+    except ValueError as e:
+        raise ScenarioError(f"{where}: {e}") from None
+    circles, polys = _obstacles(spec)
+    L, B = float(ship.vessel.L), float(ship.vessel.B)
+    psi_b = math.radians(berth.heading_deg)
+    t0 = time.perf_counter()
+    if harbour is not None:
+        for what, pose in (("start", start), ("berth", berth)):
+            if not harbour.inside(pose.north, pose.east):
+                raise ScenarioError(f"{where}: {what} ({pose.north:.0f}, {pose.east:.0f}) is outside the map {harbour.path}")
+            if not harbour.is_free(pose.north, pose.east):
+                raise ScenarioError(f"{where}: {what} ({pose.north:.0f}, {pose.east:.0f}) is on land in {harbour.path}")
+        land = land_field(harbour.free, harbour.resolution, harbour.origin)
+        try:
+            opts = PlannerOptions.for_map(harbour, **spec.planner)
+        except TypeError as e:
+            raise ScenarioError(f"{where}: [planner]: {e}") from None
+        try:
+            goal = approach_point(harbour, berth, opts.approach_distance)
+        except PlanError as e:
+            raise ScenarioError(f"{where}: berth: {e}") from None
+        if spec.start_phase == "transit":
+            res = plan(harbour, start, goal, opts)
+            n = int(res.mask.sum())
+            pts = res.path[:n]
+        else:
+            pts = np.array([[start.north, start.east], [berth.north, berth.east]])
+    else:
+        land = open_water()
+        d = float(spec.planner.get("approach_distance", PlannerOptions().approach_distance))
+        # open water: P_b^i on the side of the berth facing the start
+        side = 1.0 if (-(start.north - berth.north) * math.sin(psi_b) + (start.east - berth.east) * math.cos(psi_b)) >= 0 else -1.0
+        goal = (berth.north + side * d * math.cos(psi_b + math.pi / 2), berth.east + side * d * math.sin(psi_b + math.pi / 2))
+        if spec.start_phase == "transit":
+            length = math.hypot(goal[0] - start.north, goal[1] - start.east)
+            k = max(2, int(length / 10.0) + 1)
+            pts = np.column_stack([np.linspace(start.north, goal[0], k), np.linspace(start.east, goal[1], k)])
+        else:
+            pts = np.array([[start.north, start.east], [berth.north, berth.east]])
+    plan_s = time.perf_counter() - t0
+    if len(pts) < 2 or float(np.hypot(*(pts[-1] - pts[0]))) < 1e-6:
+        pts = np.array([pts[0], pts[0] + 10.0 * np.array([math.cos(psi_b), math.sin(psi_b)])])
+    path = make_path(pts, sigma_m=max(50.0, 2.0 * (harbour.resolution if harbour else 10.0)))
+    b_f = np.array([berth.north, berth.east, psi_b], np.float32)
+    b_i = np.array([goal[0], goal[1], psi_b], np.float32)
+    # the quay is on the side of P_b^f away from P_b^i
+    rel = b_f[:2] - b_i[:2]
+    quay_side = 1.0 if (-rel[0] * math.sin(psi_b) + rel[1] * math.cos(psi_b)) >= 0 else -1.0
+    world = M.MissionWorld(path=path, circles=circles, polygons=polys, land=land, berth_initial=jnp.asarray(b_i),
+                           berth_final=jnp.asarray(b_f), env=env, perimeter=jnp.asarray(hull_perimeter_body(L, B)))
+    x0 = PlantState.initial(north=start.north, east=start.east, heading=math.radians(start.heading_deg),
+                            speed=start.speed if spec.start_phase == "transit" else 0.0)
+    phase = M.TRANSIT if spec.start_phase == "transit" else M.BERTH
+    m0 = M.mission_init(ship, world, gains, x0, phase, k_stop=int(round(spec.duration / spec.dt)))
+    gap = float(M.clearance(ship, world, world.berth_final))
+    if gap < 0:
+        raise ScenarioError(f"{where}: the hull at the berth ({berth.north:.0f}, {berth.east:.0f}, {berth.heading_deg:.0f}°) "
+                            f"overlaps land by {-gap:.1f} m; move the berth seaward")
+    c0 = float(M.clearance(ship, world, x0.eta))
+    if c0 < 0:
+        raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.0f}, {start.east:.0f}) overlaps land "
+                            f"or an obstacle by {-c0:.0f} m")
+    return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s)
+
+
+def _concat(records):
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a, axis=0), *records)
+
+
+def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 300.0, record: bool = True,
+                progress: Callable[[float, float, str], None] | None = None) -> dict:
+    """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``."""
+    spec = prep.spec
+    ideal = (not spec.thrust_allocation) if ideal is None else ideal
+    dt = float(spec.dt)
+    n_total = int(round(spec.duration / dt))
+    seg = max(1, min(n_total, int(round(segment_s / dt))))
+    carry = (prep.x0, prep.m0.replace(), None)
+    recs = []
+    t_wall = time.perf_counter()
+    done_steps = 0
+    while done_steps < n_total:
+        n = seg
+        (x, m, rep), rec = M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params, carry[0], carry[1], carry[2],
+                                              n_steps=n, dt=jnp.float32(dt), ideal=ideal, record=record)
+        carry = (x, m, rep)
+        if record:
+            recs.append(jax.device_get(rec))
+        done_steps += n
+        status = int(m.status)
+        if progress is not None:
+            progress(min(done_steps, n_total) * dt, n_total * dt, M.PHASES[int(m.phase)])
+        if status != M.RUNNING:
+            break
+    wall = time.perf_counter() - t_wall
+    x, m, _ = jax.device_get(carry)
+    traj = None
+    if record:
+        r = _concat(recs)
+        keep = min(len(r.t), n_total)
+        if int(m.status) != M.RUNNING:
+            keep = min(keep, int(round(float(m.t_end) / dt)))
+        r = jax.tree_util.tree_map(lambda a: a[:keep], r)
+        traj = r
+    out = result_metrics(prep, m, x, n_total * dt)
+    out["wall_time_s"] = wall
+    out["thrust_allocation"] = not ideal
+    out["trajectory"] = traj
+    return out
+
+
+def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
+    """result.json metrics from the final mission state (numpy)."""
+    status = int(m.status)
+    name = {M.BERTHED: "berthed", M.COLLIDED: "collided", M.DIVERGED: "diverged"}.get(status, "timeout")
+    eta = np.asarray(x.eta, float)
+    finite = bool(np.all(np.isfinite(eta)))
+    b = prep.berth_final
+    pos_err = float(np.hypot(eta[0] - b[0], eta[1] - b[1]))
+    head_err = float(np.degrees(abs((eta[2] - b[2] + math.pi) % (2 * math.pi) - math.pi)))
+    t_end = float(m.t_end) if float(m.t_end) >= 0 else duration
+    te = np.asarray(m.t_enter, float)
+    phase_times = {}
+    for i, ph in enumerate(M.PHASES[:3]):
+        if te[i] < 0:
+            phase_times[ph] = None
+            continue
+        later = [te[j] for j in range(i + 1, 4) if te[j] >= 0]
+        phase_times[ph] = float((min(later) if later else t_end) - te[i])
+    n_f = int(m.n_follow)
+    L = float(prep.ship.vessel.L)
+    return {
+        "scenario": prep.spec.name,
+        "status": name,
+        "collided": status == M.COLLIDED,
+        "min_clearance_m": float(m.min_clearance) if np.isfinite(float(m.min_clearance)) else None,
+        "duration_s": t_end,
+        "cross_track_rms_m": float(math.sqrt(float(m.sum_e2) / n_f)) if n_f else None,
+        "cross_track_max_m": float(m.max_abs_e) if n_f else None,
+        "max_heading_deviation_deg": float(np.degrees(float(m.max_heading_dev))) if bool(m.dp_on) else None,
+        "max_bow_stern_offset_m": float(0.5 * L * math.sin(float(m.max_heading_dev))) if bool(m.dp_on) else None,
+        "berth_position_error_m": pos_err if finite else None,
+        "berth_heading_error_deg": head_err if finite else None,
+        "time_to_berth_s": float(m.t_berth) if status == M.BERTHED else None,
+        "turning_radius_m": None,
+        "phase_times_s": phase_times,
+        "path_length_m": float(np.sum(np.hypot(*np.diff(prep.plan_points, axis=0).T))),
+        "sailed_m": float(m.sailed),
+        "vpm_active_s": float(int(m.vpm_steps) * prep.spec.dt),
+        "berth_gap_m": prep.berth_gap if math.isfinite(prep.berth_gap) and prep.berth_gap < 1e5 else None,
+        "plan_s": prep.plan_seconds,
+        "environment": dict(prep.spec.environment),
+        "obstacles": len(prep.spec.circles) + len(prep.spec.polygons),
+    }

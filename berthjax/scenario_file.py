@@ -1,0 +1,252 @@
+"""Mission scenario files (TOML) and gains files: the contract other tools rely on.
+
+A scenario file (every key optional except where a pose is needed)::
+
+    name = "..."                 # for titles; default: the file's stem
+    map = "harbour.toml"         # a map file (relative to this file) or a shipped map's name; absent = open water
+    duration = 5400.0            # simulated seconds at most
+    dt = 0.1
+    thrust_allocation = true     # false = ideal actuators
+    start_phase = "transit"      # or "berth": DP from [start] straight to [berth]
+    [start]                      # overrides the map's: north, east, heading_deg, speed
+    [berth]                      # final pose P_b^f, overrides the map's: north, east, heading_deg
+    [[obstacles]]                # unforeseen by the planner
+    shape = "circle"             # north, east, radius; or "polygon" with points = [[north, east], ...]
+    [environment]                # current_speed, current_towards_deg, wind_speed, wind_from_deg
+    [planner]                    # planner options (berthjax.planner.PlannerOptions), over the map's
+    [mission]                    # mission parameters (berthjax.mission.MissionParams fields)
+
+Every error — missing or unreadable file, bad TOML, unknown key, wrong type,
+non-finite number — raises :class:`ScenarioError` with one line naming the
+file and the key.  Poses on land are caught when the mission is prepared
+(:mod:`berthjax.runner`), with the same kind of message.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+__all__ = ["ScenarioError", "MissionSpec", "load_scenario", "load_gains", "gains_to_toml", "SCENARIO_DIR", "shipped_scenarios"]
+
+SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenarios")
+
+
+class ScenarioError(ValueError):
+    """A scenario or gains file is missing, corrupt or inconsistent (one-line message)."""
+
+
+@dataclass
+class MissionSpec:
+    """A mission as read from a scenario file (plain Python values; units: m, s, deg, m/s)."""
+
+    name: str = "mission"
+    path: str = "<memory>"
+    map: str | None = None
+    duration: float = 5400.0
+    dt: float = 0.1
+    thrust_allocation: bool = True
+    start_phase: str = "transit"
+    start: dict | None = None
+    berth: dict | None = None
+    circles: list = field(default_factory=list)   # (north, east, radius)
+    polygons: list = field(default_factory=list)  # [[north, east], ...]
+    environment: dict = field(default_factory=dict)
+    planner: dict = field(default_factory=dict)
+    mission: dict = field(default_factory=dict)
+
+
+_TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
+        "environment", "planner", "mission"}
+_START = {"north", "east", "heading_deg", "speed"}
+_BERTH = {"north", "east", "heading_deg"}
+_ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg"}
+_CIRCLE = {"shape", "north", "east", "radius"}
+_POLY = {"shape", "points"}
+
+
+def _num(where: str, key: str, v, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{where}: '{key}' must be a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where}: '{key}' must be finite, got {v!r}")
+    if positive and x <= 0:
+        raise ScenarioError(f"{where}: '{key}' must be > 0, got {v!r}")
+    if nonneg and x < 0:
+        raise ScenarioError(f"{where}: '{key}' must be >= 0, got {v!r}")
+    return x
+
+
+def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ...] = ()) -> dict:
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: [{key}] must be a table")
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key '{key}.{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
+    for r in required:
+        if r not in raw:
+            raise ScenarioError(f"{where}: [{key}] needs '{r}'")
+    return raw
+
+
+def _read_toml(path: str, what: str) -> dict:
+    if not os.path.isfile(path):
+        raise ScenarioError(f"{what} not found: {path}")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot be read ({e})") from None
+
+
+def shipped_scenarios() -> dict[str, str]:
+    """Shipped mission scenario files, name → path (``scenarios/*.toml``)."""
+    if not os.path.isdir(SCENARIO_DIR):
+        return {}
+    return {os.path.splitext(f)[0]: os.path.join(SCENARIO_DIR, f) for f in sorted(os.listdir(SCENARIO_DIR)) if f.endswith(".toml")}
+
+
+def load_scenario(path: str) -> MissionSpec:
+    """Read and validate a scenario file (see the module docstring for its keys)."""
+    from .mission import MissionParams
+    from .planner import PlannerOptions
+
+    raw = _read_toml(path, "scenario file")
+    w = path
+    unknown = sorted(set(raw) - _TOP)
+    if unknown:
+        raise ScenarioError(f"{w}: unknown key '{unknown[0]}'")
+    spec = MissionSpec(path=path, name=os.path.splitext(os.path.basename(path))[0])
+    if "name" in raw:
+        if not isinstance(raw["name"], str):
+            raise ScenarioError(f"{w}: 'name' must be a string")
+        spec.name = raw["name"]
+    if "description" in raw and not isinstance(raw["description"], str):
+        raise ScenarioError(f"{w}: 'description' must be a string")
+    if "map" in raw:
+        if not isinstance(raw["map"], str) or not raw["map"]:
+            raise ScenarioError(f"{w}: 'map' must be a file name or a shipped map's name")
+        m = raw["map"]
+        rel = os.path.join(os.path.dirname(os.path.abspath(path)), m)
+        spec.map = rel if (m.endswith(".toml") or os.path.exists(rel)) else m
+    spec.duration = _num(w, "duration", raw.get("duration", spec.duration), positive=True)
+    spec.dt = _num(w, "dt", raw.get("dt", spec.dt), positive=True)
+    if spec.dt > 1.0:
+        raise ScenarioError(f"{w}: 'dt' must be <= 1 s for the integrator to be accurate, got {spec.dt}")
+    if spec.duration / spec.dt > 2e6:
+        raise ScenarioError(f"{w}: 'duration'/'dt' is more than 2,000,000 steps")
+    ta = raw.get("thrust_allocation", True)
+    if not isinstance(ta, bool):
+        raise ScenarioError(f"{w}: 'thrust_allocation' must be true or false, got {ta!r}")
+    spec.thrust_allocation = ta
+    sp = raw.get("start_phase", "transit")
+    if sp not in ("transit", "berth"):
+        raise ScenarioError(f"{w}: 'start_phase' must be \"transit\" or \"berth\", got {sp!r}")
+    spec.start_phase = sp
+    if "start" in raw:
+        t = _table(w, "start", raw["start"], _START, ("north", "east"))
+        spec.start = {k: _num(w, f"start.{k}", v, nonneg=(k == "speed")) for k, v in t.items()}
+    if "berth" in raw:
+        t = _table(w, "berth", raw["berth"], _BERTH, ("north", "east"))
+        spec.berth = {k: _num(w, f"berth.{k}", v) for k, v in t.items()}
+    obstacles = raw.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise ScenarioError(f"{w}: 'obstacles' must be an array of tables ([[obstacles]])")
+    for i, o in enumerate(obstacles):
+        key = f"obstacles[{i}]"
+        if not isinstance(o, dict):
+            raise ScenarioError(f"{w}: {key} must be a table")
+        shape = o.get("shape", "circle")
+        if shape == "circle":
+            _table(w, key, o, _CIRCLE, ("north", "east", "radius"))
+            spec.circles.append((_num(w, f"{key}.north", o["north"]), _num(w, f"{key}.east", o["east"]),
+                                 _num(w, f"{key}.radius", o["radius"], positive=True)))
+        elif shape == "polygon":
+            _table(w, key, o, _POLY, ("points",))
+            pts = o["points"]
+            if not isinstance(pts, list) or len(pts) < 3 or not all(isinstance(p, list) and len(p) == 2 for p in pts):
+                raise ScenarioError(f"{w}: '{key}.points' must be at least 3 [north, east] pairs")
+            spec.polygons.append([[_num(w, f"{key}.points", a), _num(w, f"{key}.points", b)] for a, b in pts])
+        else:
+            raise ScenarioError(f"{w}: '{key}.shape' must be \"circle\" or \"polygon\", got {shape!r}")
+    if "environment" in raw:
+        t = _table(w, "environment", raw["environment"], _ENV)
+        spec.environment = {k: _num(w, f"environment.{k}", v, nonneg=k.endswith("speed")) for k, v in t.items()}
+    if "planner" in raw:
+        allowed = {f.name for f in fields(PlannerOptions)}
+        spec.planner = dict(_table(w, "planner", raw["planner"], allowed))
+    if "mission" in raw:
+        allowed = {f.name for f in fields(MissionParams) if f.name != "look_ahead"}
+        t = _table(w, "mission", raw["mission"], allowed)
+        spec.mission = {k: _num(w, f"mission.{k}", v, positive=True) for k, v in t.items()}
+    return spec
+
+
+# --------------------------------------------------------------------------------------------- gains
+_GAIN_KEYS = {
+    "dp": {"Kp": 3, "Kd": 3, "Ki": 3, "accel_ff": 0},
+    "ref": {"omega": 3, "zeta": 3},
+    "los": {"delta": 0, "K1": 0, "k_kappa": 0, "u_low": 0},
+    "low_level": {"Kp_r": 0, "Kp_s": 0, "Ki_s": 0, "ff": 0},
+    "vpm": {"A_o": 0, "A_r": 0, "A_w0": 0, "d_w0": 0, "sensor_range": 0, "fov_deg": 0, "omega_max": 0, "alpha_max": 0,
+            "min_gap": 0},
+}
+
+
+def load_gains(path: str, gains):
+    """Apply a gains file (TOML tables dp, ref, los, low_level, vpm and a top-level wind_ff) to a
+    :class:`berthjax.mission.MissionGains`; returns the new gains.  Unknown tables/keys, wrong
+    lengths and non-finite or negative values are errors naming the file and key."""
+    import jax.numpy as jnp
+
+    raw = _read_toml(path, "gains file")
+    unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta"})
+    if unknown:
+        raise ScenarioError(f"{path}: unknown key '{unknown[0]}' (tables: {', '.join(_GAIN_KEYS)}, wind_ff)")
+    out = gains
+    for table, keys in _GAIN_KEYS.items():
+        if table not in raw:
+            continue
+        t = _table(path, table, raw[table], set(keys))
+        sub = getattr(out, table)
+        changes = {}
+        for k, n in keys.items():
+            if k not in t:
+                continue
+            v = t[k]
+            if n:
+                if not isinstance(v, list) or len(v) != n:
+                    raise ScenarioError(f"{path}: '{table}.{k}' must be a list of {n} numbers")
+                arr = [_num(path, f"{table}.{k}", x, nonneg=True) for x in v]
+            else:
+                arr = _num(path, f"{table}.{k}", v, nonneg=True)
+            if k == "fov_deg":
+                changes["fov"] = jnp.asarray(math.radians(arr), jnp.float32)
+            else:
+                changes[k] = jnp.asarray(arr, jnp.float32)
+        out = out.replace(**{table: sub.replace(**changes)})
+    if "wind_ff" in raw:
+        out = out.replace(wind_ff=jnp.asarray(_num(path, "wind_ff", raw["wind_ff"], nonneg=True), jnp.float32))
+    return out
+
+
+def gains_to_toml(gains, comment: str = "") -> str:
+    """Serialise the tunable gains of a MissionGains in the format :func:`load_gains` reads."""
+    lines = [f"# {line}" for line in comment.splitlines()] if comment else []
+    lines.append(f"wind_ff = {float(gains.wind_ff)!r}")
+    for table, keys in _GAIN_KEYS.items():
+        sub = getattr(gains, table)
+        lines.append(f"\n[{table}]")
+        for k, n in keys.items():
+            v = np.asarray(getattr(sub, "fov" if k == "fov_deg" else k), float)
+            if k == "fov_deg":
+                v = np.degrees(v)
+            lines.append(f"{k} = {[float(x) for x in v]!r}" if n else f"{k} = {float(v)!r}")
+    return "\n".join(lines) + "\n"
