@@ -81,48 +81,220 @@ def _result_json(metrics: dict) -> dict:
     return _json_clean(base)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from .scenarios import SCENARIOS, run_scenario
+def _resolve_scenario(name: str) -> tuple[str, str]:
+    """('builtin', name) for a thesis scenario, ('mission', path) for a scenario file or a shipped one."""
+    from .scenario_file import shipped_scenarios
+    from .scenarios import SCENARIOS
+
+    if name in SCENARIOS:
+        return "builtin", name
+    shipped = shipped_scenarios()
+    if name in shipped:
+        return "mission", shipped[name]
+    if name.endswith(".toml") or os.path.exists(name):
+        if not os.path.isfile(name):
+            raise UserError(f"scenario file not found: {name}")
+        return "mission", name
+    known = sorted(SCENARIOS) + sorted(shipped)
+    raise UserError(f"unknown scenario '{name}' (known: {', '.join(known)}; or a scenario .toml file)")
+
+
+class _Progress:
+    """A one-line progress bar on stderr (only drawn on a terminal or when forced)."""
+
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+        self.drawn = False
+
+    def __call__(self, t: float, total: float, phase: str) -> None:
+        if not self.enabled:
+            return
+        frac = min(1.0, t / total) if total > 0 else 1.0
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(f"{self.label} [{bar}] t = {t:5.0f}/{total:.0f} s  {phase:9s} ({time.perf_counter() - self.t0:4.1f} s wall)",
+              end=end, file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn and sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None):
+    """Load, prepare and run a mission scenario file; user errors become UserError."""
+    from .maps import MapError
+    from .mission import MissionGains
+    from .planner import PlanError
+    from .runner import prepare, run_mission
+    from .scenario_file import ScenarioError, load_gains, load_scenario
     from .simulate import Ship
 
-    if args.scenario not in SCENARIOS:
-        raise UserError(f"unknown scenario '{args.scenario}' (known: {', '.join(sorted(SCENARIOS))})")
-    for opt in ("out", "plot"):
+    try:
+        spec = load_scenario(path)
+        ship = Ship.default()
+        gains = MissionGains.default(ship)
+        if gains_file is not None:
+            gains = load_gains(gains_file, gains)
+        prep = prepare(spec, ship, gains)
+    except (ScenarioError, MapError, PlanError) as e:
+        raise UserError(str(e)) from None
+    ideal = True if no_ta else (not spec.thrust_allocation)
+    res = run_mission(prep, ideal=ideal, progress=progress)
+    if progress is not None:
+        progress.close()
+    return prep, res
+
+
+def _write_json(path: str, out: dict) -> None:
+    _atomic_write(path, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"))
+
+
+def _summary(name: str, mode: str, out: dict) -> str:
+    keys = ("turning_radius_m", "max_heading_deviation_deg", "berth_position_error_m", "berth_heading_error_deg",
+            "time_to_berth_s", "cross_track_rms_m", "cross_track_steady_m", "min_clearance_m")
+    summary = ", ".join(f"{k} = {out[k]:.3g}" for k in keys if isinstance(out.get(k), (int, float)) and out.get(k) is not None)
+    return f"{name} ({mode}): {out['status']}; {summary}"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    kind, target = _resolve_scenario(args.scenario)
+    for opt in ("out", "plot", "animate"):
         _check_output(getattr(args, opt), opt)
+    if args.gains is not None and not os.path.isfile(args.gains):
+        raise UserError(f"gains file not found: {args.gains}")
+    mode = "ideal actuators" if args.no_ta else "with thrust allocation"
+    if kind == "mission":
+        prep, res = _mission(target, args.no_ta, args.gains, _Progress(prep_label(target)))
+        metrics = {k: v for k, v in res.items() if k != "trajectory"}
+        out = _result_json(metrics)
+        print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
+        if args.out is None:
+            print(json.dumps(out, indent=2))
+        else:
+            _write_json(args.out, out)
+        from . import plotting
+
+        if args.plot is not None:
+            _atomic_write(args.plot, lambda tmp: plotting.plot_mission(prep, res, tmp))
+        if args.animate is not None:
+            _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
+        return 0 if out["status"] != "diverged" else 1
+    if args.gains is not None:
+        raise UserError(f"--gains applies to mission scenarios (scenario files), not to the built-in '{target}'")
+    if args.animate is not None:
+        raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
+    from .scenarios import run_scenario
+    from .simulate import Ship
+
     ship = Ship.default()
     t0 = time.perf_counter()
-    res = run_scenario(args.scenario, ideal=args.no_ta)
+    res = run_scenario(target, ideal=args.no_ta)
     wall = time.perf_counter() - t0
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
     metrics["wall_time_s"] = wall
     out = _result_json(metrics)
-    mode = "ideal actuators" if args.no_ta else "with thrust allocation"
-    summary = ", ".join(f"{k} = {out[k]:.3g}" for k in ("turning_radius_m", "max_heading_deviation_deg",
-                        "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s", "cross_track_rms_m",
-                        "cross_track_steady_m", "min_clearance_m") if out.get(k) is not None)
-    print(f"{args.scenario} ({mode}): {out['status']}; {summary}", file=sys.stderr if args.out is None else sys.stdout)
+    print(_summary(target, mode, out), file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
     else:
-        _atomic_write(args.out, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"))
+        _write_json(args.out, out)
     if args.plot is not None:
         from . import plotting
 
         L, B = float(ship.vessel.L), float(ship.vessel.B)
-        if args.scenario == "turning-circle":
+        if target == "turning-circle":
             _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
-        elif args.scenario.startswith(("pf-", "vpm-")):
-            _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
+        elif target.startswith(("pf-", "vpm-")):
+            _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{target}, {mode}"))
         else:
-            _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{args.scenario}, {mode}"))
+            _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{target}, {mode}"))
     return 0 if out["status"] != "diverged" else 1
+
+
+def prep_label(path: str) -> str:
+    return os.path.splitext(os.path.basename(path))[0]
+
+
+DEMO_SCENARIO = "demo"
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from . import plotting
+    from .scenario_file import shipped_scenarios
+
+    shipped = shipped_scenarios()
+    if DEMO_SCENARIO not in shipped:
+        raise UserError(f"the demo scenario file is missing: scenarios/{DEMO_SCENARIO}.toml (is berthjax installed with -e?)")
+    out_dir = args.out_dir
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise UserError(f"--out-dir {out_dir} exists and is not a directory")
+    parent = os.path.dirname(os.path.abspath(out_dir)) or "."
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        raise UserError(f"--out-dir: cannot create {out_dir} (parent not writable)")
+    t0 = time.perf_counter()
+    print("berthjax demo: planning on the shipped port, then the whole mission (transit with unforeseen obstacles, "
+          "approach, DP berthing) with thrust allocation", file=sys.stderr)
+    prep, res = _mission(shipped[DEMO_SCENARIO], False, None, _Progress("  mission", enabled=True))
+    sim_wall = time.perf_counter() - t0
+    os.makedirs(out_dir, exist_ok=True)
+    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    out = _result_json(metrics)
+    files = {"result.json": lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"),
+             "mission.png": lambda tmp: plotting.plot_mission(prep, res, tmp),
+             "berthing.png": lambda tmp: plotting.plot_berthing(prep, res, tmp)}
+    if not args.no_animation:
+        files["mission.gif"] = lambda tmp: plotting.animate_mission(prep, res, tmp)
+    for name, writer in files.items():
+        print(f"  writing {os.path.join(out_dir, name)}", file=sys.stderr, flush=True)
+        _atomic_write(os.path.join(out_dir, name), writer)
+    total = time.perf_counter() - t0
+    rows = [("status", out["status"]), ("collided", out["collided"]),
+            ("min hull clearance [m]", out["min_clearance_m"]),
+            ("berth position error [m]", out["berth_position_error_m"]),
+            ("berth heading error [deg]", out["berth_heading_error_deg"]),
+            ("max |psi - psi_d| in DP [deg]", out["max_heading_deviation_deg"]),
+            ("time to berth [s]", out["time_to_berth_s"]),
+            ("cross-track rms / max [m]", (out["cross_track_rms_m"], out["cross_track_max_m"])),
+            ("planned path [m]", out.get("path_length_m"))]
+    for ph, v in (out.get("phase_times_s") or {}).items():
+        rows.append((f"phase {ph} [s]", v))
+    rows += [("simulation wall time [s]", sim_wall), ("total wall time [s]", total)]
+
+    def fmt(v):
+        if isinstance(v, tuple):
+            return " / ".join(fmt(x) for x in v)
+        if isinstance(v, float):
+            return f"{v:.2f}"
+        return "-" if v is None else str(v)
+
+    w = max(len(r[0]) for r in rows)
+    print(f"\nberthjax demo — {prep.spec.name} on {prep.harbour.name if prep.harbour else 'open water'}")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {fmt(v)}")
+    print(f"  outputs in {os.path.abspath(out_dir)}/")
+    return 0 if out["status"] == "berthed" else 1
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import SCENARIOS
 
+    from .scenario_file import shipped_scenarios
+
     for name, (desc, _) in SCENARIOS.items():
         print(f"{name:20s} {desc}")
+    for name, path in shipped_scenarios().items():
+        desc = "mission scenario file"
+        try:
+            import tomllib
+
+            with open(path, "rb") as f:
+                desc = tomllib.load(f).get("description", desc)
+        except (OSError, ValueError):
+            pass
+        print(f"{name:20s} {desc} ({os.path.relpath(path)})")
     return 0
 
 
@@ -183,12 +355,18 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
-    r = sub.add_parser("run", help="run a built-in scenario")
-    r.add_argument("scenario", help="scenario name (see 'berthjax scenarios')")
+    r = sub.add_parser("run", help="run a built-in scenario or a mission scenario file")
+    r.add_argument("scenario", help="scenario name (see 'berthjax scenarios') or a scenario .toml file")
     r.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
+    r.add_argument("--gains", help="gains TOML file (from 'berthjax tune' or by hand) for a mission scenario")
     r.add_argument("--out", help="write result.json here (default: print it)")
     r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--animate", help="write an animation (GIF) of a mission here")
     r.set_defaults(func=cmd_run)
+    d = sub.add_parser("demo", help="the main job: plan and run the whole berthing mission on the shipped port")
+    d.add_argument("--out-dir", default="berthjax-out", help="output directory (default ./berthjax-out)")
+    d.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    d.set_defaults(func=cmd_demo)
     pl = sub.add_parser("plan", help="plan a path on a harbour map (A* with the thesis's augmentations)")
     pl.add_argument("map", help="map TOML file or a shipped map name (rijeka, port)")
     pl.add_argument("--start", help="N,E[,HDG] start pose in m (and deg); default the map's [start]")

@@ -93,6 +93,9 @@ class MissionParams:
         cruise_speed: U, the transit speed set-point.
         decel: the deceleration the speed profile plans with (well inside the ~0.05 m/s² that
             2 × 1.2 MN astern thrust gives this ship).
+        speed_lead: the speed profile plans to be at each limit ``speed_lead`` seconds early
+            (azimuths need ~36 s to turn astern, and the surge loop lags), i.e. it looks from a point
+            u·speed_lead further along the path.
         turn_speeds, turn_radii: the ship's steady turning radius R(u) (m) at full yaw moment against
             surge speed u (m/s), measured with :func:`berthjax.manoeuvres.turning_circle` (default:
             this ship, with TA: 43 m at 0.5 m/s, 199 m at 2 m/s, 1515 m at 4 m/s —
@@ -105,6 +108,25 @@ class MissionParams:
             speed the profile plans to have there.
         brake_speed, brake_margin, brake_cone: obstacle braking — an obstacle in the local space within
             ±brake_cone of the heading limits the speed to √(brake_speed² + 2·decel·(d − brake_margin)).
+        los_lookahead_time, los_lookahead_min: the LOS lookahead Δ scales with speed,
+            Δ = clip(u·T, Δ_min, Δ_thesis): the thesis's Δ = 600 m at 4 m/s is T = 150 s; at the 1.5 m/s of
+            a harbour U-turn on a 250 m radius a 600 m lookahead would cut the bend.  T ≤ 0 keeps Δ fixed.
+        los_integral_time, los_integral_limit: integral LOS (Børhaug, Pavlov & Pettersen 2008;
+            Fossen 2011 §10.3.2): the LOS law's cross-track error becomes e + (1/T_i)∫e dt, the
+            integral clipped to ±limit (m) and frozen while the VPM steers, in bends (|κ| > 1/1500 m) and
+            farther than 100 m off the path (conditional integration against wind-up).  The thesis's law has no
+            integral action anywhere between the path and the rudder-like yaw moment, so a current's
+            Munk moment leaves a steady offset (≈100 m at 0.3 m/s in Rijeka ×10).  T_i ≤ 0 disables it.
+        land_margin: near land the speed is limited to √(brake_speed² + 2·decel·(d − land_margin)), d
+            the hull's clearance to land: this ship's yaw authority collapses above ~2.5 m/s (the bow
+            tunnel's effect fades with speed and the allocation scales the whole τ to what it can
+            give — the 1500 m turning circle), so near land it must be slow enough to turn.
+        sway_omega, sway_speed: sway assist — the ship is fully actuated, so below ``sway_speed`` the
+            path follower also pushes sideways towards the path with a PD on the cross-track error,
+            τ_Y = −M22 (ω² e_y + 2ω ė_y) (e_y the error's body-y component, ω = sway_omega), faded in
+            linearly as u falls from sway_speed to half of it (beyond the thesis: its path following
+            used surge and yaw only, which in a 0.3 m/s current at 1.5 m/s drifts 200 m in a U-turn).
+            sway_omega = 0 disables it.
         vpm_speed: speed limit while the VPM is in command (a slower ship turns on a tighter circle).
         vpm_waypoint_ahead: arc length from the ship's projection to the VPM's waypoint.  The thesis
             puts it one sensor range (1500 m) ahead, which is right in open water; in a harbour the
@@ -120,6 +142,7 @@ class MissionParams:
 
     cruise_speed: jnp.ndarray
     decel: jnp.ndarray
+    speed_lead: jnp.ndarray
     turn_speeds: jnp.ndarray
     turn_radii: jnp.ndarray
     turn_margin: jnp.ndarray
@@ -129,6 +152,13 @@ class MissionParams:
     brake_speed: jnp.ndarray
     brake_margin: jnp.ndarray
     brake_cone: jnp.ndarray
+    los_lookahead_time: jnp.ndarray
+    los_lookahead_min: jnp.ndarray
+    los_integral_time: jnp.ndarray
+    los_integral_limit: jnp.ndarray
+    land_margin: jnp.ndarray
+    sway_omega: jnp.ndarray
+    sway_speed: jnp.ndarray
     vpm_speed: jnp.ndarray
     vpm_waypoint_ahead: jnp.ndarray
     offtrack_distance: jnp.ndarray
@@ -140,12 +170,12 @@ class MissionParams:
     berth_speed: jnp.ndarray
     berth_yaw_rate: jnp.ndarray
     berth_dwell: jnp.ndarray
-    look_ahead: int = static_field(default=16)
+    look_ahead: int = static_field(default=32)
 
     @classmethod
     def default(cls, cruise_speed: float = 4.0) -> "MissionParams":
-        return cls(_f(cruise_speed), _f(0.01), _f(TURN_SPEEDS), _f(TURN_RADII), _f(1.3), _f(0.8), _f(250.0), _f(1.0), _f(1.5), _f(300.0),
-                   _f(math.radians(30.0)), _f(2.0), _f(600.0), _f(150.0), _f(5.0), _f(math.radians(2.0)), _f(0.2), _f(0.5), _f(math.radians(0.5)),
+        return cls(_f(cruise_speed), _f(0.01), _f(60.0), _f(TURN_SPEEDS), _f(TURN_RADII), _f(1.5), _f(0.8), _f(250.0), _f(1.0), _f(1.5), _f(300.0),
+                   _f(math.radians(30.0)), _f(150.0), _f(300.0), _f(300.0), _f(150.0), _f(150.0), _f(0.01), _f(2.5), _f(2.0), _f(600.0), _f(150.0), _f(5.0), _f(math.radians(2.0)), _f(0.2), _f(0.5), _f(math.radians(0.5)),
                    _f(0.05), _f(math.radians(0.05)), _f(30.0))
 
 
@@ -200,7 +230,7 @@ class MissionState:
     """Controller and bookkeeping state carried by the scan (plant state is separate).
 
     k: step counter; k_stop: the mission is frozen from this step on (its duration); phase, status (ints above); dp_on: DP in command; idx: path segment;
-    integ: surge PI integrator (m); r_prev: last yaw-rate command (rad/s); ref: reference model;
+    integ: surge PI integrator (m); e_int: integral-LOS term (m); r_prev: last yaw-rate command (rad/s); ref: reference model;
     z: DP integrator (NED, m·s, m·s, rad·s); dwell: time within the berthing tolerances (s).
     Metrics: min_clearance (m), max_heading_dev (rad, while DP is active), sum_e2 (m²·steps) and
     max_abs_e (m) of the cross-track error while following the path, n_follow (steps),
@@ -215,6 +245,7 @@ class MissionState:
     dp_on: jnp.ndarray
     idx: jnp.ndarray
     integ: jnp.ndarray
+    e_int: jnp.ndarray
     r_prev: jnp.ndarray
     ref: RefModelState
     z: jnp.ndarray
@@ -275,7 +306,7 @@ def curve_speed(params: MissionParams, kappa):
     return jnp.interp(R, params.turn_radii, params.turn_speeds)
 
 
-def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem):
+def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem, u=None):
     """Look-ahead surge speed set-point (m/s): min of the cruise speed, the curvature limit
     :func:`curve_speed` at ``look_ahead`` points ahead (reachable at ``decel``), and the stopping
     profile √(u_h² + 2·decel·(s_rem − d_h)) towards the handover point."""
@@ -284,8 +315,9 @@ def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem):
     ahead = jnp.linspace(0.0, 1.0, params.look_ahead) * reach
     kap = jnp.abs(jnp.interp(jnp.minimum(s_arc + ahead, _path_end(path)), path.s, path.kappa))
     u_curve = jnp.maximum(curve_speed(params, kap), params.min_speed)
-    u_ahead = jnp.sqrt(u_curve**2 + 2 * params.decel * ahead)
-    u_stop = jnp.sqrt(params.handover_speed**2 + 2 * params.decel * jnp.maximum(s_rem - params.handover_distance, 0.0))
+    lead = 0.0 if u is None else jnp.maximum(u, 0.0) * params.speed_lead
+    u_ahead = jnp.sqrt(u_curve**2 + 2 * params.decel * jnp.maximum(ahead - lead, 0.0))
+    u_stop = jnp.sqrt(params.handover_speed**2 + 2 * params.decel * jnp.maximum(s_rem - lead - params.handover_distance, 0.0))
     return jnp.minimum(jnp.minimum(U, jnp.min(u_ahead)), u_stop), u_stop
 
 
@@ -346,7 +378,7 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
     return MissionState(
         k=jnp.asarray(0, jnp.int32), k_stop=jnp.asarray(k_stop, jnp.int32), phase=jnp.asarray(start_phase, jnp.int32), status=jnp.asarray(RUNNING, jnp.int32),
         dp_on=jnp.asarray(berth), idx=jnp.asarray(0, jnp.int32), integ=jnp.where(berth, 0.0, integ0).astype(dt),
-        r_prev=z, ref=RefModelState(x0.eta, v_ned, jnp.zeros(3, dt)), z=jnp.zeros(3, dt), dwell=z,
+        e_int=z, r_prev=z, ref=RefModelState(x0.eta, v_ned, jnp.zeros(3, dt)), z=jnp.zeros(3, dt), dwell=z,
         min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32))
@@ -365,10 +397,13 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
 
     # --- path following with the VPM (TRANSIT / APPROACH before the DP handover) -----------------
-    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window)
+    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window, back=4)
     s_end = _path_end(path)
     s_rem = jnp.maximum(s_end - s_arc, 0.0)
-    r_los, _, _ = los_yaw_rate(gains.los, e, chi_p, kappa, eta[2], nu)
+    ilos = params.los_integral_time > 0
+    delta = jnp.where(params.los_lookahead_time > 0,
+                      jnp.clip(nu[0] * params.los_lookahead_time, params.los_lookahead_min, gains.los.delta), gains.los.delta)
+    r_los, _, _ = los_yaw_rate(gains.los.replace(delta=delta), e + jnp.where(ilos, m.e_int, 0.0), chi_p, kappa, eta[2], nu)
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
     w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
@@ -392,15 +427,27 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     r_vpm = yaw_rate_command(vpm_u, a, chi, U_g, jnp.where(m.vpm_steps > 0, m.r_prev, nu[2]), dt)
     r_vpm = jnp.where(active, r_vpm, 0.0)
     r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -w_max, w_max)
-    u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem)
+    u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
     u_d = jnp.minimum(u_d, _obstacle_brake(params, world, eta, vis[:K], vis[K:]))
     u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
+    d_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
+    u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
     u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
     N = yaw_rate_control(gains.low_level, nu[2], r_d)
     X, integ = surge_speed_pi(gains.low_level, nu[0], u_d, m.integ, saturated, dt)
     tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
-    tau_pf = jnp.stack([X, jnp.zeros_like(X), N]) - gains.wind_ff * tau_wind  # measured-wind feed-forward
+    # sway assist at low speed: e (starboard of the path) seen in the body frame
+    n_path = jnp.stack([-jnp.sin(chi_p), jnp.cos(chi_p)])  # unit normal to starboard of the path
+    e_y = e * (-jnp.sin(eta[2]) * n_path[0] + jnp.cos(eta[2]) * n_path[1])
+    v_ned = jnp.stack([jnp.cos(eta[2]) * nu[0] - jnp.sin(eta[2]) * nu[1], jnp.sin(eta[2]) * nu[0] + jnp.cos(eta[2]) * nu[1]])
+    e_dot = jnp.sum(v_ned * n_path)
+    e_dot_y = e_dot * (-jnp.sin(eta[2]) * n_path[0] + jnp.cos(eta[2]) * n_path[1])
+    fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
+    M22 = ship.vessel.m + ship.vessel.A22
+    Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
+    Y = jnp.where(active, 0.0, Y)
+    tau_pf = jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind  # measured-wind feed-forward
 
     # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
     handover = following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active
@@ -413,6 +460,11 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
     tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
 
+    # conditional integration: only on straight-ish legs and near the path (no wind-up in bends)
+    integrate = following & ~active & ilos & (jnp.abs(e) < 100.0) & (jnp.abs(kappa) < 1.0 / 1500.0)
+    e_int = jnp.where(integrate,
+                      jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
+                               params.los_integral_limit), m.e_int)
     tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
     x1, rep1 = step(ship, x, tau_cmd, world.env, dt, ideal, P)
 
@@ -442,7 +494,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
     follow_now = running & following
     new = MissionState(
-        k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, r_prev=r_d, ref=ref, z=z, dwell=dwell,
+        k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, e_int=e_int, r_prev=r_d, ref=ref, z=z, dwell=dwell,
         min_clearance=jnp.minimum(m.min_clearance, clear),
         max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
         sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),

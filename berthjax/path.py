@@ -91,8 +91,12 @@ def make_path(points_ne, mask=None, sigma_m: float = 50.0, n_max: int | None = N
     )
 
 
-def project(path: Path, north, east, idx, window: int = 32):
+def project(path: Path, north, east, idx, window: int = 32, back: int | None = None):
     """Serret–Frenet projection of (north, east) onto the path near segment ``idx``.
+
+    Searches segments idx − back … idx + window (``back`` defaults to ``window``); a small
+    ``back`` keeps the projection moving forwards, so a path that doubles back on itself (a
+    U-turn round a breakwater) is not mistaken for its earlier leg.
 
     Returns (idx, e, chi_p, kappa, s): the new segment index, the signed
     cross-track error e (m, positive when the ship is to starboard of the path
@@ -100,7 +104,7 @@ def project(path: Path, north, east, idx, window: int = 32):
     the arc length s (m) at the projection.
     """
     n_seg = path.n_valid - 1
-    offs = jnp.arange(-window, window + 1)
+    offs = jnp.arange(-(window if back is None else back), window + 1)
     cand = jnp.clip(idx + offs, 0, n_seg - 1)
     a = path.points[cand]
     b = path.points[cand + 1]
