@@ -55,3 +55,19 @@ def wrap_angle(a):
     """Wrap an angle (rad) to [−π, π); the gradient is 1 everywhere."""
     xp = xp_of(a)
     return xp.mod(a + math.pi, TWO_PI) - math.pi
+
+
+def ordered_sum(a, axis: int = 0):
+    """Sum along ``axis`` as a fixed left-to-right chain of additions.
+
+    XLA may reorder a reduction differently for different batch shapes (so a mission
+    alone and the same mission inside a ``vmap`` batch would differ in the last bit);
+    an unrolled chain of element-wise adds is evaluated the same way at every batch size.
+    Meant for the short axes (≤ a few dozen) of obstacle and vertex lists.
+    """
+    xp = xp_of(a)
+    a = xp.moveaxis(a, axis, 0)
+    out = a[0]
+    for k in range(1, a.shape[0]):
+        out = out + a[k]
+    return out

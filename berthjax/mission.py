@@ -68,7 +68,7 @@ from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometr
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
            "mission_init", "mission_step", "simulate_mission", "clearance", "yaw_rate_capability", "curve_speed",
-           "land_aware_rotor", "TURN_SPEEDS", "TURN_RADII"]
+           "land_aware_rotor", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "BLOCK", "WORLD_AXES"]
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
 PHASES = ("transit", "approach", "berth", "done")
@@ -530,3 +530,66 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
         return (x, m, rep), (rec if record else None)
 
     return jax.lax.scan(body, (x0, m0, rep0), None, length=n_steps)
+
+
+# ---------------------------------------------------------------------------------------------- batches
+BLOCK = 8
+"""Missions are always computed in blocks of this many, side by side (``vmap``), blocks one after
+another (``lax.map``).  XLA:CPU may order floating-point operations differently for different batch
+shapes, so the *same* compiled block shape is what makes a mission's trajectory bit-identical
+whether it runs alone (padded to one block), inside a batch of ten thousand, or with any chunk size."""
+
+WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_initial=0, berth_final=0, env=0, perimeter=None)
+"""Default batch axes of a world: obstacles, berth poses and weather per mission; the path, the
+land field and the hull samples shared (one plan, one harbour)."""
+
+
+def _leaf_flags(tree, axes):
+    """A pytree like ``tree`` with True at the leaves that carry a batch axis (``axes`` is a prefix:
+    None = shared, 0 = batched, or a dataclass of those)."""
+    if axes is None or axes == 0:
+        return jax.tree_util.tree_map(lambda _: axes == 0, tree)
+    return jax.tree_util.tree_map(lambda ax, sub: _leaf_flags(sub, ax), axes, tree, is_leaf=lambda x: x is None or x == 0)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block"))
+def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
+                   rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
+                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK):
+    """:func:`simulate_mission` for a batch of N missions (leading axis on x0, m0, rep0 and on the
+    ship / world / gains / params leaves marked 0 in ``axes``), in blocks of ``block``.
+
+    Returns ((x, m, rep) final, records or None), each with the leading axis N.  Mission i's
+    result does not depend on N, on its position in the batch, nor on its companions."""
+    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+    rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
+    B = block
+    nb = -(-n // B)
+    n_pad = nb * B
+    args = (ship, world, gains, params, x0, m0, rep0)
+    flags = tuple(_leaf_flags(a, ax) for a, ax in zip(args, tuple(axes) + (0, 0, 0)))
+    leaves, treedef = jax.tree_util.tree_flatten(args)
+    fl = jax.tree_util.tree_leaves(flags)
+    assert len(fl) == len(leaves)
+
+    def pad_block(a):
+        k = n_pad - a.shape[0]
+        a = a if k == 0 else jnp.concatenate([a, jnp.repeat(a[:1], k, axis=0)], axis=0)
+        return a.reshape((nb, B) + a.shape[1:])
+
+    mapped = [pad_block(a) for a, f in zip(leaves, fl) if f]
+    in_axes = jax.tree_util.tree_unflatten(treedef, [0 if f else None for f in fl])
+
+    def one(s_, w, g, p, x, m, r):
+        return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window)
+
+    vm = jax.vmap(one, in_axes=in_axes)
+
+    def block_fn(items):
+        it = iter(items)
+        full = [next(it) if f else a for a, f in zip(leaves, fl)]
+        return vm(*jax.tree_util.tree_unflatten(treedef, full))
+
+    out = jax.lax.map(block_fn, mapped)
+    out = jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
+    return out

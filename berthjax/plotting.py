@@ -271,7 +271,8 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
         ax.set_ylabel("north [m]")
     ax.legend(fontsize=7, loc="best")
     r = {k: v for k, v in result.items() if k != "trajectory"}
-    ax.set_title(title or f"{r['scenario']}: {r['status']}, min clearance {r['min_clearance_m']:.1f} m", fontsize=9)
+    clr = r.get('min_clearance_m')
+    ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f", min hull clearance {clr:.1f} m" if clr is not None else "")), fontsize=9)
     nu = np.asarray(tr.x.nu, float)
     axes = [fig.add_axes([0.63, 0.08 + 0.3 * i, 0.35, 0.24]) for i in (2, 1, 0)]
     axes[0].plot(t, nu[:, 0], lw=1, label="u")
@@ -326,15 +327,17 @@ def plot_berthing(prep, result: dict, path: str, title: str = "") -> None:
     _draw_obstacles(ax, prep.spec)
     ax.legend(fontsize=7)
     r = {k: v for k, v in result.items() if k != "trajectory"}
-    ax.set_title(title or f"berthing: position error {r['berth_position_error_m']:.2f} m, heading error "
-                 f"{r['berth_heading_error_deg']:.2f}°", fontsize=9)
+    pe, he = r.get("berth_position_error_m"), r.get("berth_heading_error_deg")
+    ax.set_title(title or (f"berthing ({r['status']}): position error {pe:.2f} m, heading error {he:.2f}°"
+                           if pe is not None and he is not None else f"berthing ({r['status']})"), fontsize=9)
     bow, stern = quay_distances(prep, eta)
     tt = t[k0:]
     a1 = fig.add_axes([0.57, 0.7, 0.4, 0.24])
     a1.plot(tt, bow[k0:], lw=1, label="bow corner")
     a1.plot(tt, stern[k0:], lw=1, label="stern corner")
     a1.set_ylabel("distance to quay [m]")
-    a1.set_ylim(bottom=min(0.0, float(np.nanmin(np.concatenate([bow[k0:], stern[k0:]])))))
+    a1.set_yscale("symlog", linthresh=1.0)
+    a1.axhline(0.0, color="k", lw=0.6)
     a1.legend(fontsize=7)
     a2 = fig.add_axes([0.57, 0.4, 0.4, 0.24])
     eta_d = np.asarray(tr.eta_d, float)

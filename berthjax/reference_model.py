@@ -77,7 +77,8 @@ def ref_model_step(params: RefModelParams, state: RefModelState, r, dt, matrices
     r = jnp.asarray(r)
     r = r.at[2].set(state.eta_d[2] + wrap_angle(r[2] - state.eta_d[2]))
     x = jnp.stack([state.eta_d, state.nu_d, state.a_d], axis=1)  # (3 DOF, 3)
-    x = jnp.einsum("ijk,ik->ij", Phi, x) + Gam * r[:, None]
+    # Φ x per DOF as explicit multiply-adds (an einsum's reduction order may change with the batch shape)
+    x = Phi[:, :, 0] * x[:, None, 0] + Phi[:, :, 1] * x[:, None, 1] + Phi[:, :, 2] * x[:, None, 2] + Gam * r[:, None]
     return RefModelState(x[:, 0], x[:, 1], x[:, 2])
 
 

@@ -30,7 +30,7 @@ from .scenario_file import MissionSpec, ScenarioError
 from .simulate import PlantState, Ship
 from .vpm import Circles, Polygons
 
-__all__ = ["Prepared", "prepare", "run_mission", "result_metrics", "MAX_CIRCLES", "MAX_POLYGONS"]
+__all__ = ["Prepared", "prepare", "run_mission", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
 
 MAX_CIRCLES = 16
 MAX_POLYGONS = 4
@@ -162,6 +162,23 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s)
 
 
+def expand(tree, n: int = 1):
+    """A batch of ``n`` copies (leading axis) of a pytree."""
+    return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + jnp.shape(a)), tree)
+
+
+def batch_world(worlds: list) -> M.MissionWorld:
+    """Stack the per-mission leaves of worlds that share path, land and hull (``mission.WORLD_AXES``)."""
+    w0 = worlds[0]
+    st = lambda *a: jnp.stack(a)  # noqa: E731
+    return w0.replace(circles=jax.tree_util.tree_map(st, *[w.circles for w in worlds]),
+                      polygons=jax.tree_util.tree_map(st, *[w.polygons for w in worlds]),
+                      berth_initial=jnp.stack([w.berth_initial for w in worlds]),
+                      berth_final=jnp.stack([w.berth_final for w in worlds]),
+                      env=jax.tree_util.tree_map(lambda *a: jnp.stack([jnp.asarray(x, jnp.float32) for x in a]),
+                                                 *[w.env for w in worlds]))
+
+
 def _concat(records):
     return jax.tree_util.tree_map(lambda *a: np.concatenate(a, axis=0), *records)
 
@@ -174,25 +191,26 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 30
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
     seg = max(1, min(n_total, int(round(segment_s / dt))))
-    carry = (prep.x0, prep.m0.replace(), None)
+    # one mission = a batch of one, through the same blocked program as any batch (bit-identical)
+    world1 = batch_world([prep.world])
+    carry = (expand(prep.x0), expand(prep.m0), None)
     recs = []
     t_wall = time.perf_counter()
     done_steps = 0
     while done_steps < n_total:
-        n = seg
-        (x, m, rep), rec = M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params, carry[0], carry[1], carry[2],
-                                              n_steps=n, dt=jnp.float32(dt), ideal=ideal, record=record)
+        (x, m, rep), rec = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, carry[0], carry[1], carry[2],
+                                            n_steps=seg, dt=jnp.float32(dt), ideal=ideal, record=record)
         carry = (x, m, rep)
         if record:
-            recs.append(jax.device_get(rec))
-        done_steps += n
-        status = int(m.status)
+            recs.append(jax.device_get(jax.tree_util.tree_map(lambda a: a[0], rec)))
+        done_steps += seg
+        status = int(m.status[0])
         if progress is not None:
-            progress(min(done_steps, n_total) * dt, n_total * dt, M.PHASES[int(m.phase)])
+            progress(min(done_steps, n_total) * dt, n_total * dt, M.PHASES[int(m.phase[0])])
         if status != M.RUNNING:
             break
     wall = time.perf_counter() - t_wall
-    x, m, _ = jax.device_get(carry)
+    x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (carry[0], carry[1])))
     traj = None
     if record:
         r = _concat(recs)
@@ -232,7 +250,8 @@ def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
         "scenario": prep.spec.name,
         "status": name,
         "collided": status == M.COLLIDED,
-        "min_clearance_m": float(m.min_clearance) if np.isfinite(float(m.min_clearance)) else None,
+        # open water without obstacles: nothing to clear (the field's 10⁶ m is not a clearance)
+        "min_clearance_m": float(m.min_clearance) if float(m.min_clearance) < 1e5 else None,
         "duration_s": t_end,
         "cross_track_rms_m": float(math.sqrt(float(m.sum_e2) / n_f)) if n_f else None,
         "cross_track_max_m": float(m.max_abs_e) if n_f else None,

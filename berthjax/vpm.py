@@ -39,7 +39,7 @@ import math
 
 import jax.numpy as jnp
 
-from ._xp import safe_atan2, safe_norm2, wrap_angle
+from ._xp import ordered_sum, safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
 __all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geometry", "obstacle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
@@ -143,7 +143,7 @@ def polygon_geometry(x, polys: Polygons):
     rel = x - qk
     n = rel / safe_norm2(rel[:, 0], rel[:, 1])[:, None] * jnp.where(inside, -1.0, 1.0)[:, None]
     cnt = jnp.maximum(jnp.sum(polys.vmask, axis=1), 1)
-    centre = jnp.sum(jnp.where(polys.vmask[..., None], a, 0.0), axis=1) / cnt[:, None]
+    centre = ordered_sum(jnp.where(polys.vmask[..., None], a, 0.0), axis=1) / cnt[:, None]
     rc = centre - x
     rho = safe_norm2(rc[:, 0], rc[:, 1])
     bc = safe_atan2(rc[:, 1], rc[:, 0])
@@ -274,7 +274,7 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
         a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else None)
-        a = a + jnp.sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
+        a = a + ordered_sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
         masks.append(vis)
     return a, jnp.concatenate(masks)
 

@@ -22,21 +22,17 @@ import numpy as np
 
 from berthjax import mission as M
 from berthjax.environment import Environment
-from berthjax.runner import prepare
+from berthjax.runner import batch_world, expand, prepare
 from berthjax.scenario_file import load_scenario, shipped_scenarios
 
 
-def batch_run(prep, envs: Environment, ideal: bool = False):
+def batch_run(prep, envs: list, ideal: bool = False):
+    """All weather cases of one prepared mission as one batch (berthjax.mission.simulate_batch)."""
     n = int(round(prep.spec.duration / prep.spec.dt))
-    dt = jnp.float32(prep.spec.dt)
-
-    def one(env):
-        world = prep.world.replace(env=env)
-        (x, m, _), _ = M.simulate_mission(prep.ship, world, prep.gains, prep.params, prep.x0, prep.m0, None, n_steps=n, dt=dt,
-                                          ideal=ideal, record=False)
-        return x, m
-
-    return jax.device_get(jax.jit(jax.vmap(one))(envs))
+    world = batch_world([prep.world.replace(env=e) for e in envs])
+    (x, m, _), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, expand(prep.x0, len(envs)),
+                                    expand(prep.m0, len(envs)), n_steps=n, dt=jnp.float32(prep.spec.dt), ideal=ideal)
+    return jax.device_get((x, m))
 
 
 def main(argv=None) -> int:
@@ -48,7 +44,6 @@ def main(argv=None) -> int:
     names = a.scenarios or list(shipped_scenarios())
     cases = [(0.0, 0.0, 0.0, 0.0)] + [(0.3, d, 10.0, (d + 135.0) % 360.0) for d in np.linspace(0, 360, a.directions, endpoint=False)]
     envs = [Environment.from_degrees(*c) for c in cases]
-    envs = jax.tree_util.tree_map(lambda *x: jnp.stack(x).astype(jnp.float32), *envs)
     report = {"cases": [dict(current_speed=c[0], current_towards_deg=c[1], wind_speed=c[2], wind_from_deg=c[3]) for c in cases],
               "scenarios": {}}
     for name in names:

@@ -62,3 +62,18 @@ def test_run_dp_step(tmp_path):
     assert res["status"] == "berthed" and res["turning_radius_m"] is None
     assert res["berth_position_error_m"] < 0.5 and res["max_heading_deviation_deg"] > 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_demo_is_the_main_job(tmp_path):
+    """`berthjax demo`: plan on the shipped port, the whole mission with TA, outputs in the directory."""
+    out_dir = tmp_path / "berthjax-out"
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "demo", "--no-animation", "--out-dir", str(out_dir)],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads((out_dir / "result.json").read_text())
+    assert res["status"] == "berthed" and res["collided"] is False
+    assert res["min_clearance_m"] > 0 and res["berth_position_error_m"] <= 0.5 and res["berth_heading_error_deg"] <= 0.5
+    assert set(res["phase_times_s"]) == {"transit", "approach", "berth"}
+    for f in ("mission.png", "berthing.png"):
+        assert (out_dir / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "status" in proc.stdout and "berthed" in proc.stdout  # the summary table

@@ -1,0 +1,199 @@
+"""The whole mission in one scan: phases, termination, batches, segments and gradients."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax import mission as M
+from berthjax.environment import Environment
+from berthjax.runner import batch_world, expand, prepare, run_mission
+from berthjax.scenario_file import MissionSpec
+from berthjax.simulate import StepReport
+
+
+def open_water_transit(**kw):
+    """1.2 km north in open water, then the 100 m sideways step east onto the berth."""
+    base = dict(name="ow-transit", duration=2400.0, start={"north": 0.0, "east": 0.0, "heading_deg": 0.0, "speed": 2.0},
+                berth={"north": 1200.0, "east": 100.0, "heading_deg": 0.0})
+    base.update(kw)
+    return MissionSpec(**base)
+
+
+def open_water_berth(**kw):
+    """The thesis's DP step (start_phase = berth): 30 m sideways at constant heading."""
+    base = dict(name="ow-berth", duration=700.0, start_phase="berth", start={"north": 0.0, "east": 0.0, "heading_deg": 0.0},
+                berth={"north": 0.0, "east": 30.0, "heading_deg": 0.0})
+    base.update(kw)
+    return MissionSpec(**base)
+
+
+@pytest.fixture(scope="module")
+def transit_result():
+    prep = prepare(open_water_transit())
+    return prep, run_mission(prep)
+
+
+def test_transit_mission_berths_through_every_phase(transit_result):
+    prep, r = transit_result
+    assert r["status"] == "berthed" and not r["collided"]
+    assert r["berth_position_error_m"] <= 0.5 and r["berth_heading_error_deg"] <= 0.5
+    assert r["time_to_berth_s"] is not None and r["time_to_berth_s"] <= r["duration_s"]
+    ph = np.asarray(r["trajectory"].phase)
+    assert np.all(np.diff(ph) >= 0), "phases only move forwards"
+    assert set(np.unique(ph)) == {M.TRANSIT, M.APPROACH, M.BERTH, M.DONE} - ({M.TRANSIT} if ph[0] != 0 else set())
+    assert all(v is not None and v > 0 for v in r["phase_times_s"].values() if v is not None)
+    assert r["min_clearance_m"] is None  # open water, no obstacles
+    assert abs(r["path_length_m"] - 1200.0) < 1.0  # P_b^i is 100 m west of the berth, the path ends there
+
+
+def test_terminated_mission_is_frozen(transit_result):
+    prep, r = transit_result
+    tr = r["trajectory"]
+    # run again with a longer duration: the result does not depend on how long is scanned after the end
+    spec = open_water_transit(duration=3000.0)
+    r2 = run_mission(prepare(spec))
+    assert r2["status"] == "berthed"
+    np.testing.assert_array_equal(np.asarray(r2["trajectory"].x.eta)[: len(tr.t)], np.asarray(tr.x.eta))
+    assert r2["time_to_berth_s"] == r["time_to_berth_s"]
+
+
+def _batch_of(prep, envs, n_steps, record=True):
+    world = batch_world([prep.world.replace(env=e) for e in envs])
+    return M.simulate_batch(prep.ship, world, prep.gains, prep.params, expand(prep.x0, len(envs)), expand(prep.m0, len(envs)),
+                            n_steps=n_steps, dt=jnp.float32(0.1), record=record)
+
+
+def test_alone_equals_inside_a_batch_bit_for_bit():
+    spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
+                                                            wind_from_deg=200.0))
+    prep = prepare(spec)
+    alone = run_mission(prep, segment_s=40.0)
+    others = [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(10)]
+    target = prep.world.env
+    for pos in (0, 6, 10):
+        envs = others[:pos] + [target] + others[pos:]
+        _, rec = _batch_of(prep, envs, 1200)
+        np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
+        np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
+
+
+def test_segment_length_does_not_change_the_trajectory():
+    prep = prepare(open_water_berth(duration=100.0))
+    a = run_mission(prep, segment_s=100.0)
+    b = run_mission(prep, segment_s=30.0)  # 4 segments, the last running past the duration
+    np.testing.assert_array_equal(np.asarray(a["trajectory"].x.eta), np.asarray(b["trajectory"].x.eta))
+    assert a["berth_position_error_m"] == b["berth_position_error_m"]
+
+
+def test_collision_with_an_obstacle_terminates_and_freezes():
+    prep = prepare(open_water_berth(duration=500.0))
+    # put an unforeseen obstacle where the DP step goes (the hull reaches it sideways)
+    c = prep.world.circles
+    circles = c.replace(centres=c.centres.at[0].set(jnp.array([0.0, 60.0])), radii=c.radii.at[0].set(15.0), mask=c.mask.at[0].set(True))
+    prep.world = prep.world.replace(circles=circles)
+    r = run_mission(prep)
+    assert r["status"] == "collided" and r["collided"]
+    assert -1.0 < r["min_clearance_m"] <= 0.0
+    eta = np.asarray(r["trajectory"].x.eta)
+    assert r["duration_s"] < 500.0 and len(eta) == int(round(r["duration_s"] / 0.1))
+
+
+def test_non_finite_weather_diverges_cleanly():
+    prep = prepare(open_water_berth(duration=50.0))
+    prep.world = prep.world.replace(env=prep.world.env.replace(current_speed=jnp.asarray(jnp.nan, jnp.float32)))
+    r = run_mission(prep)
+    assert r["status"] == "diverged"
+    assert np.all(np.isfinite(np.asarray(r["trajectory"].x.eta)))  # the last finite state is kept
+
+
+def test_speed_setpoint_slows_before_a_bend_and_at_the_end():
+    from berthjax.path import make_path
+
+    params = M.MissionParams.default()
+    straight = make_path(np.column_stack([np.linspace(0, 5000, 501), np.zeros(501)]))
+    u, _ = M.speed_setpoint(params, straight, jnp.float32(0.0), jnp.float32(5000.0))
+    assert float(u) == pytest.approx(4.0)
+    u_end, _ = M.speed_setpoint(params, straight, jnp.float32(4800.0), jnp.float32(200.0))
+    assert float(u_end) <= float(params.handover_speed) + 1e-6
+    th = np.linspace(0, math.pi / 2, 80)
+    pts = np.concatenate([np.column_stack([np.linspace(-2000, 0, 201), np.zeros(201)]),
+                          np.column_stack([200 * np.sin(th), 200 - 200 * np.cos(th)])[1:],
+                          np.column_stack([np.full(100, 200.0), np.linspace(205, 2200, 100)])])
+    bend = make_path(pts)
+    u_far, _ = M.speed_setpoint(params, bend, jnp.float32(500.0), jnp.float32(4000.0))
+    u_b, _ = M.speed_setpoint(params, bend, jnp.float32(1900.0), jnp.float32(3000.0))
+    assert float(u_far) == pytest.approx(4.0)
+    assert float(u_b) < 2.5  # a 200 m radius needs < 2 m/s (with the margin), and the ship is 100 m before it
+    assert float(M.curve_speed(params, jnp.float32(1 / 200.0))) < 2.0
+
+
+def test_gradient_through_the_dp_phase_matches_finite_differences():
+    prep = prepare(open_water_berth(duration=60.0))
+    n = 200
+
+    def loss(log_kp_scale):
+        g = prep.gains.replace(dp=prep.gains.dp.replace(Kp=prep.gains.dp.Kp * jnp.exp(log_kp_scale)))
+        (x, m, _), rec = M.simulate_mission(prep.ship, prep.world, g, prep.params, prep.x0, prep.m0, None, n_steps=n,
+                                            dt=jnp.float32(0.1), record=True)
+        return jnp.mean((rec.x.eta[:, 1] - rec.eta_d[:, 1]) ** 2)
+
+    g = float(jax.grad(loss)(jnp.float32(0.0)))
+    h = 0.05
+    fd = (float(loss(jnp.float32(h))) - float(loss(jnp.float32(-h)))) / (2 * h)
+    assert np.isfinite(g) and g != 0.0
+    assert g == pytest.approx(fd, rel=0.05)
+
+
+@pytest.fixture(scope="module")
+def step_grad():
+    prep = prepare(open_water_transit(circles=[(300.0, 0.0, 40.0)]))
+
+    def f(x):
+        x1, m1, rep, rec = M.mission_step(prep.ship, prep.world, prep.gains, prep.params, x, prep.m0, StepReport.idle(),
+                                          jnp.float32(0.1))
+        return jnp.sum(x1.nu) + 1e-9 * jnp.sum(rec.tau_cmd) + rec.clearance * 1e-3
+
+    return prep, jax.jit(jax.grad(f))
+
+
+@pytest.mark.parametrize("case", ["zero-speed", "heading-pi", "at-obstacle", "zero-thrust"])
+def test_mission_step_gradients_are_finite_at_edge_cases(step_grad, case):
+    prep, grad = step_grad
+    x = prep.x0
+    if case == "zero-speed":
+        x = x.replace(nu=jnp.zeros(3))
+    elif case == "heading-pi":
+        x = x.replace(eta=x.eta.at[2].set(jnp.pi))
+    elif case == "at-obstacle":
+        x = x.replace(eta=jnp.array([300.0 - 40.0 - 147.0, 0.0, 0.0]))  # bow exactly touching the circle
+    elif case == "zero-thrust":
+        x = x.replace(thr=x.thr.replace(thrust=jnp.zeros_like(x.thr.thrust)))
+    g = grad(x)
+    for leaf in jax.tree_util.tree_leaves(g):
+        assert np.all(np.isfinite(np.asarray(leaf))), case
+
+
+def test_land_aware_rotor_sends_the_ship_round_the_open_side():
+    from berthjax.land import land_field
+
+    prep = prepare(open_water_transit())
+    # land east of east = 60 m; obstacle centred on the path at north 600 with radius 40: the gap to
+    # the land on its east side is 20 m, too narrow; on its west side open water
+    free = np.ones((400, 400), bool)
+    free[:, 212:] = False  # cells of 5 m, origin (−1000, −1000): east boundary at −1000 + 212·5 = 60 m
+    land = land_field(free, 5.0, (-1000.0, -1000.0))
+    c = prep.world.circles
+    circles = c.replace(centres=c.centres.at[0].set(jnp.array([600.0, 0.0])), radii=c.radii.at[0].set(40.0), mask=c.mask.at[0].set(True))
+    world = prep.world.replace(land=land, circles=circles)
+    w = jnp.array([1200.0, 0.0])
+    # ship slightly east of the path: the discriminator alone would pass east (+1); land flips it to west (−1)
+    from berthjax.vpm import rotor_direction
+
+    x = jnp.array([0.0, 5.0])
+    assert float(rotor_direction(x, circles.centres, w)[0]) == 1.0
+    prefer = M.land_aware_rotor(world, prep.gains.vpm, x, w)
+    assert float(prefer[0]) == -1.0
+    assert np.all(np.asarray(prefer[1:]) == 0.0)

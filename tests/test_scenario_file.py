@@ -1,0 +1,197 @@
+"""Scenario files and gains files: the TOML contract, and one-line errors (exit status 2) for bad input."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from berthjax.cli import main
+from berthjax.mission import MissionGains
+from berthjax.runner import prepare
+from berthjax.scenario_file import ScenarioError, gains_to_toml, load_gains, load_scenario, shipped_scenarios
+from berthjax.simulate import Ship
+
+ISSUE_EXAMPLE = """
+map = "port"
+duration = 5400.0
+dt = 0.1
+thrust_allocation = true
+start_phase = "transit"
+[start]
+north = 500.0
+east = 800.0
+heading_deg = 45.0
+speed = 4.0
+[berth]
+north = 3722.0
+east = 3300.0
+heading_deg = 90.0
+[[obstacles]]
+shape = "circle"
+north = 2000.0
+east = 2600.0
+radius = 60.0
+[[obstacles]]
+shape = "polygon"
+points = [[1200.0, 1500.0], [1200.0, 1600.0], [1300.0, 1600.0]]
+[environment]
+current_speed = 0.2
+current_towards_deg = 45.0
+wind_speed = 8.0
+wind_from_deg = 200.0
+"""
+
+
+def write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return str(p)
+
+
+def test_the_contract_keys_load_and_prepare(tmp_path):
+    spec = load_scenario(write(tmp_path, ISSUE_EXAMPLE))
+    assert spec.duration == 5400.0 and spec.thrust_allocation and spec.start_phase == "transit"
+    assert spec.circles == [(2000.0, 2600.0, 60.0)] and len(spec.polygons) == 1
+    assert spec.environment["wind_from_deg"] == 200.0
+    prep = prepare(spec)
+    assert prep.plan_points.shape[1] == 2 and prep.berth_gap > 0
+    assert bool(prep.world.circles.mask[0]) and not bool(prep.world.circles.mask[1])
+
+
+def test_shipped_scenarios_load():
+    names = shipped_scenarios()
+    assert "demo" in names and "rijeka-x10" in names
+    for path in names.values():
+        load_scenario(path)
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("colour = 'red'\n", "unknown key 'colour'"),
+        ("[start]\nnorth = 1.0\neast = 2.0\nsped = 3.0\n", "start.sped"),
+        ("[[obstacles]]\nshape = 'circle'\nnorth = 1.0\neast = 1.0\nradius = 5.0\nheight = 2.0\n", "obstacles[0].height"),
+        ("[[obstacles]]\nshape = 'square'\n", "obstacles[0].shape"),
+        ("[environment]\nwind_knots = 3.0\n", "environment.wind_knots"),
+        ("duration = 'long'\n", "'duration' must be a number"),
+        ("duration = nan\n", "'duration' must be finite"),
+        ("thrust_allocation = 1\n", "'thrust_allocation' must be true or false"),
+        ("start_phase = 'dock'\n", "'start_phase'"),
+        ("[start]\nnorth = 1.0\neast = 2.0\nspeed = -1.0\n", "'start.speed' must be >= 0"),
+        ("[environment]\ncurrent_speed = inf\n", "environment.current_speed"),
+        ("[mission]\ncruise_speed = 0.0\n", "mission.cruise_speed"),
+        ("[mission]\nwarp = 1.0\n", "mission.warp"),
+        ("dt = 2.0\n", "'dt' must be <= 1 s"),
+        ("duration = [1\n", "not valid TOML"),
+    ],
+)
+def test_bad_files_name_the_key(tmp_path, text, needle):
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(path)
+    assert needle in str(e.value) and path in str(e.value)
+
+
+def test_missing_file():
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario("/no/such/scenario.toml")
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        ("[start]\nnorth = 4200.0\neast = 2500.0\n", "on land"),
+        ("[berth]\nnorth = 3735.0\neast = 3300.0\nheading_deg = 90.0\n", "overlaps land"),
+        ("[start]\nnorth = 90000.0\neast = 2500.0\n", "outside the map"),
+        ("[[obstacles]]\nshape = 'circle'\nnorth = 500.0\neast = 800.0\nradius = 50.0\n", "overlaps land or an obstacle"),
+    ],
+)
+def test_impossible_poses_are_caught_when_preparing(tmp_path, extra, needle):
+    spec = load_scenario(write(tmp_path, "map = 'port'\n" + extra))
+    with pytest.raises(ScenarioError, match=needle):
+        prepare(spec)
+
+
+def test_gains_file_round_trip_and_errors(tmp_path):
+    ship = Ship.default()
+    g = MissionGains.default(ship)
+    text = gains_to_toml(g.replace(dp=g.dp.replace(Kp=g.dp.Kp * 2.0)), comment="test")
+    p = tmp_path / "g.toml"
+    p.write_text(text)
+    g2 = load_gains(str(p), g)
+    assert float(g2.dp.Kp[0]) == pytest.approx(2.0 * float(g.dp.Kp[0]), rel=1e-6)
+    assert float(g2.vpm.fov) == pytest.approx(float(g.vpm.fov), rel=1e-6)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[dp]\nKp = [1.0, 2.0]\n")
+    with pytest.raises(ScenarioError, match="dp.Kp"):
+        load_gains(str(bad), g)
+    bad.write_text("[pid]\nKp = 1.0\n")
+    with pytest.raises(ScenarioError, match="unknown key 'pid'"):
+        load_gains(str(bad), g)
+    bad.write_text("[vpm]\nA_o = -5.0\n")
+    with pytest.raises(ScenarioError, match="vpm.A_o"):
+        load_gains(str(bad), g)
+
+
+SHORT = """
+name = "short"
+duration = 120.0
+start_phase = "berth"
+[start]
+north = 0.0
+east = 0.0
+[berth]
+north = 0.0
+east = 20.0
+[[obstacles]]
+shape = "circle"
+north = 400.0
+east = 0.0
+radius = 30.0
+"""
+
+
+def test_cli_runs_a_scenario_file_with_all_outputs(tmp_path):
+    scen = write(tmp_path, SHORT)
+    out, png, gif = tmp_path / "r.json", tmp_path / "m.png", tmp_path / "a.gif"
+    rc = main(["run", scen, "--out", str(out), "--plot", str(png), "--animate", str(gif)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    for key in ("status", "collided", "min_clearance_m", "duration_s", "cross_track_rms_m", "cross_track_max_m",
+                "max_heading_deviation_deg", "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s",
+                "turning_radius_m", "phase_times_s", "path_length_m"):
+        assert key in res, key
+    assert res["status"] in ("berthed", "timeout") and res["collided"] is False and res["turning_radius_m"] is None
+    assert res["cross_track_rms_m"] is None  # it never followed a path: null, not 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and gif.read_bytes()[:3] == b"GIF"
+
+
+@pytest.mark.parametrize(
+    "body, extra, needle",
+    [
+        ("colour = 'red'\n", [], "unknown key 'colour'"),
+        ("map = 'port'\n[start]\nnorth = 4200.0\neast = 2500.0\n", [], "on land"),
+        ("map = 'no-such-harbour'\n", [], "no map file"),
+        ("duration = nan\n", [], "must be finite"),
+        (SHORT, ["--gains", "/no/such/gains.toml"], "gains file not found"),
+    ],
+)
+def test_cli_bad_scenarios_exit_2_with_one_line_and_no_output(tmp_path, body, extra, needle):
+    scen = write(tmp_path, body, name="bad.toml")
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "run", scen, "--out", str(outdir / "r.json"),
+                           "--plot", str(outdir / "p.png"), *extra], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+    assert os.listdir(outdir) == []
+
+
+def test_scenarios_lists_mission_files(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    assert "demo" in out and "rijeka-x10" in out
