@@ -27,7 +27,7 @@ import numpy as np
 from .pytree import pytree_dataclass, static_field
 
 __all__ = ["LandField", "land_field", "open_water", "sample_sdf", "sdf_gradient", "hull_perimeter_body", "hull_land_clearance",
-           "hull_land_nearest"]
+           "hull_land_nearest", "ray_to_land"]
 
 
 @pytree_dataclass
@@ -122,3 +122,18 @@ def hull_land_nearest(field: LandField, eta, perimeter_body):
     d = sample_sdf(field, north, east)
     k = jnp.argmin(d)
     return d[k], sdf_gradient(field, north[k], east[k])
+
+
+def ray_to_land(field: LandField, origin, direction, length, radius=0.0, n_iter: int = 16):
+    """Distance (m) along the unit ``direction`` from ``origin`` to the first land within ``radius``
+    of the ray (a "thick" ray), or ``length`` if none: sphere tracing on the signed-distance field
+    (each step advances by the field's value less the radius, which cannot overshoot land).
+    ``n_iter`` steps of at least one cell each."""
+    t = jnp.zeros_like(length)
+    for _ in range(n_iter):
+        p = origin + t * direction
+        d = sample_sdf(field, p[0], p[1]) - radius
+        t = jnp.where(d > 0.0, t + jnp.maximum(d, field.resolution), t)
+    p = origin + t * direction
+    hit = sample_sdf(field, p[0], p[1]) - radius <= 0.0
+    return jnp.where(hit, jnp.minimum(t, length), length)

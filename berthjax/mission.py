@@ -55,7 +55,7 @@ from .collision import hull_circle_clearance, hull_polygon_clearance
 from .dp import DPGains, dp_control
 from .environment import Environment
 from .guidance import LOSParams, los_yaw_rate
-from .land import LandField, hull_land_clearance, hull_land_nearest
+from .land import LandField, hull_land_clearance, hull_land_nearest, ray_to_land, sample_sdf
 from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
 from .path import Path, project
 from .pytree import pytree_dataclass, static_field
@@ -68,7 +68,7 @@ from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometr
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
            "mission_init", "mission_step", "simulate_mission", "clearance", "yaw_rate_capability", "curve_speed",
-           "land_aware_rotor", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "BLOCK", "WORLD_AXES"]
+           "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "BLOCK", "WORLD_AXES"]
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
 PHASES = ("transit", "approach", "berth", "done")
@@ -127,6 +127,17 @@ class MissionParams:
             linearly as u falls from sway_speed to half of it (beyond the thesis: its path following
             used surge and yaw only, which in a 0.3 m/s current at 1.5 m/s drifts 200 m in a U-turn).
             sway_omega = 0 disables it.
+        vpm_trigger, vpm_activation: an obstacle in the local space only engages the VPM if it blocks
+            the planned path — its boundary comes within ``vpm_trigger`` of the path over the next
+            sensor range — and the hull is within ``vpm_activation`` of it.  The thesis engaged the
+            VPM for anything within 1500 m; in a harbour that abandons the planner's safe path
+            for obstacles that are not in the way, or not yet (then the VPM's waypoint attraction
+            steers across piers the planner went round).
+        probe_distance: while the VPM steers, a ray from the bow along the course over ground (as
+            wide as the beam) is traced through the land field this far; land it hits is a virtual
+            obstacle: repulsive (6.5) along the ray, and a rotor (6.18) towards whichever side of
+            the hit point has more water.  The nearest-point repulsion alone reacts too late for
+            a ship whose turning circle at 2 m/s is 200 m across.
         vpm_speed: speed limit while the VPM is in command (a slower ship turns on a tighter circle).
         vpm_waypoint_ahead: arc length from the ship's projection to the VPM's waypoint.  The thesis
             puts it one sensor range (1500 m) ahead, which is right in open water; in a harbour the
@@ -159,6 +170,9 @@ class MissionParams:
     land_margin: jnp.ndarray
     sway_omega: jnp.ndarray
     sway_speed: jnp.ndarray
+    vpm_trigger: jnp.ndarray
+    vpm_activation: jnp.ndarray
+    probe_distance: jnp.ndarray
     vpm_speed: jnp.ndarray
     vpm_waypoint_ahead: jnp.ndarray
     offtrack_distance: jnp.ndarray
@@ -174,9 +188,18 @@ class MissionParams:
 
     @classmethod
     def default(cls, cruise_speed: float = 4.0) -> "MissionParams":
-        return cls(_f(cruise_speed), _f(0.01), _f(60.0), _f(TURN_SPEEDS), _f(TURN_RADII), _f(1.5), _f(0.8), _f(250.0), _f(1.0), _f(1.5), _f(300.0),
-                   _f(math.radians(30.0)), _f(150.0), _f(300.0), _f(300.0), _f(150.0), _f(150.0), _f(0.01), _f(2.5), _f(2.0), _f(600.0), _f(150.0), _f(5.0), _f(math.radians(2.0)), _f(0.2), _f(0.5), _f(math.radians(0.5)),
-                   _f(0.05), _f(math.radians(0.05)), _f(30.0))
+        d = math.radians
+        return cls(
+            cruise_speed=_f(cruise_speed), decel=_f(0.01), speed_lead=_f(60.0),
+            turn_speeds=_f(TURN_SPEEDS), turn_radii=_f(TURN_RADII), turn_margin=_f(1.5), min_speed=_f(0.8),
+            handover_distance=_f(250.0), handover_speed=_f(1.0),
+            brake_speed=_f(1.5), brake_margin=_f(300.0), brake_cone=_f(d(30.0)),
+            los_lookahead_time=_f(150.0), los_lookahead_min=_f(300.0), los_integral_time=_f(300.0), los_integral_limit=_f(150.0),
+            land_margin=_f(150.0), sway_omega=_f(0.01), sway_speed=_f(2.5),
+            vpm_trigger=_f(37.9 / 2 + 60.0), vpm_activation=_f(800.0), probe_distance=_f(500.0), vpm_speed=_f(2.0), vpm_waypoint_ahead=_f(600.0), offtrack_distance=_f(150.0),
+            align_position=_f(5.0), align_heading=_f(d(2.0)), align_speed=_f(0.2),
+            berth_position=_f(0.5), berth_heading=_f(d(0.5)), berth_speed=_f(0.05), berth_yaw_rate=_f(d(0.05)),
+            berth_dwell=_f(30.0))
 
 
 @pytree_dataclass
@@ -358,6 +381,24 @@ def land_aware_rotor(world: MissionWorld, vpm: VPMParams, x, w):
     return jnp.where(flip, -d0, 0.0)
 
 
+def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParams, s_arc, hull_d_c, hull_d_p):
+    """((K,), (P,)) masks of the obstacles that block the planned path ahead (boundary within
+    ``vpm_trigger`` of any of 24 path points over the next sensor range) and are within
+    ``vpm_activation`` of the hull."""
+    from .vpm import polygon_geometry
+
+    path = world.path
+    s_q = jnp.minimum(s_arc + jnp.linspace(0.0, 1.0, 24) * vpm.sensor_range, _path_end(path))
+    q = jnp.stack([jnp.interp(s_q, path.s, path.points[:, 0]), jnp.interp(s_q, path.s, path.points[:, 1])], axis=-1)
+    c = world.circles
+    dc = c.centres[:, None, :] - q[None, :, :]
+    d_c = jnp.min(jnp.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2 + 1e-9), axis=1) - c.radii
+    d_p = jnp.min(jnp.stack([polygon_geometry(q[j], world.polygons)[0] for j in range(24)], axis=1), axis=1)
+    rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
+    rel_p = (d_p <= params.vpm_trigger) & (hull_d_p <= params.vpm_activation)
+    return rel_c, rel_p
+
+
 def _where(c, a, b):
     return jax.tree_util.tree_map(lambda u, v: jnp.where(c, u, v), a, b)
 
@@ -411,14 +452,29 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
     chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
-    L, B = ship.vessel.L, ship.vessel.B
-    hull_d = (hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii),
-              hull_polygon_clearance(eta, L, B, world.polygons))
-    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d)
+    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c := hull_circle_clearance(
+        eta, ship.vessel.L, ship.vessel.B, world.circles.centres, world.circles.radii),
+        hull_d_p := hull_polygon_clearance(eta, ship.vessel.L, ship.vessel.B, world.polygons))
+    hull_d = (hull_d_c, hull_d_p)
+    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d,
+                       relevant=relevant)
     # land, which the planner went round but the VPM's waypoint attraction does not know, repels
     # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
     d_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
     a = a + obstacle_accel(vpm.A_o, jnp.maximum(d_land, 1e-3)[None], n_land[None, :])[0]
+    # land straight ahead on the course: a virtual obstacle with a rotor towards the open side
+    c_dir = jnp.stack([jnp.cos(chi), jnp.sin(chi)])
+    bow = eta[:2] + 0.5 * ship.vessel.L * jnp.stack([jnp.cos(eta[2]), jnp.sin(eta[2])])
+    t_hit = ray_to_land(world.land, bow, c_dir, params.probe_distance, 0.5 * ship.vessel.B)
+    p_hit = bow + t_hit * c_dir
+    perp = jnp.stack([-c_dir[1], c_dir[0]])  # to starboard of the course
+    room_s = sample_sdf(world.land, p_hit[0] + 200.0 * perp[0], p_hit[1] + 200.0 * perp[1])
+    room_p = sample_sdf(world.land, p_hit[0] - 200.0 * perp[0], p_hit[1] - 200.0 * perp[1])
+    side = jnp.where(room_s >= room_p, 1.0, -1.0)
+    ahead = t_hit < params.probe_distance
+    d_hit = jnp.maximum(t_hit, 1.0)
+    a_probe = obstacle_accel(vpm.A_o, d_hit[None], -c_dir[None, :])[0] + side * obstacle_accel(vpm.A_r, d_hit[None], perp[None, :])[0]
+    a = a + jnp.where(ahead, a_probe, 0.0)
     K = world.circles.radii.shape[0]
     following = ~m.dp_on
     active = jnp.any(vis) & following

@@ -83,15 +83,17 @@ def _obstacles(spec: MissionSpec) -> tuple[Circles, Polygons]:
 
 
 def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains | None = None,
-            params: M.MissionParams | None = None) -> Prepared:
-    """Load the map, plan, and build the world.  Raises ScenarioError / MapError / PlanError with one line."""
+            params: M.MissionParams | None = None, harbour: HarbourMap | None = None) -> Prepared:
+    """Load the map (or use ``harbour``), plan, and build the world.  Raises ScenarioError / MapError /
+    PlanError with one line."""
     ship = Ship.default() if ship is None else ship
     gains = M.MissionGains.default(ship) if gains is None else gains
     p = M.MissionParams.default()
     if spec.mission:
         p = p.replace(**{k: jnp.asarray(v, jnp.float32) for k, v in spec.mission.items()})
     params = p if params is None else params
-    harbour = load_map(spec.map) if spec.map is not None else None
+    if harbour is None:
+        harbour = load_map(spec.map) if spec.map is not None else None
     where = spec.path
     start = _pose_from(spec.start, harbour.start if harbour else None, "start", where, speed=True)
     berth = _pose_from(spec.berth, harbour.berth if harbour else None, "berth", where, speed=False)

@@ -259,17 +259,20 @@ def cluster(p: VPMParams, obs: Circles) -> Circles:
     return Circles(jnp.where(is_rep[:, None], centre, obs.centres), jnp.where(is_rep, radius, obs.radii), is_rep)
 
 
-def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None):
+def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None, relevant=None):
     """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons).
 
     ``prefer``: optional (K,) forced rotor directions for the circles (see :func:`rotor_accel`).
     ``hull_d``: optional tuple of distances ((K,), (P,)) from the *hull outline* to each obstacle
     (:mod:`berthjax.collision`) to use in the potentials instead of the distance from the point x:
-    a 294 m ship is not a point, and its stern swings 147 m from its centre."""
+    a 294 m ship is not a point, and its stern swings 147 m from its centre.
+    ``relevant``: optional tuple of masks ((K,), (P,)) ANDed with the local space."""
     a = waypoint_accel(p.A_w0, p.d_w0, x, w)
     masks = []
     for i, o in enumerate((obs,) if polygons is None else (obs, polygons)):
         vis = local_space(p, x, psi, o)
+        if relevant is not None:
+            vis = vis & relevant[i]
         d, n, centres, _, _ = obstacle_geometry(x, o)
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)

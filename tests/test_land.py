@@ -54,3 +54,16 @@ def test_perimeter_spacing():
     for cx in (-147.0, 147.0):
         for cy in (-18.95, 18.95):
             assert np.min(np.hypot(p[:, 0] - cx, p[:, 1] - cy)) < 1e-3
+
+
+def test_ray_to_land_finds_the_quay_and_misses_open_water():
+    from berthjax.land import ray_to_land
+
+    f = _quay_map()
+    north = jnp.array([1.0, 0.0])
+    east = jnp.array([0.0, 1.0])
+    t = float(ray_to_land(f, jnp.array([100.0, 250.0]), north, jnp.float32(1000.0)))
+    assert abs(t - 300.0) <= RES  # the quay is at north = 400 m
+    t_wide = float(ray_to_land(f, jnp.array([100.0, 250.0]), north, jnp.float32(1000.0), radius=20.0))
+    assert abs(t_wide - 280.0) <= RES
+    assert float(ray_to_land(f, jnp.array([100.0, 250.0]), east, jnp.float32(150.0))) == 150.0  # along the quay: no hit

@@ -197,3 +197,15 @@ def test_land_aware_rotor_sends_the_ship_round_the_open_side():
     prefer = M.land_aware_rotor(world, prep.gains.vpm, x, w)
     assert float(prefer[0]) == -1.0
     assert np.all(np.asarray(prefer[1:]) == 0.0)
+
+
+def test_only_obstacles_that_block_the_path_engage_the_vpm():
+    prep = prepare(open_water_transit(circles=[(600.0, 30.0, 40.0), (600.0, 400.0, 40.0), (3000.0, 0.0, 40.0)]))
+    w, p = prep.world, prep.params
+    big = jnp.full(w.circles.radii.shape, 100.0)
+    rel_c, rel_p = M.blocking_obstacles(p, w, prep.gains.vpm, jnp.float32(0.0), big, jnp.full(w.polygons.mask.shape, 100.0))
+    rel_c = np.asarray(rel_c & w.circles.mask)
+    assert rel_c[0] and not rel_c[1]  # on the path / 370 m off it
+    assert not rel_c[2]  # beyond the path's end (1200 m)
+    far = jnp.full(w.circles.radii.shape, 5000.0)
+    assert not np.any(np.asarray(M.blocking_obstacles(p, w, prep.gains.vpm, jnp.float32(0.0), far, far[:4])[0]))
