@@ -129,11 +129,14 @@ def ray_to_land(field: LandField, origin, direction, length, radius=0.0, n_iter:
     of the ray (a "thick" ray), or ``length`` if none: sphere tracing on the signed-distance field
     (each step advances by the field's value less the radius, which cannot overshoot land).
     ``n_iter`` steps of at least one cell each."""
-    t = jnp.zeros_like(length)
-    for _ in range(n_iter):
+    import jax
+
+    def body(_, t):
         p = origin + t * direction
         d = sample_sdf(field, p[0], p[1]) - radius
-        t = jnp.where(d > 0.0, t + jnp.maximum(d, field.resolution), t)
+        return jnp.where(d > 0.0, t + jnp.maximum(d, field.resolution), t)
+
+    t = jax.lax.fori_loop(0, n_iter, body, jnp.zeros_like(length))
     p = origin + t * direction
     hit = sample_sdf(field, p[0], p[1]) - radius <= 0.0
     return jnp.where(hit, jnp.minimum(t, length), length)

@@ -254,7 +254,10 @@ class MissionState:
 
     k: step counter; k_stop: the mission is frozen from this step on (its duration); phase, status (ints above); dp_on: DP in command; idx: path segment;
     integ: surge PI integrator (m); e_int: integral-LOS term (m); r_prev: last yaw-rate command (rad/s); ref: reference model;
-    z: DP integrator (NED, m·s, m·s, rad·s); dwell: time within the berthing tolerances (s).
+    z: DP integrator (NED, m·s, m·s, rad·s); dwell: time within the berthing tolerances (s);
+    land_d, land_n: the hull's clearance to land (m) and the outward normal there, and hull_d_c (K,),
+    hull_d_p (P,) its clearances to each circle and polygon, at the current pose (computed once per
+    step, by the termination check of the step before).
     Metrics: min_clearance (m), max_heading_dev (rad, while DP is active), sum_e2 (m²·steps) and
     max_abs_e (m) of the cross-track error while following the path, n_follow (steps),
     t_enter (4,) time each phase was entered (s, −1 = never), t_end (s, −1 = running),
@@ -273,6 +276,10 @@ class MissionState:
     ref: RefModelState
     z: jnp.ndarray
     dwell: jnp.ndarray
+    land_d: jnp.ndarray
+    land_n: jnp.ndarray
+    hull_d_c: jnp.ndarray
+    hull_d_p: jnp.ndarray
     min_clearance: jnp.ndarray
     max_heading_dev: jnp.ndarray
     sum_e2: jnp.ndarray
@@ -304,12 +311,19 @@ class MissionRecord:
 
 def clearance(ship: Ship, world: MissionWorld, eta):
     """Hull-outline clearance (m) to land, circles and polygons (negative = contact)."""
+    return _clearance_parts(ship, world, eta)[0]
+
+
+def _clearance_parts(ship: Ship, world: MissionWorld, eta):
+    """(total clearance, land clearance, outward land normal (2,), per-circle (K,) and per-polygon (P,)
+    clearances) of the hull at η."""
     L, B = ship.vessel.L, ship.vessel.B
-    c_land = hull_land_clearance(world.land, eta, world.perimeter)
-    c_circ = jnp.min(jnp.where(world.circles.mask, hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii),
-                               jnp.inf))
-    c_poly = jnp.min(jnp.where(world.polygons.mask, hull_polygon_clearance(eta, L, B, world.polygons), jnp.inf))
-    return jnp.minimum(c_land, jnp.minimum(c_circ, c_poly))
+    c_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
+    d_c = hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii)
+    d_p = hull_polygon_clearance(eta, L, B, world.polygons)
+    c_circ = jnp.min(jnp.where(world.circles.mask, d_c, jnp.inf))
+    c_poly = jnp.min(jnp.where(world.polygons.mask, d_p, jnp.inf))
+    return jnp.minimum(c_land, jnp.minimum(c_circ, c_poly)), c_land, n_land, d_c, d_p
 
 
 def _path_end(path: Path):
@@ -393,7 +407,7 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
     c = world.circles
     dc = c.centres[:, None, :] - q[None, :, :]
     d_c = jnp.min(jnp.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2 + 1e-9), axis=1) - c.radii
-    d_p = jnp.min(jnp.stack([polygon_geometry(q[j], world.polygons)[0] for j in range(24)], axis=1), axis=1)
+    d_p = jnp.min(jax.vmap(lambda qq: polygon_geometry(qq, world.polygons)[0], out_axes=1)(q), axis=1)
     rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
     rel_p = (d_p <= params.vpm_trigger) & (hull_d_p <= params.vpm_activation)
     return rel_c, rel_p
@@ -415,11 +429,13 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
     v_ned = jnp.stack([c * x0.nu[0] - s * x0.nu[1], s * x0.nu[0] + c * x0.nu[1], x0.nu[2]])
     berth = start_phase == BERTH
     t_enter = jnp.full(4, -1.0, dt).at[start_phase].set(0.0)
+    _, land_d, land_n, d_c, d_p = _clearance_parts(ship, world, x0.eta)
     z = jnp.zeros((), dt)
     return MissionState(
         k=jnp.asarray(0, jnp.int32), k_stop=jnp.asarray(k_stop, jnp.int32), phase=jnp.asarray(start_phase, jnp.int32), status=jnp.asarray(RUNNING, jnp.int32),
         dp_on=jnp.asarray(berth), idx=jnp.asarray(0, jnp.int32), integ=jnp.where(berth, 0.0, integ0).astype(dt),
         e_int=z, r_prev=z, ref=RefModelState(x0.eta, v_ned, jnp.zeros(3, dt)), z=jnp.zeros(3, dt), dwell=z,
+        land_d=jnp.asarray(land_d, dt), land_n=jnp.asarray(land_n, dt), hull_d_c=d_c.astype(dt), hull_d_p=d_p.astype(dt),
         min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32))
@@ -452,15 +468,14 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
     chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
-    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c := hull_circle_clearance(
-        eta, ship.vessel.L, ship.vessel.B, world.circles.centres, world.circles.radii),
-        hull_d_p := hull_polygon_clearance(eta, ship.vessel.L, ship.vessel.B, world.polygons))
+    hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
+    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p)
     hull_d = (hull_d_c, hull_d_p)
     a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d,
                        relevant=relevant)
     # land, which the planner went round but the VPM's waypoint attraction does not know, repels
     # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
-    d_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
+    d_land, n_land = m.land_d, m.land_n
     a = a + obstacle_accel(vpm.A_o, jnp.maximum(d_land, 1e-3)[None], n_land[None, :])[0]
     # land straight ahead on the course: a virtual obstacle with a rotor towards the open side
     c_dir = jnp.stack([jnp.cos(chi), jnp.sin(chi)])
@@ -486,7 +501,6 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
     u_d = jnp.minimum(u_d, _obstacle_brake(params, world, eta, vis[:K], vis[K:]))
     u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
-    d_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
     u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
     u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
@@ -529,7 +543,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     finite = jnp.all(jnp.isfinite(x1.eta)) & jnp.all(jnp.isfinite(x1.nu))
     eta1 = jnp.where(finite, x1.eta, eta)
     nu1 = jnp.where(finite, x1.nu, nu)
-    clear = clearance(ship, world, eta1)
+    clear, land_d1, land_n1, d_c1, d_p1 = _clearance_parts(ship, world, eta1)
     speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
     phase = m.phase
     phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
@@ -551,6 +565,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     follow_now = running & following
     new = MissionState(
         k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, e_int=e_int, r_prev=r_d, ref=ref, z=z, dwell=dwell,
+        land_d=land_d1, land_n=land_n1, hull_d_c=d_c1, hull_d_p=d_p1,
         min_clearance=jnp.minimum(m.min_clearance, clear),
         max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
         sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),

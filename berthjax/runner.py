@@ -141,7 +141,9 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     plan_s = time.perf_counter() - t0
     if len(pts) < 2 or float(np.hypot(*(pts[-1] - pts[0]))) < 1e-6:
         pts = np.array([pts[0], pts[0] + 10.0 * np.array([math.cos(psi_b), math.sin(psi_b)])])
-    path = make_path(pts, sigma_m=max(50.0, 2.0 * (harbour.resolution if harbour else 10.0)))
+    # padded to a power of two (≥ 256 points): missions of similar length share one compiled program
+    n_pts = max(256, 1 << (len(pts) - 1).bit_length())
+    path = make_path(pts, sigma_m=max(50.0, 2.0 * (harbour.resolution if harbour else 10.0)), n_max=n_pts)
     b_f = np.array([berth.north, berth.east, psi_b], np.float32)
     b_i = np.array([goal[0], goal[1], psi_b], np.float32)
     # the quay is on the side of P_b^f away from P_b^i
@@ -152,16 +154,20 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     x0 = PlantState.initial(north=start.north, east=start.east, heading=math.radians(start.heading_deg),
                             speed=start.speed if spec.start_phase == "transit" else 0.0)
     phase = M.TRANSIT if spec.start_phase == "transit" else M.BERTH
-    m0 = M.mission_init(ship, world, gains, x0, phase, k_stop=int(round(spec.duration / spec.dt)))
-    gap = float(M.clearance(ship, world, world.berth_final))
+    m0 = _init_jit(ship, world, gains, x0, phase, int(round(spec.duration / spec.dt)))
+    gap = float(_clearance_jit(ship, world, world.berth_final))
     if gap < 0:
         raise ScenarioError(f"{where}: the hull at the berth ({berth.north:.0f}, {berth.east:.0f}, {berth.heading_deg:.0f}°) "
                             f"overlaps land by {-gap:.1f} m; move the berth seaward")
-    c0 = float(M.clearance(ship, world, x0.eta))
+    c0 = float(_clearance_jit(ship, world, x0.eta))
     if c0 < 0:
         raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.0f}, {start.east:.0f}) overlaps land "
                             f"or an obstacle by {-c0:.0f} m")
     return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s)
+
+
+_clearance_jit = jax.jit(M.clearance)
+_init_jit = jax.jit(M.mission_init, static_argnums=(4, 5))
 
 
 def expand(tree, n: int = 1):
@@ -185,14 +191,14 @@ def _concat(records):
     return jax.tree_util.tree_map(lambda *a: np.concatenate(a, axis=0), *records)
 
 
-def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 300.0, record: bool = True,
+def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 100.0, record: bool = True,
                 progress: Callable[[float, float, str], None] | None = None) -> dict:
     """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``."""
     spec = prep.spec
     ideal = (not spec.thrust_allocation) if ideal is None else ideal
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
-    seg = max(1, min(n_total, int(round(segment_s / dt))))
+    seg = max(1, int(round(segment_s / dt)))  # fixed, not min(n_total, ·): one compiled segment for every duration
     # one mission = a batch of one, through the same blocked program as any batch (bit-identical)
     world1 = batch_world([prep.world])
     carry = (expand(prep.x0), expand(prep.m0), None)

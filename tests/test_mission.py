@@ -70,11 +70,11 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
     spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
                                                             wind_from_deg=200.0))
     prep = prepare(spec)
-    alone = run_mission(prep, segment_s=40.0)
-    others = [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(10)]
+    alone = run_mission(prep)  # 120 s: two segments of 1000 steps
+    others = [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(12)]
     target = prep.world.env
-    for pos in (0, 6, 10):
-        envs = others[:pos] + [target] + others[pos:]
+    for pos, n_others in ((0, 3), (5, 7), (9, 12)):  # one block of 8, and two blocks
+        envs = others[:pos] + [target] + others[pos:n_others]
         _, rec = _batch_of(prep, envs, 1200)
         np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
         np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
@@ -82,7 +82,7 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
 
 def test_segment_length_does_not_change_the_trajectory():
     prep = prepare(open_water_berth(duration=100.0))
-    a = run_mission(prep, segment_s=100.0)
+    a = run_mission(prep)  # one segment of 100 s
     b = run_mission(prep, segment_s=30.0)  # 4 segments, the last running past the duration
     np.testing.assert_array_equal(np.asarray(a["trajectory"].x.eta), np.asarray(b["trajectory"].x.eta))
     assert a["berth_position_error_m"] == b["berth_position_error_m"]
