@@ -182,16 +182,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.animate is not None:
             _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
         return 0 if out["status"] != "diverged" else 1
-    if args.gains is not None:
-        raise UserError(f"--gains applies to mission scenarios (scenario files), not to the built-in '{target}'")
+    if args.gains is not None and not target.startswith("dp-step"):
+        raise UserError(f"--gains applies to mission scenarios and the dp-step built-ins, not to '{target}'")
     if args.animate is not None:
         raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
-    from .scenarios import run_scenario
+    from .scenarios import dp_step, run_scenario
     from .simulate import Ship
 
     ship = Ship.default()
     t0 = time.perf_counter()
-    res = run_scenario(target, ideal=args.no_ta)
+    if args.gains is not None:
+        from .mission import MissionGains
+        from .scenario_file import ScenarioError, load_gains
+
+        try:
+            g = load_gains(args.gains, MissionGains.default(ship))
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
+        res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
+                      ref_params=g.ref)
+        res["scenario"] = target
+        res["gains_file"] = args.gains
+    else:
+        res = run_scenario(target, ideal=args.no_ta)
     wall = time.perf_counter() - t0
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
     metrics["wall_time_s"] = wall
@@ -347,6 +360,60 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    if args.what != "dp":
+        raise UserError(f"'berthjax tune {args.what}' is not implemented yet (only 'dp'); see the issue notes")
+    _check_output(args.out, "out")
+    if args.steps < 1 or args.batch < 1:
+        raise UserError("--steps and --batch must be >= 1")
+    import math as _m
+
+    from .dp import DPGains
+    from .mission import MissionGains
+    from .reference_model import RefModelParams
+    from .scenario_file import gains_to_toml
+    from .simulate import Ship
+
+    try:
+        from tuning.dp import DPTuneConfig, evaluate_steps, theta_from, to_gains, tune_dp
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    import jax
+    import jax.numpy as jnp
+
+    from .environment import Environment
+
+    ship = Ship.default()
+    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    if args.resume and not os.path.isfile(ckpt):
+        raise UserError(f"--resume: no checkpoint at {ckpt}")
+    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt)
+    theta0 = theta_from(DPGains.pole_placement(ship.vessel, 0.05), RefModelParams.thesis())
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * k / args.steps) + "-" * (30 - int(30 * k / args.steps))
+        print(f"tune dp [{bar}] {k}/{args.steps} loss {loss:.3f}  max |psi - psi_d| {rec['max_heading_dev_deg']:.3f} deg  "
+              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    theta, history = tune_dp(ship, theta0, cfg, resume=args.resume, progress=progress)
+    if tty:
+        print(file=sys.stderr)
+    targets = jnp.array([[0.0, 100.0, 0.0], [0.0, 100.0, _m.radians(10.0)]])
+    calm = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]).astype(jnp.float32), Environment.calm())
+    m = evaluate_steps(theta, ship, targets, calm)
+    dp, ref = to_gains(theta)
+    g = MissionGains.default(ship).replace(dp=dp, ref=ref)
+    comment = (f"berthjax tune dp --steps {args.steps} --batch {args.batch} --seed {args.seed}: "
+               f"{time.perf_counter() - t0:.0f} s, final loss {history[-1]['loss']:.4f}\n"
+               f"dp-step-100m-0deg / 10deg with TA: max |psi - psi_d| {m['max_heading_dev_deg'][0]:.3f} / "
+               f"{m['max_heading_dev_deg'][1]:.3f} deg, settled {m['settling_s'][0]:.0f} / {m['settling_s'][1]:.0f} s")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2 (argparse's own convention too)
         raise UserError(message)
@@ -380,6 +447,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", help="write plan.json here (default: print it)")
     pl.add_argument("--plot", help="write a figure (PNG) here")
     pl.set_defaults(func=cmd_plan)
+    t = sub.add_parser("tune", help="tune gains by gradient descent through the simulator (optax)")
+    t.add_argument("what", choices=("dp", "vpm", "pathfollow"), help="which controller")
+    t.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
+    t.add_argument("--batch", type=int, default=16, help="randomised scenarios per step (default 16)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
+    t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")
+    t.set_defaults(func=cmd_tune)
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
     return p

@@ -47,6 +47,16 @@ class DPGains:
 
 
     @classmethod
+    def tuned_with_ta(cls) -> "DPGains":
+        """Gains tuned by gradient descent through the simulator with thrust allocation in the loop
+        (``python experiments/tune_dp.py``: 150 Adam steps × 16 randomised sway steps of 50–150 m,
+        heading steps ±10°, current ≤ 0.3 m/s and wind ≤ 10 m/s, from :meth:`pole_placement`).
+        On the thesis's 100 m step: max |ψ − ψ_d| 0.03° (0° step) / 0.07° (10° step), against
+        1.0° / 6.0° with Table 8.4.  Use together with :meth:`RefModelParams.tuned`."""
+        return cls(jnp.array([5.1409e5, 1.3011e5, 1.4606e10]), jnp.array([9.0630e6, 5.2065e6, 4.5794e11]),
+                   jnp.array([1.3526e2, 9.3029e2, 2.2901e7]), jnp.asarray(0.0))
+
+    @classmethod
     def pole_placement(cls, vessel, omega=0.05, zeta: float = 1.0, ki_factor: float = 0.1, accel_ff: float = 0.0) -> "DPGains":
         """Per-DOF pole placement on the mass-dominated low-speed model M_ii ẍ = τ (Fossen 2011 §12.2.6):
         Kp = M_ii ω², Kd = 2ζ M_ii ω, Ki = ki_factor · ω · Kp, with M_ii the diagonal of M = M_RB + M_A.

@@ -219,16 +219,16 @@ class MissionGains:
 
     @classmethod
     def default(cls, ship: Ship) -> "MissionGains":
-        """The thesis's guidance, low-level, VPM and reference-model gains (Tables 8.1, 8.2, 8.5);
-        for DP, pole-placed PID gains (:meth:`DPGains.pole_placement`, ω = 0.05 rad/s) with the
-        integral action the thesis had to leave out with TA (its allocation gave no saturation
-        signal; ours does, so the integrator has anti-windup) and the wind feed-forward on.
-        Table 8.4's gains (Kd_ψ = 6·10⁵ N·m·s/rad, 10⁴ times under critical damping for this
-        ship's M66 = 4·10¹¹ kg·m²) let the heading lag 15° behind a 45° turn at the berth and
-        put the stern on the quay; without integral action a steady current or wind leaves a
-        permanent offset at the berth."""
-        dp = DPGains.pole_placement(ship.vessel, 0.05)
-        return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis(), dp, RefModelParams.thesis(),
+        """The thesis's guidance, low-level and VPM gains (Tables 8.1, 8.2); for DP and the reference
+        model the gradient-tuned gains (:meth:`DPGains.tuned_with_ta`, :meth:`RefModelParams.tuned`,
+        from ``experiments/tune_dp.py``) with integral action — the thesis had to leave it out with
+        TA (its allocation gave no saturation signal; ours does, so the integrator has anti-windup)
+        — and the wind feed-forward on.  Table 8.4's gains (K_d,ψ = 6·10⁵ N·m·s/rad, 10⁴ times under
+        critical damping for this ship's M66 = 4·10¹¹ kg·m²) let the heading lag 15° behind the
+        45° turn at P_b^i and put the stern on the quay; the pole-placed starting point of the
+        tuning (:meth:`DPGains.pole_placement`) berths but lets the heading deviate 1.7°."""
+        return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis(), DPGains.tuned_with_ta(),
+                   RefModelParams.tuned(),
                    _f(1.0))
 
 

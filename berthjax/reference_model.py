@@ -35,6 +35,12 @@ class RefModelParams:
         """Table 8.5: ω_n = 1/60 rad/s, ζ = 1 in every DOF."""
         return cls(jnp.full(3, 1.0 / 60.0), jnp.ones(3))
 
+    @classmethod
+    def tuned(cls) -> "RefModelParams":
+        """ω_n tuned with :meth:`berthjax.dp.DPGains.tuned_with_ta` (bounded to ≤ 1/50 rad/s, which keeps
+        the sway speed within 5 m of the berth ≤ 0.1 m/s); ζ = 1."""
+        return cls(jnp.array([1.0 / 60.0, 0.019596, 0.018453]), jnp.ones(3))
+
 
 @pytree_dataclass
 class RefModelState:
