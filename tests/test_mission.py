@@ -67,6 +67,9 @@ def _batch_of(prep, envs, n_steps, record=True):
 
 
 def test_alone_equals_inside_a_batch_bit_for_bit():
+    """Alone = run_mission (two scanned segments of 1000 steps, the second frozen past 120 s); in a
+    batch = one 1200-step scan of 4 or 13 missions: equal bit for bit, so neither the batch, the
+    position in it, nor the segmentation changes a trajectory."""
     spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
                                                             wind_from_deg=200.0))
     prep = prepare(spec)
@@ -78,14 +81,6 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
         _, rec = _batch_of(prep, envs, 1200)
         np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
         np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
-
-
-def test_segment_length_does_not_change_the_trajectory():
-    prep = prepare(open_water_berth(duration=100.0))
-    a = run_mission(prep)  # one segment of 100 s
-    b = run_mission(prep, segment_s=30.0)  # 4 segments, the last running past the duration
-    np.testing.assert_array_equal(np.asarray(a["trajectory"].x.eta), np.asarray(b["trajectory"].x.eta))
-    assert a["berth_position_error_m"] == b["berth_position_error_m"]
 
 
 def test_collision_with_an_obstacle_terminates_and_freezes():
@@ -130,23 +125,6 @@ def test_speed_setpoint_slows_before_a_bend_and_at_the_end():
     assert float(M.curve_speed(params, jnp.float32(1 / 200.0))) < 2.0
 
 
-def test_gradient_through_the_dp_phase_matches_finite_differences():
-    prep = prepare(open_water_berth(duration=60.0))
-    n = 200
-
-    def loss(log_kp_scale):
-        g = prep.gains.replace(dp=prep.gains.dp.replace(Kp=prep.gains.dp.Kp * jnp.exp(log_kp_scale)))
-        (x, m, _), rec = M.simulate_mission(prep.ship, prep.world, g, prep.params, prep.x0, prep.m0, None, n_steps=n,
-                                            dt=jnp.float32(0.1), record=True)
-        return jnp.mean((rec.x.eta[:, 1] - rec.eta_d[:, 1]) ** 2)
-
-    g = float(jax.grad(loss)(jnp.float32(0.0)))
-    h = 0.05
-    fd = (float(loss(jnp.float32(h))) - float(loss(jnp.float32(-h)))) / (2 * h)
-    assert np.isfinite(g) and g != 0.0
-    assert g == pytest.approx(fd, rel=0.05)
-
-
 @pytest.fixture(scope="module")
 def step_grad():
     prep = prepare(open_water_transit(circles=[(300.0, 0.0, 40.0)]))
@@ -156,12 +134,28 @@ def step_grad():
                                           jnp.float32(0.1))
         return jnp.sum(x1.nu) + 1e-9 * jnp.sum(rec.tau_cmd) + rec.clearance * 1e-3
 
-    return prep, jax.jit(jax.grad(f))
+    return prep, jax.jit(jax.grad(f)), jax.jit(f)
+
+
+def test_mission_step_gradient_matches_finite_differences(step_grad):
+    """d(next ν, commanded τ, clearance)/d(pose, velocity) of one mission step against central
+    differences (float32: steps of 0.5 m and 1 mrad, 5 % tolerance).  Gradients through whole
+    rollouts are checked in tests/test_tuning.py (DP with TA) and tests/test_simulate.py (plant)."""
+    prep, grad, f = step_grad
+    x = prep.x0.replace(eta=jnp.array([100.0, 20.0, 0.05]), nu=jnp.array([2.0, 0.1, 0.001]))
+    g = grad(x)
+    for field, i, h in (("eta", 1, 0.5), ("eta", 2, 1e-3), ("nu", 0, 0.01)):
+        base = getattr(x, field)
+        up = float(f(x.replace(**{field: base.at[i].add(h)})))
+        dn = float(f(x.replace(**{field: base.at[i].add(-h)})))
+        fd = (up - dn) / (2 * h)
+        an = float(getattr(g, field)[i])
+        assert an == pytest.approx(fd, rel=0.05, abs=1e-4), (field, i, an, fd)
 
 
 @pytest.mark.parametrize("case", ["zero-speed", "heading-pi", "at-obstacle", "zero-thrust"])
 def test_mission_step_gradients_are_finite_at_edge_cases(step_grad, case):
-    prep, grad = step_grad
+    prep, grad, _ = step_grad
     x = prep.x0
     if case == "zero-speed":
         x = x.replace(nu=jnp.zeros(3))

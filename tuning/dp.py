@@ -170,27 +170,36 @@ def _load_checkpoint(path: str, theta: DPTheta, opt_state):
     return int(raw["step"]), theta, opt_state, raw["history"]
 
 
+def _optimizer(lr: float, steps: int, clip: float):
+    """Adam with global-norm clipping and a cosine-decayed learning rate."""
+    return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.1)))
+
+
+@partial(jax.jit, static_argnames=("n", "batch", "dt", "lr", "steps", "clip"))
+def _update(theta, opt_state, key, ship, n: int, batch: int, dt: float, lr: float, steps: int, clip: float):
+    """One optimiser step on a fresh randomised batch (compiled once per configuration)."""
+    targets, envs = sample_batch(key, batch)
+    (l, met), g = jax.value_and_grad(dp_loss, has_aux=True)(theta, ship, targets, envs, n, dt)
+    g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
+    upd, opt_state = _optimizer(lr, steps, clip).update(g, opt_state, theta)
+    return optax.apply_updates(theta, upd), opt_state, l, met
+
+
 def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False,
             progress: Callable[[int, float, dict], None] | None = None, on_step: Callable[[int, DPTheta], None] | None = None):
     """Adam on the log-parameters with global-norm clipping and a cosine-decayed learning rate; a
     fresh randomised batch per step from ``fold_in(seed, step)`` (so a resumed run sees the same
     batches).  Returns (theta, history); checkpoints (plain JSON) every ``checkpoint_every`` steps."""
     n = int(round(cfg.duration / cfg.dt))
-    sched = optax.cosine_decay_schedule(cfg.lr, cfg.steps, alpha=0.1)
-    opt = optax.chain(optax.clip_by_global_norm(cfg.clip), optax.adam(sched))
+    opt = _optimizer(cfg.lr, cfg.steps, cfg.clip)
     theta, opt_state = theta0, opt.init(theta0)
     history: list = []
     k0 = 0
     if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
         k0, theta, opt_state, history = _load_checkpoint(cfg.checkpoint_path, theta, opt_state)
 
-    @jax.jit
     def update(theta, opt_state, key):
-        targets, envs = sample_batch(key, cfg.batch)
-        (l, met), g = jax.value_and_grad(dp_loss, has_aux=True)(theta, ship, targets, envs, n, cfg.dt)
-        g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
-        upd, opt_state = opt.update(g, opt_state, theta)
-        return optax.apply_updates(theta, upd), opt_state, l, met
+        return _update(theta, opt_state, key, ship, n, cfg.batch, cfg.dt, cfg.lr, cfg.steps, cfg.clip)
 
     base = jax.random.PRNGKey(cfg.seed)
     t0 = time.perf_counter()
