@@ -461,7 +461,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _enable_compilation_cache() -> None:
+    """Persist XLA compilations between CLI runs (~/.cache/berthjax/jax, or $BERTHJAX_CACHE_DIR;
+    "none" disables it): a second `berthjax demo` then skips most of its compile time."""
+    path = os.environ.get("BERTHJAX_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "berthjax", "jax"))
+    if path.lower() == "none":
+        return
+    try:
+        os.makedirs(path, exist_ok=True)
+        import jax
+
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    except (OSError, AttributeError, ValueError):
+        pass  # an unwritable home or an older jax: run without the cache
+
+
 def main(argv: list[str] | None = None) -> int:
+    _enable_compilation_cache()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
