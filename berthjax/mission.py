@@ -55,7 +55,7 @@ from .collision import hull_circle_clearance, hull_polygon_clearance
 from .dp import DPGains, dp_control
 from .environment import Environment
 from .guidance import LOSParams, los_yaw_rate
-from .land import LandField, hull_land_clearance, hull_land_nearest, ray_to_land, sample_sdf
+from .land import LandField, hull_land_nearest, ray_to_land, sample_sdf
 from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
 from .path import Path, project
 from .pytree import pytree_dataclass, static_field

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import mission as M
 from .environment import Environment
-from .land import LandField, hull_perimeter_body, land_field, open_water
+from .land import hull_perimeter_body, land_field, open_water
 from .maps import HarbourMap, MapError, Pose, load_map
 from .path import make_path
 from .planner import PlannerOptions, PlanError, approach_point, plan
