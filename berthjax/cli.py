@@ -414,6 +414,162 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _set_cpu_devices(n: int | None) -> None:
+    """Split the host CPU into ``n`` JAX devices (default: one per core, at most 8) so that
+    sharded batches use every core; must run before JAX starts its backend.  A user's own
+    ``XLA_FLAGS=--xla_force_host_platform_device_count`` wins."""
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    import jax
+
+    n = min(8, os.cpu_count() or 1) if n is None else n
+    if n < 1:
+        raise UserError(f"--devices must be >= 1, got {n}")
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except (RuntimeError, AttributeError, ValueError):
+        pass  # backend already up (library use) or an older jax: keep its devices
+
+
+class _MCProgress:
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.drawn = False
+
+    def __call__(self, p: dict) -> None:
+        if not self.enabled:
+            return
+        done = p["chunk_start"] + p["chunk_size"] * min(1.0, p["t"] / p["duration"])
+        frac = done / p["samples"]
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(f"{self.label} [{bar}] samples {p['chunk_start']}+{p['chunk_size']}/{p['samples']}  t = {p['t']:5.0f}/"
+              f"{p['duration']:.0f} s  running {p['running']:4d}  ({p['elapsed']:.1f} s wall)", end=end, file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn and sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    kind, target = _resolve_scenario(args.scenario)
+    if kind != "mission":
+        raise UserError(f"montecarlo runs mission scenario files; '{target}' is a built-in (see 'berthjax scenarios')")
+    for opt in ("out", "plot"):
+        _check_output(getattr(args, opt), opt)
+    if args.samples < 1:
+        raise UserError(f"--samples must be >= 1, got {args.samples}")
+    if args.chunk < 1:
+        raise UserError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.worst < 0:
+        raise UserError(f"--worst must be >= 0, got {args.worst}")
+    if args.gains is not None and not os.path.isfile(args.gains):
+        raise UserError(f"gains file not found: {args.gains}")
+    _set_cpu_devices(args.devices)
+    import numpy as np
+
+    from .maps import MapError
+    from .mission import MissionGains
+    from .montecarlo import MonteCarloSpec, device_mesh, run_montecarlo, sample_spec, summarise, worst_samples
+    from .planner import PlanError
+    from .runner import prepare
+    from .scenario_file import ScenarioError, load_gains, load_scenario, spec_to_toml
+    from .simulate import Ship
+
+    try:
+        spec = load_scenario(target)
+        if args.duration is not None:
+            if not (args.duration > 0 and math.isfinite(args.duration)):
+                raise UserError(f"--duration must be a positive number of seconds, got {args.duration}")
+            spec.duration = float(args.duration)
+        ship = Ship.default()
+        gains = MissionGains.default(ship)
+        if args.gains is not None:
+            gains = load_gains(args.gains, gains)
+        prep = prepare(spec, ship, gains)
+    except (ScenarioError, MapError, PlanError) as e:
+        raise UserError(str(e)) from None
+    mc = MonteCarloSpec.from_table(spec.montecarlo)
+    ideal = True if args.no_ta else (not spec.thrust_allocation)
+    import jax
+
+    mesh = device_mesh()
+    bar = _MCProgress(f"montecarlo {spec.name}")
+    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=args.chunk, mesh=mesh, ideal=ideal, progress=bar)
+    bar.close()
+    out = summarise(res, mc, spec, ideal)
+    out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
+    worst = worst_samples(res, args.worst)
+    start_xy, berth_xy, L = prep.plan_points[0], prep.berth_final[:2], float(ship.vessel.L)
+    out["worst_cases"] = []
+    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    stem = os.path.splitext(args.out)[0] if args.out else None
+    worst_dir = f"{stem}-worst" if stem else None
+    files = []
+    for rank, i in enumerate(worst, 1):
+        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L)
+        fname = f"worst-{rank:02d}-sample-{i:06d}.toml"
+        entry = {"sample": i, "status": names[int(res.status[i])],
+                 **{k: (None if not np.isfinite(v[i]) else float(v[i])) for k, v in res.metrics.items()}}
+        if worst_dir:
+            entry["file"] = os.path.join(os.path.basename(worst_dir), fname)
+            note = (f"Monte-Carlo worst case {rank} of {spec.name} (seed {args.seed}, sample {i}): {entry['status']}\n"
+                    f"replay: berthjax run {fname}" + (" --no-ta" if args.no_ta else "")
+                    + (f" --gains {os.path.abspath(args.gains)}" if args.gains else ""))
+            files.append((fname, spec_to_toml(s, comment=note)))
+        out["worst_cases"].append(entry)
+    out = _json_clean(out)
+    ok = out["success_rate"]
+    print(f"{spec.name}: {args.samples} samples, success {100 * ok:.2f} % ({out['status_counts']}), "
+          f"{out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on {out['device_kind']}",
+          file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+        _atomic_write(f"{stem}_samples.csv", lambda tmp: _write_samples_csv(tmp, res))
+        if files:
+            _write_dir(worst_dir, files)
+    if args.plot is not None:
+        from . import plotting
+
+        _atomic_write(args.plot, lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
+    return 0
+
+
+def _write_samples_csv(path: str, res) -> None:
+    import numpy as np
+
+    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    cols = sorted(res.params) + sorted(res.metrics)
+    with open(path, "w") as f:
+        f.write("sample,status," + ",".join(cols) + "\n")
+        for i in range(res.samples):
+            vals = [res.params[c][i] if c in res.params else res.metrics[c][i] for c in cols]
+            f.write(f"{i},{names[int(res.status[i])]}," + ",".join("" if not np.isfinite(v) else repr(float(v)) for v in vals) + "\n")
+
+
+def _write_dir(directory: str, files: list[tuple[str, str]]) -> None:
+    """Write files into ``directory`` atomically: a temporary sibling directory renamed at the end."""
+    import shutil
+
+    parent = os.path.dirname(os.path.abspath(directory)) or "."
+    tmp = tempfile.mkdtemp(dir=parent, prefix=".berthjax-")
+    try:
+        for name, text in files:
+            with open(os.path.join(tmp, name), "w") as f:
+                f.write(text)
+        os.chmod(tmp, 0o755)
+        if os.path.isdir(directory):
+            shutil.rmtree(directory)
+        os.replace(tmp, directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2 (argparse's own convention too)
         raise UserError(message)
@@ -456,6 +612,19 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
     t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")
     t.set_defaults(func=cmd_tune)
+    mc = sub.add_parser("montecarlo", help="randomised robustness study of a mission scenario (vectorised, sharded)")
+    mc.add_argument("scenario", help="mission scenario .toml file or a shipped one (see 'berthjax scenarios')")
+    mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
+    mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
+    mc.add_argument("--chunk", type=int, default=256, help="missions per compiled chunk (default 256)")
+    mc.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
+    mc.add_argument("--duration", type=float, help="override the scenario's duration (s)")
+    mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
+    mc.add_argument("--gains", help="gains TOML file")
+    mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")
+    mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")
+    mc.add_argument("--plot", help="write the outcome figure (PNG) here")
+    mc.set_defaults(func=cmd_montecarlo)
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
     return p

@@ -61,6 +61,7 @@ from .path import Path, project
 from .pytree import pytree_dataclass, static_field
 from .reference_model import RefModelParams, RefModelState, ref_model_matrices, ref_model_step
 from .simulate import PlantState, Ship, StepReport, step
+from .uncertainty import Gusts, ModelError
 from .vessel import damping_force, wind_force
 from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometry, pass_side_vector, rotor_direction, vpm_accel,
                   yaw_rate_command)
@@ -68,7 +69,7 @@ from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometr
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
            "mission_init", "mission_step", "simulate_mission", "clearance", "yaw_rate_capability", "curve_speed",
-           "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "BLOCK", "WORLD_AXES"]
+           "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "BLOCK", "WORLD_AXES"]
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
 PHASES = ("transit", "approach", "berth", "done")
@@ -235,8 +236,9 @@ class MissionGains:
 @pytree_dataclass
 class MissionWorld:
     """What the mission runs in: the planned path, unforeseen obstacles (padded), land, the berth
-    poses P_b^i and P_b^f ([N, E, ψ], m and rad), the weather and the hull's perimeter samples
-    (body frame, m; :func:`berthjax.land.hull_perimeter_body`)."""
+    poses P_b^i and P_b^f ([N, E, ψ], m and rad), the weather, the hull's perimeter samples
+    (body frame, m; :func:`berthjax.land.hull_perimeter_body`), and what the controllers do not
+    know (:mod:`berthjax.uncertainty`): the plant's model error and the wind gusts."""
 
     path: Path
     circles: Circles
@@ -246,6 +248,8 @@ class MissionWorld:
     berth_final: jnp.ndarray
     env: Environment
     perimeter: jnp.ndarray
+    model: ModelError
+    gusts: Gusts
 
 
 @pytree_dataclass
@@ -536,7 +540,10 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
                       jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
                                params.los_integral_limit), m.e_int)
     tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
-    x1, rep1 = step(ship, x, tau_cmd, world.env, dt, ideal, P)
+    # the true plant: the nominal ship with the world's model error, in the gusting wind
+    plant = Ship(world.model.apply(ship.vessel), ship.thrusters)
+    env_t = world.env.replace(wind_speed=jnp.maximum(world.env.wind_speed + world.gusts.speed(t), 0.0))
+    x1, rep1 = step(plant, x, tau_cmd, env_t, dt, ideal, P, thrust_scale=world.model.thrust)
 
     # --- phase logic and termination on the new state ----------------------------------------------
     t1 = t + dt
@@ -610,9 +617,10 @@ another (``lax.map``).  XLA:CPU may order floating-point operations differently 
 shapes, so the *same* compiled block shape is what makes a mission's trajectory bit-identical
 whether it runs alone (padded to one block), inside a batch of ten thousand, or with any chunk size."""
 
-WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_initial=0, berth_final=0, env=0, perimeter=None)
-"""Default batch axes of a world: obstacles, berth poses and weather per mission; the path, the
-land field and the hull samples shared (one plan, one harbour)."""
+WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_initial=0, berth_final=0, env=0, perimeter=None,
+                          model=0, gusts=0)
+"""Default batch axes of a world: obstacles, berth poses, weather and model error per mission; the
+path, the land field and the hull samples shared (one plan, one harbour)."""
 
 
 def _leaf_flags(tree, axes):
@@ -623,44 +631,76 @@ def _leaf_flags(tree, axes):
     return jax.tree_util.tree_map(lambda ax, sub: _leaf_flags(sub, ax), axes, tree, is_leaf=lambda x: x is None or x == 0)
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block"))
-def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
-                   rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
-                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK):
-    """:func:`simulate_mission` for a batch of N missions (leading axis on x0, m0, rep0 and on the
-    ship / world / gains / params leaves marked 0 in ``axes``), in blocks of ``block``.
-
-    Returns ((x, m, rep) final, records or None), each with the leading axis N.  Mission i's
-    result does not depend on N, on its position in the batch, nor on its companions."""
-    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
-    rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
-    B = block
-    nb = -(-n // B)
-    n_pad = nb * B
-    args = (ship, world, gains, params, x0, m0, rep0)
-    flags = tuple(_leaf_flags(a, ax) for a, ax in zip(args, tuple(axes) + (0, 0, 0)))
+def _in_blocks(fn, args, axes, block: int, mesh):
+    """Apply ``fn(*args)`` to a batch: leaves flagged by ``axes`` carry the batch on axis 0, the
+    rest are shared.  The batch is padded to whole blocks of ``block`` (copies of item 0), each
+    block is ``vmap``-ed, blocks run one after another (``lax.map``) — and, with a ``mesh``, the
+    blocks are split over its devices (``jax.shard_map`` on the mesh's first axis)."""
     leaves, treedef = jax.tree_util.tree_flatten(args)
-    fl = jax.tree_util.tree_leaves(flags)
-    assert len(fl) == len(leaves)
+    flags = jax.tree_util.tree_leaves(tuple(_leaf_flags(a, ax) for a, ax in zip(args, axes)))
+    assert len(flags) == len(leaves)
+    n = next(a.shape[0] for a, f in zip(leaves, flags) if f)
+    B = block
+    nd = 1 if mesh is None else mesh.devices.size
+    nb = -(-n // (B * nd)) * nd
+    n_pad = nb * B
 
     def pad_block(a):
         k = n_pad - a.shape[0]
         a = a if k == 0 else jnp.concatenate([a, jnp.repeat(a[:1], k, axis=0)], axis=0)
         return a.reshape((nb, B) + a.shape[1:])
 
-    mapped = [pad_block(a) for a, f in zip(leaves, fl) if f]
-    in_axes = jax.tree_util.tree_unflatten(treedef, [0 if f else None for f in fl])
+    mapped = [pad_block(a) for a, f in zip(leaves, flags) if f]
+    shared = [a for a, f in zip(leaves, flags) if not f]
+    in_axes = jax.tree_util.tree_unflatten(treedef, [0 if f else None for f in flags])
+    vm = jax.vmap(fn, in_axes=in_axes)
+
+    def blocks(mapped_, shared_):
+        def block_fn(items):
+            it, sh = iter(items), iter(shared_)
+            full = [next(it) if f else next(sh) for f in flags]
+            return vm(*jax.tree_util.tree_unflatten(treedef, full))
+
+        return jax.lax.map(block_fn, mapped_)
+
+    if mesh is None:
+        out = blocks(mapped, shared)
+    else:
+        from jax.sharding import PartitionSpec as P
+        spec = P(mesh.axis_names[0])
+        out = jax.shard_map(blocks, mesh=mesh, in_specs=(spec, P()), out_specs=spec, check_vma=False)(mapped, shared)
+    return jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh"))
+def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
+                   rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
+                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK, mesh=None):
+    """:func:`simulate_mission` for a batch of N missions (leading axis on x0, m0, rep0 and on the
+    ship / world / gains / params leaves marked 0 in ``axes``), in blocks of ``block``; with a
+    ``mesh`` (a 1-D :class:`jax.sharding.Mesh`) the blocks are spread over its devices.
+
+    Returns ((x, m, rep) final, records or None), each with the leading axis N.  Mission i's
+    result does not depend on N, on its position in the batch, on its companions, nor on the
+    number of devices."""
+    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+    rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
 
     def one(s_, w, g, p, x, m, r):
         return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window)
 
-    vm = jax.vmap(one, in_axes=in_axes)
+    return _in_blocks(one, (ship, world, gains, params, x0, m0, rep0), tuple(axes) + (0, 0, 0), block, mesh)
 
-    def block_fn(items):
-        it = iter(items)
-        full = [next(it) if f else a for a, f in zip(leaves, fl)]
-        return vm(*jax.tree_util.tree_unflatten(treedef, full))
 
-    out = jax.lax.map(block_fn, mapped)
-    out = jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
-    return out
+@partial(jax.jit, static_argnames=("start_phase", "axes", "block", "mesh"))
+def init_batch(ship: Ship, world: MissionWorld, gains: MissionGains, x0: PlantState, k_stop, start_phase: int = TRANSIT,
+               axes=(None, WORLD_AXES, None), block: int = BLOCK, mesh=None):
+    """:func:`mission_init` for a batch (leading axis on x0), computed in the same blocks as
+    :func:`simulate_batch` so that a mission's initial state, too, is bit-identical alone or in a batch."""
+    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+    ks = jnp.broadcast_to(jnp.asarray(k_stop, jnp.int32), (n,))
+
+    def one(s_, w, g, x, k):
+        return mission_init(s_, w, g, x, start_phase, 0).replace(k_stop=k)
+
+    return _in_blocks(one, (ship, world, gains, x0, ks), tuple(axes) + (0, 0), block, mesh)

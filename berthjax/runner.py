@@ -28,12 +28,16 @@ from .path import make_path
 from .planner import PlannerOptions, PlanError, approach_point, plan
 from .scenario_file import MissionSpec, ScenarioError
 from .simulate import PlantState, Ship
+from .thrusters import ThrusterState
+from .uncertainty import N_GUST, Gusts, ModelError
 from .vpm import Circles, Polygons
 
-__all__ = ["Prepared", "prepare", "run_mission", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
+__all__ = ["Prepared", "prepare", "run_mission", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
 
 MAX_CIRCLES = 16
 MAX_POLYGONS = 4
+DEFAULT_GUST_PHASES_DEG = [round((137.50776405 * k) % 360.0, 6) for k in range(8)]
+"""Gust phases when a scenario gives ``gust_std`` but no phases (golden-angle spread: no common peak)."""
 
 
 @dataclass
@@ -54,6 +58,7 @@ class Prepared:
     quay_side: float  # +1: the quay lies to starboard of the berth heading, −1 to port
     berth_gap: float  # hull clearance to land (or obstacles) at P_b^f (m): the fender gap
     plan_seconds: float
+    start_pose: Pose | None = None  # the nominal start (before [start_offset]) the plan begins at
 
 
 def _pose_from(spec_pose: dict | None, default: Pose | None, what: str, where: str, speed: bool) -> Pose:
@@ -66,7 +71,7 @@ def _pose_from(spec_pose: dict | None, default: Pose | None, what: str, where: s
                 spec_pose.get("heading_deg", base.heading_deg), spec_pose.get("speed", base.speed if speed else 0.0))
 
 
-def _obstacles(spec: MissionSpec) -> tuple[Circles, Polygons]:
+def _obstacles(spec: MissionSpec) -> dict:
     if len(spec.circles) > MAX_CIRCLES:
         raise ScenarioError(f"{spec.path}: at most {MAX_CIRCLES} circular obstacles, got {len(spec.circles)}")
     if len(spec.polygons) > MAX_POLYGONS:
@@ -79,7 +84,74 @@ def _obstacles(spec: MissionSpec) -> tuple[Circles, Polygons]:
         cen[i], rad[i], mask[i] = (n, e), r, True
     cen[len(spec.circles):] = 1e7  # far away, masked out
     polys = Polygons.from_lists(spec.polygons, n_max=MAX_POLYGONS, v_max=max([8] + [len(p) for p in spec.polygons]))
-    return Circles(jnp.asarray(cen), jnp.asarray(rad), jnp.asarray(mask)), polys
+    return {"circle_centres": cen, "circle_radii": rad, "circle_mask": mask, "poly_vertices": np.asarray(polys.vertices),
+            "poly_vertex_mask": np.asarray(polys.vmask), "poly_mask": np.asarray(polys.mask)}
+
+
+def mission_values(spec: MissionSpec, start: Pose) -> dict[str, np.ndarray]:
+    """The per-mission numbers of a scenario — weather, gusts, model error, obstacles, initial
+    state — as float32/bool numpy arrays, converted exactly as the world and the initial state
+    hold them.  :func:`prepare` and the Monte-Carlo sampler both go through here, which is what
+    makes a sample written out as a scenario file replay bit for bit."""
+    where = spec.path
+    env = spec.environment
+    for k, v in env.items():
+        vs = v if isinstance(v, list) else [v]
+        if not all(math.isfinite(float(x)) for x in vs):
+            raise ScenarioError(f"{where}: environment.{k} must be finite, got {v!r}")
+        if (k.endswith("speed") or k == "gust_std") and float(v) < 0:
+            raise ScenarioError(f"{where}: environment.{k} must be >= 0, got {v!r}")
+    phases = env.get("gust_phases_deg", DEFAULT_GUST_PHASES_DEG)
+    if len(phases) != N_GUST:
+        raise ScenarioError(f"{where}: environment.gust_phases_deg needs {N_GUST} numbers, got {len(phases)}")
+    for k, v in spec.model.items():
+        if not (math.isfinite(float(v)) and float(v) > 0):
+            raise ScenarioError(f"{where}: model.{k} must be a positive number, got {v!r}")
+    off = spec.start_offset
+    speed0 = (start.speed if spec.start_phase == "transit" else 0.0) + off.get("speed", 0.0)
+    if speed0 < 0:
+        raise ScenarioError(f"{where}: start speed + start_offset.speed is negative ({speed0:.2f} m/s)")
+    f = np.float32
+    vals = {
+        "current_speed": f(float(env.get("current_speed", 0.0))),
+        "current_towards": f(math.radians(env.get("current_towards_deg", 0.0))),
+        "wind_speed": f(float(env.get("wind_speed", 0.0))),
+        "wind_towards": f(math.radians(env.get("wind_from_deg", 0.0)) + math.pi),
+        "gust_std": f(float(env.get("gust_std", 0.0))),
+        "gust_phase": np.array([math.radians(p) for p in phases], np.float32),
+        "model": np.array([float(spec.model.get(k, 1.0)) for k in ("mass", "added_mass", "damping", "thrust")], np.float32),
+        "eta0": np.array([start.north + off.get("north", 0.0), start.east + off.get("east", 0.0),
+                          math.radians(start.heading_deg + off.get("heading_deg", 0.0))], np.float32),
+        "u0": f(speed0),
+    }
+    vals.update(_obstacles(spec))
+    return vals
+
+
+def stack_values(values: list[dict]) -> dict[str, np.ndarray]:
+    """A batch (leading axis) of :func:`mission_values` dicts."""
+    return {k: np.stack([v[k] for v in values]) for k in values[0]}
+
+
+def apply_values(world: M.MissionWorld, vals: dict) -> tuple[M.MissionWorld, PlantState]:
+    """The world with its per-mission leaves set from ``vals`` (one mission, or a stacked batch with
+    the berth poses broadcast along), and the initial plant state."""
+    a = {k: jnp.asarray(v) for k, v in vals.items()}
+    env = Environment(a["current_speed"], a["current_towards"], a["wind_speed"], a["wind_towards"])
+    mdl = ModelError(*(a["model"][..., i] for i in range(4)))
+    eta = a["eta0"]
+    world = world.replace(env=env, gusts=Gusts(a["gust_std"], a["gust_phase"]), model=mdl,
+                          circles=Circles(a["circle_centres"], a["circle_radii"], a["circle_mask"]),
+                          polygons=Polygons(a["poly_vertices"], a["poly_vertex_mask"], a["poly_mask"]))
+    z = jnp.zeros_like(a["u0"])
+    nu = jnp.stack([a["u0"], z, z], axis=-1)
+    thr = ThrusterState.zero(jnp.float32)
+    if eta.ndim == 2:
+        n = eta.shape[0]
+        thr = jax.tree_util.tree_map(lambda t: jnp.broadcast_to(t, (n,) + t.shape), thr)
+        world = world.replace(berth_initial=jnp.broadcast_to(world.berth_initial[-3:], (n, 3)),
+                              berth_final=jnp.broadcast_to(world.berth_final[-3:], (n, 3)))
+    return world, PlantState(eta, nu, thr)
 
 
 def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains | None = None,
@@ -97,11 +169,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     where = spec.path
     start = _pose_from(spec.start, harbour.start if harbour else None, "start", where, speed=True)
     berth = _pose_from(spec.berth, harbour.berth if harbour else None, "berth", where, speed=False)
-    try:
-        env = Environment.from_degrees(**spec.environment)
-    except ValueError as e:
-        raise ScenarioError(f"{where}: {e}") from None
-    circles, polys = _obstacles(spec)
+    vals = mission_values(spec, start)
     L, B = float(ship.vessel.L), float(ship.vessel.B)
     psi_b = math.radians(berth.heading_deg)
     t0 = time.perf_counter()
@@ -149,10 +217,10 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     # the quay is on the side of P_b^f away from P_b^i
     rel = b_f[:2] - b_i[:2]
     quay_side = 1.0 if (-rel[0] * math.sin(psi_b) + rel[1] * math.cos(psi_b)) >= 0 else -1.0
-    world = M.MissionWorld(path=path, circles=circles, polygons=polys, land=land, berth_initial=jnp.asarray(b_i),
-                           berth_final=jnp.asarray(b_f), env=env, perimeter=jnp.asarray(hull_perimeter_body(L, B)))
-    x0 = PlantState.initial(north=start.north, east=start.east, heading=math.radians(start.heading_deg),
-                            speed=start.speed if spec.start_phase == "transit" else 0.0)
+    world = M.MissionWorld(path=path, circles=None, polygons=None, land=land, berth_initial=jnp.asarray(b_i),
+                           berth_final=jnp.asarray(b_f), env=None, perimeter=jnp.asarray(hull_perimeter_body(L, B)),
+                           model=None, gusts=None)
+    world, x0 = apply_values(world, vals)
     phase = M.TRANSIT if spec.start_phase == "transit" else M.BERTH
     m0 = _init_jit(ship, world, gains, x0, phase, int(round(spec.duration / spec.dt)))
     gap = float(_clearance_jit(ship, world, world.berth_final))
@@ -163,7 +231,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     if c0 < 0:
         raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.0f}, {start.east:.0f}) overlaps land "
                             f"or an obstacle by {-c0:.0f} m")
-    return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s)
+    return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s, start)
 
 
 _clearance_jit = jax.jit(M.clearance)
@@ -184,7 +252,9 @@ def batch_world(worlds: list) -> M.MissionWorld:
                       berth_initial=jnp.stack([w.berth_initial for w in worlds]),
                       berth_final=jnp.stack([w.berth_final for w in worlds]),
                       env=jax.tree_util.tree_map(lambda *a: jnp.stack([jnp.asarray(x, jnp.float32) for x in a]),
-                                                 *[w.env for w in worlds]))
+                                                 *[w.env for w in worlds]),
+                      model=jax.tree_util.tree_map(st, *[w.model for w in worlds]),
+                      gusts=jax.tree_util.tree_map(st, *[w.gusts for w in worlds]))
 
 
 def _concat(records):
@@ -201,7 +271,9 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
     seg = max(1, int(round(segment_s / dt)))  # fixed, not min(n_total, ·): one compiled segment for every duration
     # one mission = a batch of one, through the same blocked program as any batch (bit-identical)
     world1 = batch_world([prep.world])
-    carry = (expand(prep.x0), expand(prep.m0), None)
+    x0 = expand(prep.x0)
+    m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase))
+    carry = (x0, m0, None)
     recs = []
     t_wall = time.perf_counter()
     done_steps = 0

@@ -12,7 +12,13 @@ A scenario file (every key optional except where a pose is needed)::
     [berth]                      # final pose P_b^f, overrides the map's: north, east, heading_deg
     [[obstacles]]                # unforeseen by the planner
     shape = "circle"             # north, east, radius; or "polygon" with points = [[north, east], ...]
-    [environment]                # current_speed, current_towards_deg, wind_speed, wind_from_deg
+    [start_offset]               # the ship really starts this far from [start] (the plan is made from [start]):
+                                 # north, east (m), heading_deg, speed (m/s) — initial-state uncertainty
+    [environment]                # current_speed, current_towards_deg, wind_speed, wind_from_deg,
+                                 # gust_std (m/s), gust_phases_deg (8 numbers; see berthjax.uncertainty)
+    [model]                      # true plant / nominal model (berthjax.uncertainty.ModelError):
+                                 # mass, added_mass, damping, thrust (scale factors, default 1)
+    [montecarlo]                 # distributions for `berthjax montecarlo` (berthjax.montecarlo.MonteCarloSpec)
     [planner]                    # planner options (berthjax.planner.PlannerOptions), over the map's
     [mission]                    # mission parameters (berthjax.mission.MissionParams fields)
 
@@ -31,7 +37,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["ScenarioError", "MissionSpec", "load_scenario", "load_gains", "gains_to_toml", "SCENARIO_DIR", "shipped_scenarios"]
+__all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml", "SCENARIO_DIR",
+           "shipped_scenarios"]
 
 SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenarios")
 
@@ -58,13 +65,18 @@ class MissionSpec:
     environment: dict = field(default_factory=dict)
     planner: dict = field(default_factory=dict)
     mission: dict = field(default_factory=dict)
+    start_offset: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)
+    montecarlo: dict = field(default_factory=dict)
+    description: str = ""
 
 
 _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
-        "environment", "planner", "mission"}
+        "environment", "planner", "mission", "start_offset", "model", "montecarlo"}
 _START = {"north", "east", "heading_deg", "speed"}
 _BERTH = {"north", "east", "heading_deg"}
-_ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg"}
+_ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std", "gust_phases_deg"}
+_MODEL = {"mass", "added_mass", "damping", "thrust"}
 _CIRCLE = {"shape", "north", "east", "radius"}
 _POLY = {"shape", "points"}
 
@@ -128,8 +140,10 @@ def load_scenario(path: str) -> MissionSpec:
         if not isinstance(raw["name"], str):
             raise ScenarioError(f"{w}: 'name' must be a string")
         spec.name = raw["name"]
-    if "description" in raw and not isinstance(raw["description"], str):
-        raise ScenarioError(f"{w}: 'description' must be a string")
+    if "description" in raw:
+        if not isinstance(raw["description"], str):
+            raise ScenarioError(f"{w}: 'description' must be a string")
+        spec.description = raw["description"]
     if "map" in raw:
         if not isinstance(raw["map"], str) or not raw["map"]:
             raise ScenarioError(f"{w}: 'map' must be a file name or a shipped map's name")
@@ -176,9 +190,27 @@ def load_scenario(path: str) -> MissionSpec:
             spec.polygons.append([[_num(w, f"{key}.points", a), _num(w, f"{key}.points", b)] for a, b in pts])
         else:
             raise ScenarioError(f"{w}: '{key}.shape' must be \"circle\" or \"polygon\", got {shape!r}")
+    if "start_offset" in raw:
+        t = _table(w, "start_offset", raw["start_offset"], _START)
+        spec.start_offset = {k: _num(w, f"start_offset.{k}", v) for k, v in t.items()}
     if "environment" in raw:
         t = _table(w, "environment", raw["environment"], _ENV)
-        spec.environment = {k: _num(w, f"environment.{k}", v, nonneg=k.endswith("speed")) for k, v in t.items()}
+        env = {}
+        for k, v in t.items():
+            if k == "gust_phases_deg":
+                from .uncertainty import N_GUST
+                if not isinstance(v, list) or len(v) != N_GUST:
+                    raise ScenarioError(f"{w}: 'environment.gust_phases_deg' must be a list of {N_GUST} numbers")
+                env[k] = [_num(w, "environment.gust_phases_deg", x) for x in v]
+            else:
+                env[k] = _num(w, f"environment.{k}", v, nonneg=k.endswith("speed") or k == "gust_std")
+        spec.environment = env
+    if "model" in raw:
+        t = _table(w, "model", raw["model"], _MODEL)
+        spec.model = {k: _num(w, f"model.{k}", v, positive=True) for k, v in t.items()}
+    if "montecarlo" in raw:
+        from .montecarlo import MonteCarloSpec
+        spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
     if "planner" in raw:
         allowed = {f.name for f in fields(PlannerOptions)}
         spec.planner = dict(_table(w, "planner", raw["planner"], allowed))
@@ -250,3 +282,41 @@ def gains_to_toml(gains, comment: str = "") -> str:
                 v = np.degrees(v)
             lines.append(f"{k} = {[float(x) for x in v]!r}" if n else f"{k} = {float(v)!r}")
     return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------------------ writing
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # shortest repr: reads back to the same float64
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
+    """A scenario file that :func:`load_scenario` reads back into the same spec (floats exact)."""
+    out = [f"# {line}" for line in comment.splitlines()] if comment else []
+    out.append(f"name = {_toml_value(spec.name)}")
+    if spec.description:
+        out.append(f"description = {_toml_value(spec.description)}")
+    if spec.map is not None:
+        out.append(f"map = {_toml_value(spec.map)}")
+    out += [f"duration = {_toml_value(float(spec.duration))}", f"dt = {_toml_value(float(spec.dt))}",
+            f"thrust_allocation = {_toml_value(spec.thrust_allocation)}", f"start_phase = {_toml_value(spec.start_phase)}"]
+    for table in ("start", "berth", "start_offset", "environment", "model", "planner", "mission", "montecarlo"):
+        d = getattr(spec, table)
+        if d:
+            out.append(f"\n[{table}]")
+            out += [f"{k} = {_toml_value(v)}" for k, v in d.items()]
+    for n, e, r in spec.circles:
+        out += ["\n[[obstacles]]", 'shape = "circle"', f"north = {_toml_value(float(n))}", f"east = {_toml_value(float(e))}",
+                f"radius = {_toml_value(float(r))}"]
+    for pts in spec.polygons:
+        out += ["\n[[obstacles]]", 'shape = "polygon"', f"points = {_toml_value([[float(a), float(b)] for a, b in pts])}"]
+    return "\n".join(out) + "\n"

@@ -108,10 +108,12 @@ def _rk4(vp: VesselParams, eta, nu, tau_ext, c_n, c_e, dt):
     return eta, nu
 
 
-def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal: bool = False, P=None):
+def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal: bool = False, P=None, thrust_scale=None):
     """Advance the plant one step under commanded τ_cmd; returns (state, StepReport).
 
     ``P``: the allocation's pseudo-inverse, precomputed by rollouts (else computed here).
+    ``thrust_scale``: fraction of the allocated thrust the thrusters really deliver (model error,
+    :class:`berthjax.uncertainty.ModelError`; None = 1).  The report's ``tau`` is what acted.
     """
     xp = xp_of(state.eta, tau_cmd)
     u = state.nu[0]
@@ -124,6 +126,9 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
         tau = thrust_force(ship.thrusters, state.thr, u)
         thr = actuate(ship.thrusters, state.thr, al.alpha_c, al.thrust_c, dt)
         report = StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
+    if thrust_scale is not None:
+        tau = tau * thrust_scale
+        report = report.replace(tau=tau)
     tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
     c_n, c_e = current_ned(env)
     eta, nu = _rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)

@@ -1,0 +1,329 @@
+"""Monte-Carlo robustness studies: thousands of randomised missions through one compiled program.
+
+A study takes one mission scenario (planned once: every sample shares the
+path, the harbour and the berth) and draws, per sample, from the
+distributions of a :class:`MonteCarloSpec` (a scenario file's
+``[montecarlo]`` table):
+
+* current speed and direction, wind speed and direction, gust strength and
+  gust phases (:class:`berthjax.uncertainty.Gusts`);
+* model error of the plant against the controllers' nominal model — mass,
+  added mass, damping, thrust (:class:`berthjax.uncertainty.ModelError`);
+* the initial pose and speed (``[start_offset]``: the ship is not where the
+  plan starts);
+* the unforeseen obstacles' positions (jittered, but never onto the start or
+  the berth).
+
+Each sample is a complete :class:`~berthjax.scenario_file.MissionSpec`,
+drawn from its own generator ``numpy.random.default_rng([seed, i])`` — so
+sample i is the same whatever the chunk size, and any sample can be written
+out as an ordinary scenario file (:func:`sample_spec` →
+:func:`~berthjax.scenario_file.spec_to_toml`) that ``berthjax run`` replays
+bit for bit: both go through :func:`berthjax.runner.mission_values` and the
+same blocked program (:func:`berthjax.mission.simulate_batch`).
+
+Chunks of samples stream through one compiled segment function; each chunk's
+blocks are spread over all devices of a 1-D :class:`jax.sharding.Mesh`
+(``jax.shard_map``), so the same code runs on several host CPU devices
+(``XLA_FLAGS=--xla_force_host_platform_device_count=N`` or
+``jax.config.update("jax_num_cpu_devices", N)``), GPUs or TPUs, and over
+hosts after ``jax.distributed.initialize()``.  Memory is bounded by the
+chunk: only per-sample scalars (and the tracks of a few samples for the
+outcome map) are kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import mission as M
+from .runner import Prepared, apply_values, mission_values, stack_values
+from .scenario_file import MissionSpec, ScenarioError
+from .uncertainty import N_GUST
+
+__all__ = ["MonteCarloSpec", "sample_spec", "run_montecarlo", "MonteCarloResult", "summarise", "worst_samples", "device_mesh",
+           "METRICS"]
+
+_RANGE_KEYS = ("current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std")
+_REL_KEYS = ("mass", "added_mass", "damping", "thrust")
+_STD_KEYS = ("start_position_std", "start_heading_std_deg", "start_speed_std", "obstacle_jitter_std")
+
+
+@dataclass(frozen=True)
+class MonteCarloSpec:
+    """Distributions of a Monte-Carlo study (the ``[montecarlo]`` table; every key optional).
+
+    Ranges ``[lo, hi]`` are uniform (a single number = fixed): ``current_speed`` (m/s),
+    ``current_towards_deg``, ``wind_speed`` (m/s, 10 m height), ``wind_from_deg``, ``gust_std``
+    (m/s; gust phases are uniform on [0°, 360°)).  Relative half-widths are uniform on
+    [1 − x, 1 + x] (``mass``, ``added_mass``, ``damping``, ``thrust``).  Standard deviations of
+    normal jitter: ``start_position_std`` (m, per axis), ``start_heading_std_deg``,
+    ``start_speed_std`` (m/s, transit starts only), ``obstacle_jitter_std`` (m, per axis, per
+    obstacle)."""
+
+    current_speed: tuple = (0.0, 0.3)
+    current_towards_deg: tuple = (0.0, 360.0)
+    wind_speed: tuple = (0.0, 10.0)
+    wind_from_deg: tuple = (0.0, 360.0)
+    gust_std: tuple = (0.0, 1.5)
+    mass: float = 0.05
+    added_mass: float = 0.10
+    damping: float = 0.20
+    thrust: float = 0.10
+    start_position_std: float = 10.0
+    start_heading_std_deg: float = 2.0
+    start_speed_std: float = 0.1
+    obstacle_jitter_std: float = 25.0
+
+    @staticmethod
+    def keys() -> set[str]:
+        return {f.name for f in fields(MonteCarloSpec)}
+
+    @staticmethod
+    def validate_table(where: str, t: dict) -> dict:
+        """Check a ``[montecarlo]`` table (keys already checked); returns plain values."""
+        out = {}
+        for k, v in t.items():
+            if k in _RANGE_KEYS:
+                vs = v if isinstance(v, list) else [v, v]
+                if len(vs) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in vs):
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a number or a [lo, hi] pair of finite numbers")
+                lo, hi = float(vs[0]), float(vs[1])
+                if hi < lo:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' has hi < lo ({lo}, {hi})")
+                if (k.endswith("speed") or k == "gust_std") and lo < 0:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be >= 0")
+                out[k] = [lo, hi]
+            else:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a finite number >= 0, got {v!r}")
+                if k in _REL_KEYS and v >= 1:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' is a relative half-width and must be < 1, got {v!r}")
+                out[k] = float(v)
+        return out
+
+    @classmethod
+    def from_table(cls, t: dict) -> "MonteCarloSpec":
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()})
+
+    def as_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float) -> MissionSpec:
+    """Sample ``i`` of the study with seed ``seed``: a complete mission spec.
+
+    ``start_xy``, ``berth_xy``: the nominal start and berth positions (m), ``L``: ship length (m) —
+    a jittered obstacle is re-drawn (up to 20 times, else left where it was) while it comes
+    within L/2 + 50 m of either."""
+    rng = np.random.default_rng([int(seed), int(i)])
+    u = lambda r: float(rng.uniform(r[0], r[1]))  # noqa: E731
+    env = dict(base.environment)
+    env.update(current_speed=u(mc.current_speed), current_towards_deg=u(mc.current_towards_deg),
+               wind_speed=u(mc.wind_speed), wind_from_deg=u(mc.wind_from_deg), gust_std=u(mc.gust_std),
+               gust_phases_deg=[float(p) for p in rng.uniform(0.0, 360.0, N_GUST)])
+    model = {k: float(base.model.get(k, 1.0)) * (1.0 + float(rng.uniform(-getattr(mc, k), getattr(mc, k)))) for k in _REL_KEYS}
+    off = dict(base.start_offset)
+    d = rng.normal(0.0, 1.0, 4)
+    off["north"] = off.get("north", 0.0) + mc.start_position_std * float(d[0])
+    off["east"] = off.get("east", 0.0) + mc.start_position_std * float(d[1])
+    off["heading_deg"] = off.get("heading_deg", 0.0) + mc.start_heading_std_deg * float(d[2])
+    if base.start_phase == "transit":
+        off["speed"] = off.get("speed", 0.0) + mc.start_speed_std * float(d[3])
+    keep_out = [np.asarray(start_xy, float), np.asarray(berth_xy, float)]
+
+    def jitter(centre, radius):
+        for _ in range(20):
+            j = rng.normal(0.0, mc.obstacle_jitter_std, 2)
+            c = np.asarray(centre, float) + j
+            if all(np.hypot(*(c - p)) > radius + 0.5 * L + 50.0 for p in keep_out):
+                return j
+        return np.zeros(2)
+
+    circles = []
+    for n, e, r in base.circles:
+        j = jitter((n, e), r)
+        circles.append((n + float(j[0]), e + float(j[1]), r))
+    polygons = []
+    for pts in base.polygons:
+        a = np.asarray(pts, float)
+        c = a.mean(axis=0)
+        j = jitter(c, float(np.max(np.hypot(*(a - c).T))))
+        polygons.append([[p[0] + float(j[0]), p[1] + float(j[1])] for p in pts])
+    return replace(base, name=f"{base.name}-mc{seed}-{i:06d}", environment=env, model=model, start_offset=off,
+                   circles=circles, polygons=polygons,
+                   description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
+
+
+def device_mesh(devices=None):
+    """A 1-D mesh over ``devices`` (default all of ``jax.devices()``), or None for one device."""
+    devices = jax.devices() if devices is None else devices
+    if len(devices) <= 1:
+        return None
+    return jax.sharding.Mesh(np.array(devices), ("mc",))
+
+
+METRICS = ("berth_position_error_m", "berth_heading_error_deg", "max_heading_deviation_deg", "min_clearance_m", "time_to_berth_s")
+
+
+@dataclass
+class MonteCarloResult:
+    """Per-sample outcomes (numpy arrays of length ``samples``) and a few tracks."""
+
+    seed: int
+    samples: int
+    chunk: int
+    devices: int
+    status: np.ndarray          # int, mission.STATUSES (0 running = timeout)
+    metrics: dict               # name → float array (NaN where the number does not exist)
+    params: dict                # sampled parameters, name → float array
+    steps: np.ndarray           # simulated steps until each mission terminated
+    runtime_s: float
+    tracks: dict                # sample → (T, 3) array of η every segment
+    track_dt: float
+
+
+def _sample_params(s: MissionSpec) -> dict:
+    e, m, o = s.environment, s.model, s.start_offset
+    return {"current_speed": e["current_speed"], "current_towards_deg": e["current_towards_deg"], "wind_speed": e["wind_speed"],
+            "wind_from_deg": e["wind_from_deg"], "gust_std": e["gust_std"], "mass": m["mass"], "added_mass": m["added_mass"],
+            "damping": m["damping"], "thrust": m["thrust"], "start_north_offset": o["north"], "start_east_offset": o["east"],
+            "start_heading_offset_deg": o["heading_deg"], "start_speed_offset": o.get("speed", 0.0)}
+
+
+def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int = 0, chunk: int = 256, mesh=None,
+                   ideal: bool | None = None, segment_s: float = 20.0, keep_tracks: int = 64,
+                   progress: Callable[[dict], None] | None = None) -> MonteCarloResult:
+    """Run ``samples`` randomised versions of the prepared mission in chunks of ``chunk``.
+
+    Every chunk has the same shape (the last is padded with copies), so one compiled segment
+    serves the whole study.  Tracks (η every segment) are kept for the first ``keep_tracks``
+    samples and for up to ``keep_tracks`` failures."""
+    if samples < 1:
+        raise ValueError(f"samples must be >= 1, got {samples}")
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    spec = prep.spec
+    ideal = (not spec.thrust_allocation) if ideal is None else ideal
+    dt = float(spec.dt)
+    n_total = int(round(spec.duration / dt))
+    seg = max(1, int(round(segment_s / dt)))
+    start_xy = np.asarray(prep.plan_points[0], float)
+    berth_xy = np.asarray(prep.berth_final[:2], float)
+    L = float(prep.ship.vessel.L)
+    start_pose = prep.start_pose
+    n_dev = 1 if mesh is None else int(mesh.devices.size)
+    C = min(chunk, samples)
+    status = np.zeros(samples, np.int32)
+    steps = np.zeros(samples, np.int64)
+    met = {k: np.full(samples, np.nan) for k in METRICS}
+    params: dict = {}
+    tracks: dict = {}
+    n_fail_tracked = 0
+    t0 = time.perf_counter()
+    phase0 = int(prep.m0.phase)
+    for c0 in range(0, samples, C):
+        ids = list(range(c0, min(samples, c0 + C)))
+        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L) for i in ids]
+        for i, s in zip(ids, specs):
+            for k, v in _sample_params(s).items():
+                params.setdefault(k, np.full(samples, np.nan))[i] = v
+        vals = [mission_values(s, start_pose) for s in specs]
+        vals += [vals[0]] * (C - len(vals))  # pad the last chunk: same shape, same program
+        world, x0 = apply_values(prep.world, stack_values(vals))
+        m = M.init_batch(prep.ship, world, prep.gains, x0, n_total, phase0, mesh=mesh)
+        carry = (x0, m, None)
+        trk = []
+        done = 0
+        while done < n_total:
+            (x, m, rep), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, carry[0], carry[1], carry[2], n_steps=seg,
+                                              dt=jnp.float32(dt), ideal=ideal, record=False, mesh=mesh)
+            carry = (x, m, rep)
+            done += seg
+            st = np.asarray(m.status)[: len(ids)]
+            trk.append(np.asarray(x.eta)[: len(ids)])
+            if progress is not None:
+                progress({"chunk_start": c0, "chunk_size": len(ids), "samples": samples, "t": min(done, n_total) * dt,
+                          "duration": n_total * dt, "running": int(np.sum(st == M.RUNNING)),
+                          "elapsed": time.perf_counter() - t0})
+            if not np.any(st == M.RUNNING):
+                break
+        x, m = jax.device_get((carry[0], carry[1]))
+        k = len(ids)
+        sl = slice(c0, c0 + k)
+        st = np.asarray(m.status)[:k]
+        status[sl] = st
+        t_end = np.asarray(m.t_end, float)[:k]
+        steps[sl] = np.where(t_end >= 0, np.round(t_end / dt), n_total).astype(np.int64)
+        eta = np.asarray(x.eta, float)[:k]
+        finite = np.all(np.isfinite(eta), axis=1)
+        b = prep.berth_final
+        met["berth_position_error_m"][sl] = np.where(finite, np.hypot(eta[:, 0] - b[0], eta[:, 1] - b[1]), np.nan)
+        met["berth_heading_error_deg"][sl] = np.where(
+            finite, np.degrees(np.abs((eta[:, 2] - b[2] + np.pi) % (2 * np.pi) - np.pi)), np.nan)
+        met["max_heading_deviation_deg"][sl] = np.where(np.asarray(m.dp_on)[:k], np.degrees(np.asarray(m.max_heading_dev, float)[:k]),
+                                                        np.nan)
+        mc_ = np.asarray(m.min_clearance, float)[:k]
+        met["min_clearance_m"][sl] = np.where(mc_ < 1e5, mc_, np.nan)
+        met["time_to_berth_s"][sl] = np.where(st == M.BERTHED, np.asarray(m.t_berth, float)[:k], np.nan)
+        tr = np.stack(trk, axis=1)  # (k, T, 3)
+        for j, i in enumerate(ids):
+            failed = st[j] != M.BERTHED
+            if i < keep_tracks or (failed and n_fail_tracked < keep_tracks):
+                n_fail_tracked += int(failed and i >= keep_tracks)
+                tracks[i] = tr[j]
+    return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, status=status, metrics=met, params=params,
+                            steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks, track_dt=seg * dt)
+
+
+def _pct(a: np.ndarray) -> dict:
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {"n": 0, "min": None, "p50": None, "p95": None, "p99": None, "max": None}
+    q = np.percentile(a, [50, 95, 99])
+    return {"n": int(a.size), "min": float(a.min()), "p50": float(q[0]), "p95": float(q[1]), "p99": float(q[2]),
+            "max": float(a.max())}
+
+
+def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, ideal: bool) -> dict:
+    """The mc.json dictionary."""
+    names = {M.RUNNING: "timeout", M.BERTHED: "berthed", M.COLLIDED: "collided", M.DIVERGED: "diverged"}
+    counts = {v: int(np.sum(res.status == k)) for k, v in names.items()}
+    ok = res.status == M.BERTHED
+    live = int(res.steps.sum())
+    return {
+        "scenario": spec.name,
+        "samples": res.samples,
+        "seed": res.seed,
+        "success_rate": float(np.mean(ok)),
+        "success_definition": "berthed: within the mission's berth tolerances (position, heading, speed, yaw rate) "
+                              "for berth_dwell seconds, with no hull contact on the way",
+        "status_counts": counts,
+        "collisions": counts["collided"],
+        "percentiles": {k: _pct(v) for k, v in res.metrics.items()},
+        "duration_s": float(spec.duration),
+        "thrust_allocation": not ideal,
+        "distributions": mc.as_dict(),
+        "simulated_vessel_steps": live,
+        "runtime_s": res.runtime_s,
+        "vessel_steps_per_s": live / res.runtime_s if res.runtime_s > 0 else None,
+        "devices": res.devices,
+        "chunk": res.chunk,
+    }
+
+
+def worst_samples(res: MonteCarloResult, k: int) -> list[int]:
+    """The ``k`` worst samples: failures first (collided, diverged, timeout; least clearance first),
+    then berthed ones by their largest heading deviation under DP."""
+    order = {M.COLLIDED: 0, M.DIVERGED: 1, M.RUNNING: 2, M.BERTHED: 3}
+    clear = np.nan_to_num(res.metrics["min_clearance_m"], nan=1e9)
+    dev = np.nan_to_num(res.metrics["max_heading_deviation_deg"], nan=0.0)
+    keys = sorted(range(res.samples), key=lambda i: (order[int(res.status[i])], clear[i] if res.status[i] != M.BERTHED else -dev[i], i))
+    return keys[: max(0, k)]
