@@ -71,3 +71,28 @@ def ordered_sum(a, axis: int = 0):
     for k in range(1, a.shape[0]):
         out = out + a[k]
     return out
+
+
+def interp(x, xp, fps, method: str = "scan_unrolled"):
+    """Piecewise-linear interpolation like ``jnp.interp`` of one or several tables ``fps`` (a
+    sequence of arrays shaped like ``xp``) at ``x``, with one search for all of them; constant
+    beyond the ends.  ``xp`` must be non-decreasing (repeated values — a padded path — are fine).
+
+    ``method`` is :func:`jax.numpy.searchsorted`'s: the default unrolled binary search keeps the
+    mission step free of inner while-loops, whose per-iteration cost dominated small batches on
+    XLA:CPU; "compare_all" suits tables of a dozen entries."""
+    import jax.numpy as jnp
+
+    n = xp.shape[0]
+    i = jnp.clip(jnp.searchsorted(xp, x, side="right", method=method), 1, n - 1)
+    x0, x1 = xp[i - 1], xp[i]
+    dx = x1 - x0
+    pos = dx > 0
+    t = jnp.where(pos, (x - x0) / jnp.where(pos, dx, 1.0), 0.0)
+    lo, hi = x <= xp[0], x >= xp[n - 1]
+    out = []
+    for fp in fps:
+        f0 = fp[i - 1]
+        f = f0 + t * (fp[i] - f0)
+        out.append(jnp.where(lo, fp[0], jnp.where(hi, fp[n - 1], f)))
+    return out

@@ -497,7 +497,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     mesh = device_mesh()
     bar = _MCProgress(f"montecarlo {spec.name}")
-    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=args.chunk, mesh=mesh, ideal=ideal, progress=bar)
+    if args.block is not None and not 1 <= args.block <= 4096:
+        raise UserError(f"--block must be from 1 to 4096, got {args.block}")
+    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=args.chunk, mesh=mesh, ideal=ideal, progress=bar,
+                         block=args.block)
     bar.close()
     out = summarise(res, mc, spec, ideal)
     out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
@@ -509,7 +512,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     worst_dir = f"{stem}-worst" if stem else None
     files = []
     for rank, i in enumerate(worst, 1):
-        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L)
+        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block)
         fname = f"worst-{rank:02d}-sample-{i:06d}.toml"
         entry = {"sample": i, "status": names[int(res.status[i])],
                  **{k: (None if not np.isfinite(v[i]) else float(v[i])) for k, v in res.metrics.items()}}
@@ -570,6 +573,27 @@ def _write_dir(directory: str, files: list[tuple[str, str]]) -> None:
         raise
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    _check_output(args.out, "out")
+    if args.repeats < 1:
+        raise UserError(f"--repeats must be >= 1, got {args.repeats}")
+    _set_cpu_devices(args.devices)
+    import jax
+
+    jax.config.update("jax_enable_compilation_cache", False)  # compile times are measured, not read from a cache
+    from .bench import run_benchmarks
+
+    res = run_benchmarks(repeats=args.repeats, quick=args.quick, log=lambda line: print(line, flush=True))
+    t = res["targets"]
+    print(f"targets: mission at batch 4096 {t['mission_vessel_steps_per_s_at_4096']['blocks_of_32'] / 1e6:.3f} M/s (plain vmap "
+          f"{t['mission_vessel_steps_per_s_at_4096']['plain_vmap'] / 1e6:.3f} M/s) vs 2 M/s; gradient/forward "
+          f"{t['gradient_over_forward']['measured']:.2f} vs 4; compile {t['mission_compile_s']['measured']:.1f} s vs 20 s; "
+          f"10,000 × 30 min missions ≈ {t['missions_10000x30min_estimate_s']['measured']:.0f} s vs 180 s")
+    if args.out:
+        _write_json(args.out, _json_clean(res))
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2 (argparse's own convention too)
         raise UserError(message)
@@ -617,6 +641,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
     mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
     mc.add_argument("--chunk", type=int, default=256, help="missions per compiled chunk (default 256)")
+    mc.add_argument("--block", type=int, default=32,
+                    help="missions computed side by side (default 32; saved in the worst-case files so that "
+                         "'berthjax run' replays them bit for bit)")
     mc.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
     mc.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
@@ -625,6 +652,12 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")
     mc.add_argument("--plot", help="write the outcome figure (PNG) here")
     mc.set_defaults(func=cmd_montecarlo)
+    b = sub.add_parser("bench", help="benchmarks: plant, full mission step, numpy baseline, gradient cost, compile, profile")
+    b.add_argument("--out", help="write bench.json here")
+    b.add_argument("--repeats", type=int, default=3, help="timed repeats per case (median; default 3)")
+    b.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
+    b.add_argument("--quick", action="store_true", help="tiny horizons and batches (checks the command, numbers meaningless)")
+    b.set_defaults(func=cmd_bench)
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
     return p

@@ -49,7 +49,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from ._xp import wrap_angle
+from ._xp import interp, wrap_angle
 from .allocation import pseudo_inverse
 from .collision import hull_circle_clearance, hull_polygon_clearance
 from .dp import DPGains, dp_control
@@ -338,13 +338,13 @@ def yaw_rate_capability(params: MissionParams, u):
     """The yaw rate (rad/s) the ship can sustain at surge speed u: u / (turn_margin·R(u))."""
     r_tab = jnp.asarray(params.turn_speeds[1:]) / jnp.asarray(params.turn_radii[1:])
     speeds = params.turn_speeds[1:]
-    return jnp.interp(jnp.abs(u), speeds, r_tab) / params.turn_margin
+    return interp(jnp.abs(u), jnp.asarray(speeds), [r_tab], method="compare_all")[0] / params.turn_margin
 
 
 def curve_speed(params: MissionParams, kappa):
     """The highest speed (m/s) at which the ship can turn on radius 1/|κ| (with the margin)."""
     R = 1.0 / jnp.maximum(jnp.abs(kappa) * params.turn_margin, 1e-9)
-    return jnp.interp(R, params.turn_radii, params.turn_speeds)
+    return interp(R, jnp.asarray(params.turn_radii), [jnp.asarray(params.turn_speeds)], method="compare_all")[0]
 
 
 def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem, u=None):
@@ -354,7 +354,7 @@ def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem, u=None):
     U = params.cruise_speed
     reach = (U * U - params.min_speed**2) / (2 * params.decel)  # how far ahead a bend can matter
     ahead = jnp.linspace(0.0, 1.0, params.look_ahead) * reach
-    kap = jnp.abs(jnp.interp(jnp.minimum(s_arc + ahead, _path_end(path)), path.s, path.kappa))
+    kap = jnp.abs(interp(jnp.minimum(s_arc + ahead, _path_end(path)), path.s, [path.kappa])[0])
     u_curve = jnp.maximum(curve_speed(params, kap), params.min_speed)
     lead = 0.0 if u is None else jnp.maximum(u, 0.0) * params.speed_lead
     u_ahead = jnp.sqrt(u_curve**2 + 2 * params.decel * jnp.maximum(ahead - lead, 0.0))
@@ -403,18 +403,46 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
     """((K,), (P,)) masks of the obstacles that block the planned path ahead (boundary within
     ``vpm_trigger`` of any of 24 path points over the next sensor range) and are within
     ``vpm_activation`` of the hull."""
-    from .vpm import polygon_geometry
-
     path = world.path
     s_q = jnp.minimum(s_arc + jnp.linspace(0.0, 1.0, 24) * vpm.sensor_range, _path_end(path))
-    q = jnp.stack([jnp.interp(s_q, path.s, path.points[:, 0]), jnp.interp(s_q, path.s, path.points[:, 1])], axis=-1)
+    q = jnp.stack(interp(s_q, path.s, [path.points[:, 0], path.points[:, 1]]), axis=-1)
+    # minimum over squared distances, one square root per obstacle (this test ran 24 × (K + P·V)
+    # square roots per step and was the mission step's most expensive part; see `berthjax bench`)
     c = world.circles
-    dc = c.centres[:, None, :] - q[None, :, :]
-    d_c = jnp.min(jnp.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2 + 1e-9), axis=1) - c.radii
-    d_p = jnp.min(jax.vmap(lambda qq: polygon_geometry(qq, world.polygons)[0], out_axes=1)(q), axis=1)
+    dn = c.centres[:, 0:1] - q[None, :, 0]
+    de = c.centres[:, 1:2] - q[None, :, 1]
+    d_c = jnp.sqrt(jnp.min(dn * dn + de * de, axis=1) + 1e-9) - c.radii
+    d_p = _polygon_path_distance(world.polygons, q)
     rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
     rel_p = (d_p <= params.vpm_trigger) & (hull_d_p <= params.vpm_activation)
     return rel_c, rel_p
+
+
+def _polygon_path_distance(polys: Polygons, q):
+    """(P,) smallest distance (m) from the points q (Q, 2) to each polygon's boundary, −1 where a
+    point lies inside."""
+    V = polys.vertices.shape[1]
+    idx = jnp.arange(V)
+    nxt = (idx + 1) % V
+    nxt = jnp.where(polys.vmask[:, nxt], nxt[None, :], 0)
+    a = polys.vertices  # (P, V, 2)
+    b = jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
+    ab = b - a
+    L2 = jnp.maximum(ab[..., 0] ** 2 + ab[..., 1] ** 2, 1e-9)  # (P, V)
+    qn, qe = q[None, None, :, 0], q[None, None, :, 1]  # (1, 1, Q)
+    an, ae = a[..., 0, None], a[..., 1, None]  # (P, V, 1)
+    t = jnp.clip(((qn - an) * ab[..., 0, None] + (qe - ae) * ab[..., 1, None]) / L2[..., None], 0.0, 1.0)
+    rn = qn - (an + t * ab[..., 0, None])
+    re = qe - (ae + t * ab[..., 1, None])
+    d2 = jnp.where(polys.vmask[..., None], rn * rn + re * re, jnp.inf)  # (P, V, Q)
+    bn = b[..., 0, None]
+    cond = (an > qn) != (bn > qn)
+    den = jnp.where(jnp.abs(bn - an) > 1e-12, bn - an, 1e-12)
+    xint = ae + (qn - an) * (b[..., 1, None] - ae) / den
+    crossings = jnp.sum((polys.vmask[..., None] & cond & (qe < xint)).astype(jnp.int32), axis=1)  # (P, Q)
+    inside = jnp.any((crossings % 2) == 1, axis=1)
+    d = jnp.sqrt(jnp.min(jnp.min(d2, axis=1), axis=1) + 1e-9)
+    return jnp.where(inside, -1.0, d)
 
 
 def _where(c, a, b):
@@ -466,7 +494,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
                       jnp.clip(nu[0] * params.los_lookahead_time, params.los_lookahead_min, gains.los.delta), gains.los.delta)
     r_los, _, _ = los_yaw_rate(gains.los.replace(delta=delta), e + jnp.where(ilos, m.e_int, 0.0), chi_p, kappa, eta[2], nu)
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
-    w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
+    w = jnp.stack(interp(s_w, path.s, [path.points[:, 0], path.points[:, 1]]))
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
     # ground χ = ψ + β (β the crab angle from current and wind), not the heading.
     U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)

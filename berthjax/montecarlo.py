@@ -117,7 +117,8 @@ class MonteCarloSpec:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
-def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float) -> MissionSpec:
+def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float,
+                block: int | None = None) -> MissionSpec:
     """Sample ``i`` of the study with seed ``seed``: a complete mission spec.
 
     ``start_xy``, ``berth_xy``: the nominal start and berth positions (m), ``L``: ship length (m) —
@@ -157,7 +158,7 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
         c = a.mean(axis=0)
         j = jitter(c, float(np.max(np.hypot(*(a - c).T))))
         polygons.append([[p[0] + float(j[0]), p[1] + float(j[1])] for p in pts])
-    return replace(base, name=f"{base.name}-mc{seed}-{i:06d}", environment=env, model=model, start_offset=off,
+    return replace(base, name=f"{base.name}-mc{seed}-{i:06d}", block=base.block if block is None else int(block), environment=env, model=model, start_offset=off,
                    circles=circles, polygons=polygons,
                    description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
 
@@ -181,6 +182,7 @@ class MonteCarloResult:
     samples: int
     chunk: int
     devices: int
+    block: int
     status: np.ndarray          # int, mission.STATUSES (0 running = timeout)
     metrics: dict               # name → float array (NaN where the number does not exist)
     params: dict                # sampled parameters, name → float array
@@ -199,18 +201,22 @@ def _sample_params(s: MissionSpec) -> dict:
 
 
 def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int = 0, chunk: int = 256, mesh=None,
-                   ideal: bool | None = None, segment_s: float = 20.0, keep_tracks: int = 64,
+                   ideal: bool | None = None, segment_s: float = 20.0, keep_tracks: int = 64, block: int | None = None,
                    progress: Callable[[dict], None] | None = None) -> MonteCarloResult:
     """Run ``samples`` randomised versions of the prepared mission in chunks of ``chunk``.
 
     Every chunk has the same shape (the last is padded with copies), so one compiled segment
-    serves the whole study.  Tracks (η every segment) are kept for the first ``keep_tracks``
+    serves the whole study.  Missions are computed in blocks of ``block`` (default: the
+    scenario's ``block``): results are bit-identical for any chunk and device count, and equal
+    to ``berthjax run`` of a sample's scenario file with the same block (which
+    :func:`sample_spec` records).  Tracks (η every segment) are kept for the first ``keep_tracks``
     samples and for up to ``keep_tracks`` failures."""
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     spec = prep.spec
+    block = spec.block if block is None else int(block)
     ideal = (not spec.thrust_allocation) if ideal is None else ideal
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
@@ -231,20 +237,20 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     phase0 = int(prep.m0.phase)
     for c0 in range(0, samples, C):
         ids = list(range(c0, min(samples, c0 + C)))
-        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L) for i in ids]
+        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block) for i in ids]
         for i, s in zip(ids, specs):
             for k, v in _sample_params(s).items():
                 params.setdefault(k, np.full(samples, np.nan))[i] = v
         vals = [mission_values(s, start_pose) for s in specs]
         vals += [vals[0]] * (C - len(vals))  # pad the last chunk: same shape, same program
         world, x0 = apply_values(prep.world, stack_values(vals))
-        m = M.init_batch(prep.ship, world, prep.gains, x0, n_total, phase0, mesh=mesh)
+        m = M.init_batch(prep.ship, world, prep.gains, x0, n_total, phase0, block=block, mesh=mesh)
         carry = (x0, m, None)
         trk = []
         done = 0
         while done < n_total:
             (x, m, rep), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, carry[0], carry[1], carry[2], n_steps=seg,
-                                              dt=jnp.float32(dt), ideal=ideal, record=False, mesh=mesh)
+                                              dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh)
             carry = (x, m, rep)
             done += seg
             st = np.asarray(m.status)[: len(ids)]
@@ -279,7 +285,7 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
             if i < keep_tracks or (failed and n_fail_tracked < keep_tracks):
                 n_fail_tracked += int(failed and i >= keep_tracks)
                 tracks[i] = tr[j]
-    return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, status=status, metrics=met, params=params,
+    return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, block=block, status=status, metrics=met, params=params,
                             steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks, track_dt=seg * dt)
 
 
@@ -314,6 +320,7 @@ def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, idea
         "simulated_vessel_steps": live,
         "runtime_s": res.runtime_s,
         "vessel_steps_per_s": live / res.runtime_s if res.runtime_s > 0 else None,
+        "block": res.block,
         "devices": res.devices,
         "chunk": res.chunk,
     }

@@ -272,14 +272,14 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
     # one mission = a batch of one, through the same blocked program as any batch (bit-identical)
     world1 = batch_world([prep.world])
     x0 = expand(prep.x0)
-    m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase))
+    m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)
     carry = (x0, m0, None)
     recs = []
     t_wall = time.perf_counter()
     done_steps = 0
     while done_steps < n_total:
         (x, m, rep), rec = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, carry[0], carry[1], carry[2],
-                                            n_steps=seg, dt=jnp.float32(dt), ideal=ideal, record=record)
+                                            n_steps=seg, dt=jnp.float32(dt), ideal=ideal, record=record, block=spec.block)
         carry = (x, m, rep)
         if record:
             recs.append(jax.device_get(jax.tree_util.tree_map(lambda a: a[0], rec)))

@@ -8,6 +8,8 @@ A scenario file (every key optional except where a pose is needed)::
     dt = 0.1
     thrust_allocation = true     # false = ideal actuators
     start_phase = "transit"      # or "berth": DP from [start] straight to [berth]
+    block = 8                    # missions are computed in blocks of this many (bit-identical runs need the same block;
+                                 # `berthjax montecarlo` writes the block it used into the worst cases it saves)
     [start]                      # overrides the map's: north, east, heading_deg, speed
     [berth]                      # final pose P_b^f, overrides the map's: north, east, heading_deg
     [[obstacles]]                # unforeseen by the planner
@@ -69,10 +71,11 @@ class MissionSpec:
     model: dict = field(default_factory=dict)
     montecarlo: dict = field(default_factory=dict)
     description: str = ""
+    block: int = 8
 
 
 _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
-        "environment", "planner", "mission", "start_offset", "model", "montecarlo"}
+        "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block"}
 _START = {"north", "east", "heading_deg", "speed"}
 _BERTH = {"north", "east", "heading_deg"}
 _ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std", "gust_phases_deg"}
@@ -160,6 +163,10 @@ def load_scenario(path: str) -> MissionSpec:
     if not isinstance(ta, bool):
         raise ScenarioError(f"{w}: 'thrust_allocation' must be true or false, got {ta!r}")
     spec.thrust_allocation = ta
+    blk = raw.get("block", 8)
+    if isinstance(blk, bool) or not isinstance(blk, int) or not 1 <= blk <= 4096:
+        raise ScenarioError(f"{w}: 'block' must be an integer from 1 to 4096, got {blk!r}")
+    spec.block = blk
     sp = raw.get("start_phase", "transit")
     if sp not in ("transit", "berth"):
         raise ScenarioError(f"{w}: 'start_phase' must be \"transit\" or \"berth\", got {sp!r}")
@@ -309,6 +316,8 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
         out.append(f"map = {_toml_value(spec.map)}")
     out += [f"duration = {_toml_value(float(spec.duration))}", f"dt = {_toml_value(float(spec.dt))}",
             f"thrust_allocation = {_toml_value(spec.thrust_allocation)}", f"start_phase = {_toml_value(spec.start_phase)}"]
+    if spec.block != 8:
+        out.append(f"block = {int(spec.block)}")
     for table in ("start", "berth", "start_offset", "environment", "model", "planner", "mission", "montecarlo"):
         d = getattr(spec, table)
         if d:

@@ -67,10 +67,11 @@ def test_samples_are_deterministic_and_inside_their_distributions(scenario):
 
 def test_sample_written_as_scenario_file_reads_back_exactly(scenario, tmp_path):
     spec = load_scenario(scenario)
-    s = sample_spec(spec, MonteCarloSpec.from_table(spec.montecarlo), 1, 4, (0, 0), (0, 100), 294.0)
+    s = sample_spec(spec, MonteCarloSpec.from_table(spec.montecarlo), 1, 4, (0, 0), (0, 100), 294.0, block=32)
     p = tmp_path / "s.toml"
     p.write_text(spec_to_toml(s, comment="replay me"))
     back = load_scenario(str(p))
+    assert back.block == 32
     for field in ("environment", "model", "start_offset", "circles", "start", "berth", "duration", "start_phase"):
         assert getattr(back, field) == getattr(s, field), field
 
@@ -104,11 +105,11 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     out = tmp_path / "mc.json"
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", BERTHJAX_CACHE_DIR="none")
     cmd = [sys.executable, "-m", "berthjax.cli", "montecarlo", scenario, "--samples", "9", "--seed", "5", "--chunk", "4",
-           "--worst", "2", "--out", str(out)]
+           "--block", "8", "--worst", "2", "--out", str(out)]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=400)
     assert p.returncode == 0, p.stderr
     there = json.loads(out.read_text())
-    assert there["devices"] == 2 and there["chunk"] == 4
+    assert there["devices"] == 2 and there["chunk"] == 4 and there["block"] == 8
     here = json.loads(json.dumps(here))
     for k in set(here) - TIMING_KEYS:
         assert here[k] == there[k], k

@@ -1,0 +1,335 @@
+"""Benchmarks behind ``berthjax bench``: throughput of the plant and of the whole mission step,
+measured side by side in one process, with the machine described.
+
+* **plant + allocation** — hull (RK4), thrust allocation and actuator lag under a per-vessel,
+  time-varying command, ``vmap`` inside one ``lax.scan``, the batch sharded over all devices;
+* **mission step** — the full closed loop of :func:`berthjax.mission.mission_step` (plant,
+  allocation, path following, VPM with 16 circular obstacles, land field, DP, mission logic)
+  on the shipped port, through :func:`berthjax.mission.simulate_batch` exactly as Monte-Carlo
+  runs it (blocks of 8 missions, blocks sharded over devices), and for comparison as one plain
+  ``vmap`` over the whole batch (faster, but not bit-identical across batch shapes);
+* **numpy loop** — the same plant functions, plain numpy, one vessel, a Python loop per step;
+* **gradient / forward** — a 6,000-step closed-loop DP berthing mission (10 minutes of
+  simulated time with TA), value-and-gradient of the final pose error with respect to the DP
+  gains against the forward pass alone;
+* **compile** — first-call compile time of the mission segment;
+* **profile** — where a mission segment's time goes, from XLA's profiler (per-kernel times,
+  labelled with the JAX operation they come from), for blocks of 8 and one block of 256.
+
+Timings are medians over ``repeats`` after compilation.  Vessel-steps/s = batch × steps / s.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from dataclasses import replace
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["run_benchmarks", "machine"]
+
+
+def machine() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    d = jax.devices()
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
+            "platform": d[0].platform, "devices": len(d), "device_kind": d[0].device_kind}
+
+
+def _time(fn: Callable, repeats: int) -> float:
+    jax.block_until_ready(fn())
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def _shard(tree, n):
+    devs = jax.devices()
+    if len(devs) < 2 or n % len(devs):
+        return tree, 1
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+    sh = NamedSharding(Mesh(np.array(devs), ("b",)), P("b"))
+    return jax.device_put(tree, sh), len(devs)
+
+
+# --------------------------------------------------------------------------------------------- plant
+def _plant_command(t, x):
+    return jnp.stack([1.5e5 + 2e4 * jnp.sin(0.01 * t + x.eta[2]), 5e4 * jnp.sin(0.013 * t),
+                      1.5e7 * jnp.sin(0.005 * t + x.eta[2])])
+
+
+def bench_plant(batch: int, n_steps: int, repeats: int) -> dict:
+    from .environment import Environment
+    from .simulate import PlantState, Ship, rollout
+
+    ship = Ship.default()
+    env = Environment.from_degrees(0.2, 45.0, 8.0, 200.0)
+    k = np.arange(batch)
+    x0 = jax.vmap(lambda h, s: PlantState.initial(heading=h, speed=s))(
+        jnp.asarray((k * 0.37) % 6.28 - 3.14, jnp.float32), jnp.asarray(1.0 + (k % 7) * 0.5, jnp.float32))
+    x0, nd = _shard(x0, batch)
+
+    def one(x):
+        xf, _, _ = rollout(ship, x, lambda t, x_, c, rep: (_plant_command(t, x_), c), jnp.float32(0.0), n_steps, env, record=False)
+        return xf
+
+    f = jax.jit(jax.vmap(one))
+    t0 = time.perf_counter()
+    g = f.lower(x0).compile()
+    comp = time.perf_counter() - t0
+    s = _time(lambda: g(x0), repeats)
+    return {"what": "plant+allocation", "batch": batch, "steps": n_steps, "devices": nd, "seconds": s, "compile_s": comp,
+            "vessel_steps_per_s": batch * n_steps / s}
+
+
+def bench_numpy(n_steps: int, repeats: int) -> dict:
+    from .environment import Environment
+    from .simulate import PlantState, Ship, step, to_numpy
+
+    shp, e = to_numpy(Ship.default()), to_numpy(Environment.from_degrees(0.2, 45.0, 8.0, 200.0))
+
+    def run():
+        x = to_numpy(PlantState.initial(speed=3.0))
+        for k in range(n_steps):
+            t = 0.1 * k
+            tau = np.array([1.5e5 + 2e4 * np.sin(0.01 * t + x.eta[2]), 5e4 * np.sin(0.013 * t), 1.5e7 * np.sin(0.005 * t + x.eta[2])])
+            x, _ = step(shp, x, tau, e, 0.1)
+        return x
+
+    run()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        ts.append(time.perf_counter() - t0)
+    s = statistics.median(ts)
+    return {"what": "plant+allocation, numpy per-step loop", "batch": 1, "steps": n_steps, "devices": 0, "seconds": s,
+            "vessel_steps_per_s": n_steps / s}
+
+
+# ------------------------------------------------------------------------------------------- mission
+def bench_world(n_circles: int = 16):
+    """The shipped demo mission with its obstacles topped up to ``n_circles`` circles placed in
+    open water off the planned path (deterministic)."""
+    from .runner import prepare
+    from .scenario_file import load_scenario, shipped_scenarios
+
+    spec = load_scenario(shipped_scenarios()["demo"])
+    prep0 = prepare(spec)
+    h = prep0.harbour
+    rng = np.random.default_rng(0)
+    pts = prep0.plan_points
+    circles = list(spec.circles)
+    while len(circles) < n_circles:
+        e0, e1, n0, n1 = h.extent_m
+        n, e = rng.uniform(n0, n1), rng.uniform(e0, e1)
+        r = float(rng.uniform(30.0, 80.0))
+        if h.inside(n, e) and h.is_free(n, e) and np.min(np.hypot(pts[:, 0] - n, pts[:, 1] - e)) > r + 300.0 \
+                and np.hypot(n - pts[0, 0], e - pts[0, 1]) > r + 400.0:
+            circles.append((float(n), float(e), r))
+    spec.circles = circles
+    return prepare(spec, harbour=h)
+
+
+def _mission_inputs(prep, batch: int):
+    from .runner import apply_values, mission_values, stack_values
+    from .mission import init_batch
+
+    vals = []
+    for i in range(batch):  # every mission its own weather, so nothing is shared across the batch
+        s = prep.spec
+        env = dict(s.environment, current_speed=0.3 * (i % 5) / 4, current_towards_deg=37.0 * i, wind_speed=2.0 * (i % 6),
+                   wind_from_deg=53.0 * i)
+        vals.append(mission_values(replace(s, environment=env), prep.start_pose))
+    world, x0 = apply_values(prep.world, stack_values(vals))
+    m0 = init_batch(prep.ship, world, prep.gains, x0, 10**8, int(prep.m0.phase))
+    return world, x0, m0
+
+
+def bench_mission(prep, batch: int, n_steps: int, repeats: int, block: int | None = 8, mesh=None) -> dict:
+    """``block``: missions side by side per block (the bit-identical path, as run and montecarlo
+    use it); None = one plain vmap of batch / devices on each device."""
+    from .mission import simulate_batch
+
+    world, x0, m0 = _mission_inputs(prep, batch)
+    nd = 1 if mesh is None else int(mesh.devices.size)
+    blk = max(1, batch // nd) if block is None else block
+    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
+                                               dt=jnp.float32(0.1), block=blk, mesh=mesh)[0][0].eta)
+    t0 = time.perf_counter()
+    g = f.lower(world, x0, m0).compile()
+    comp = time.perf_counter() - t0
+    s = _time(lambda: g(world, x0, m0), repeats)
+    what = f"mission step, blocks of {blk}" if block is not None else "mission step, one plain vmap per device"
+    return {"what": what, "batch": batch, "steps": n_steps, "devices": nd, "block": blk, "seconds": s, "compile_s": comp,
+            "vessel_steps_per_s": batch * n_steps / s}
+
+
+def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
+    """Forward vs value-and-gradient of a closed-loop DP berthing mission of ``n_steps`` steps."""
+    from .mission import init_batch, simulate_batch
+    from .runner import apply_values, mission_values, prepare, stack_values
+    from .scenario_file import MissionSpec
+
+    spec = MissionSpec(name="grad", duration=n_steps * 0.1, start_phase="berth", start={"north": 0.0, "east": 0.0, "heading_deg": 0.0},
+                       berth={"north": 0.0, "east": 100.0, "heading_deg": 0.0})
+    prep = prepare(spec)
+    vals = [mission_values(replace(spec, environment={"wind_speed": 1.0 + i, "wind_from_deg": 30.0 * i}), prep.start_pose)
+            for i in range(batch)]
+    world, x0 = apply_values(prep.world, stack_values(vals))
+    m0 = init_batch(prep.ship, world, prep.gains, x0, n_steps, int(prep.m0.phase))
+    bf = prep.world.berth_final
+
+    def loss(dp):
+        g = prep.gains.replace(dp=dp)
+        (x, _, _), _ = simulate_batch(prep.ship, world, g, prep.params, x0, m0, None, n_steps=n_steps, dt=jnp.float32(0.1))
+        err = x.eta - bf[None, :]
+        return jnp.mean(err[:, 0] ** 2 + err[:, 1] ** 2 + (1e3 * err[:, 2]) ** 2)
+
+    fwd = jax.jit(loss)
+    vg = jax.jit(jax.value_and_grad(loss))
+    dp = prep.gains.dp
+    t0 = time.perf_counter()
+    fwd.lower(dp).compile()
+    vg.lower(dp).compile()
+    comp = time.perf_counter() - t0
+    s_f = _time(lambda: fwd(dp), repeats)
+    s_g = _time(lambda: vg(dp), repeats)
+    val, grad = vg(dp)
+    finite = bool(np.isfinite(float(val)) and all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree_util.tree_leaves(grad)))
+    return {"what": "gradient / forward, closed-loop DP mission", "batch": batch, "steps": n_steps, "forward_s": s_f,
+            "value_and_grad_s": s_g, "ratio": s_g / s_f, "compile_s": comp, "gradient_finite": finite}
+
+
+# ------------------------------------------------------------------------------------------- profile
+def profile_mission(prep, batch: int, n_steps: int, block: int, top: int = 15) -> dict:
+    """Where a mission segment's time goes, from XLA's own profiler: the compiled program runs once
+    under :func:`jax.profiler.trace`, its per-thunk times (kernels / fusions of the compiled HLO)
+    are summed over all threads, and each is labelled with the JAX operation it came from
+    (the HLO's ``op_name`` metadata)."""
+    import glob
+    import re
+    import shutil
+    import tempfile
+    from collections import Counter
+
+    from .mission import simulate_batch
+
+    world, x0, m0 = _mission_inputs(prep, batch)
+    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
+                                               dt=jnp.float32(0.1), block=block)[0][0].eta)
+    comp = f.lower(world, x0, m0).compile()
+    jax.block_until_ready(comp(world, x0, m0))
+    names = {}
+    for line in comp.as_text().splitlines():
+        mt = re.match(r"\s*(?:ROOT )?%?([\w.\-]+) = .*?op_name=\"([^\"]*)\"", line)
+        if mt:
+            names[mt.group(1)] = mt.group(2)
+    d = tempfile.mkdtemp(prefix="berthjax-prof-")
+    try:
+        with jax.profiler.trace(d):
+            t0 = time.perf_counter()
+            jax.block_until_ready(comp(world, x0, m0))
+            wall = time.perf_counter() - t0
+        pb = glob.glob(os.path.join(d, "**", "*.xplane.pb"), recursive=True)
+        from jax.profiler import ProfileData
+
+        pdata = ProfileData.from_file(pb[0])
+        agg, busy = Counter(), 0.0
+        for plane in pdata.planes:
+            for line in plane.lines:
+                if "XLAEigen" not in line.name:
+                    continue
+                for ev in line.events:
+                    if ev.name.startswith("ThunkExecutor"):
+                        busy += ev.duration_ns
+                    elif not ev.name.startswith(("end:", "Slinky")):
+                        agg[ev.name] += ev.duration_ns
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    kernels = sum(agg.values())
+    rows = []
+    for name, ns in agg.most_common(top):
+        op = names.get(name, "")
+        op = op.split("/while/body/")[-1] if op else ""
+        rows.append({"thunk": name, "ms": ns / 1e6, "share_of_kernel_time": ns / kernels if kernels else None, "jax_op": op})
+    return {"batch": batch, "steps": n_steps, "block": block, "wall_s_under_profiler": wall,
+            "thread_busy_ms": busy / 1e6, "kernel_ms": kernels / 1e6,
+            "dispatch_overhead_share": 1.0 - kernels / busy if busy else None, "top": rows}
+
+
+def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], None] = print) -> dict:
+    """All benchmarks; ``quick`` shrinks horizons (for tests of the command, not for numbers)."""
+    from .montecarlo import device_mesh
+
+    t_all = time.perf_counter()
+    rows = []
+    mesh = device_mesh()
+    sc = 0.05 if quick else 1.0
+    for batch, steps in ((1, 6000), (1024, 600), (4096, 150)):
+        r = bench_plant(batch, max(10, int(steps * sc)), repeats)
+        rows.append(r)
+        log(f"plant+allocation   batch {batch:5d}  devices {r['devices']}  {r['vessel_steps_per_s'] / 1e6:8.3f} M vessel-steps/s")
+    npr = bench_numpy(max(20, int(600 * sc)), repeats)
+    rows.append(npr)
+    log(f"numpy per-step loop, 1 vessel: {npr['vessel_steps_per_s'] / 1e3:.2f} k vessel-steps/s")
+    prep = bench_world(16)
+    mission_rows = []
+    # (batch, steps, block): one mission runs like `berthjax run` (one block of 8, one device);
+    # batches as montecarlo runs them (blocks of 8 or 32 spread over the devices), and one plain vmap
+    for batch, steps, block in ((1, 2000, 8), (1024, 100, 8), (1024, 100, 32), (4096, 40, 32), (4096, 40, None)):
+        if quick and batch > 64:
+            batch = 64
+        r = bench_mission(prep, batch, max(5, int(steps * sc)), repeats, block=block, mesh=mesh if batch >= 64 else None)
+        mission_rows.append(r)
+        log(f"{r['what']:42s} batch {batch:5d}  devices {r['devices']}  {r['vessel_steps_per_s'] / 1e3:9.1f} k vessel-steps/s  "
+            f"(compile {r['compile_s']:.1f} s)")
+    g = bench_gradient(max(20, int(6000 * sc)), 8, max(1, repeats - 1))
+    log(f"gradient/forward, {g['steps']}-step closed-loop DP mission, batch {g['batch']}: {g['ratio']:.2f}x "
+        f"(forward {g['forward_s']:.2f} s, value+grad {g['value_and_grad_s']:.2f} s, finite {g['gradient_finite']})")
+    profs = []
+    for batch, block in ((64, 8), (256, 256)):
+        pr = profile_mission(prep, batch, 5 if quick else 100, block)
+        profs.append(pr)
+        log(f"profile, batch {batch} in blocks of {block}: threads busy {pr['thread_busy_ms']:.0f} ms, of which kernels "
+            f"{pr['kernel_ms']:.0f} ms (dispatch overhead {100 * pr['dispatch_overhead_share']:.0f} %); top kernels:")
+        for r in pr["top"][:8]:
+            log(f"    {r['ms']:8.1f} ms  {100 * r['share_of_kernel_time']:5.1f} %  {r['thunk']:28s} {r['jax_op'][-70:]}")
+    best_m = max(r["vessel_steps_per_s"] for r in mission_rows)
+    return {
+        "machine": machine(),
+        "dtype": "float32",
+        "quick": quick,
+        "plant": rows,
+        "mission": mission_rows,
+        "gradient": g,
+        "mission_compile_s": mission_rows[0]["compile_s"],
+        "profile": profs,
+        "targets": {
+            "mission_vessel_steps_per_s_at_4096": {"target": 2e6, "blocks_of_32": mission_rows[3]["vessel_steps_per_s"],
+                                                   "plain_vmap": mission_rows[4]["vessel_steps_per_s"]},
+            "gradient_over_forward": {"target": 4.0, "measured": g["ratio"]},
+            "mission_compile_s": {"target": 20.0, "measured": mission_rows[0]["compile_s"]},
+            "missions_10000x30min_estimate_s": {"target": 180.0, "measured": 10000 * 18000 / best_m},
+        },
+        "numpy_speedup_plant_best": max(r["vessel_steps_per_s"] for r in rows[:-1]) / npr["vessel_steps_per_s"],
+        "wall_s": time.perf_counter() - t_all,
+    }
