@@ -446,11 +446,15 @@ def plot_montecarlo(prep, res, summary: dict, path: str) -> None:
     slots = [gs[0, 1], gs[0, 2], gs[0, 3], gs[1, 1], gs[1, 2]]
     for (key, label), slot in zip(panels, slots):
         a = fig.add_subplot(slot)
-        v = np.sort(res.metrics[key][np.isfinite(res.metrics[key])])
+        vals = res.metrics[key]
+        if key in ("berth_position_error_m", "berth_heading_error_deg"):
+            vals = np.where(res.status == BERTHED, vals, np.nan)  # a failed mission's "berth error" is its distance away
+            label += " (berthed)"
+        v = np.sort(vals[np.isfinite(vals)])
         if v.size:
-            a.step(v, np.arange(1, v.size + 1) / res.samples, where="post", color="C0")
-            p = summary["percentiles"][key]
-            a.axvline(p["p95"], color="0.5", ls=":", lw=0.8, label=f"p95 {p['p95']:.3g}")
+            a.step(v, np.arange(1, v.size + 1) / v.size, where="post", color="C0")
+            p95 = float(np.percentile(v, 95))
+            a.axvline(p95, color="0.5", ls=":", lw=0.8, label=f"p95 {p95:.3g}")
             a.legend(fontsize=7, loc="lower right")
         a.set_xlabel(label, fontsize=8)
         a.set_ylabel("fraction of samples", fontsize=8)
