@@ -182,8 +182,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.animate is not None:
             _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
         return 0 if out["status"] != "diverged" else 1
-    if args.gains is not None and not target.startswith("dp-step"):
-        raise UserError(f"--gains applies to mission scenarios and the dp-step built-ins, not to '{target}'")
+    if args.gains is not None and not target.startswith(("dp-step", "pf-")):
+        raise UserError(f"--gains applies to mission scenarios and the dp-step and pf-* built-ins, not to '{target}'")
     if args.animate is not None:
         raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
     from .scenarios import dp_step, run_scenario
@@ -199,8 +199,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             g = load_gains(args.gains, MissionGains.default(ship))
         except ScenarioError as e:
             raise UserError(str(e)) from None
-        res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
-                      ref_params=g.ref)
+        if target.startswith("pf-"):
+            res = run_scenario(target, ideal=args.no_ta, los=g.los)
+        else:
+            res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
+                          ref_params=g.ref)
         res["scenario"] = target
         res["gains_file"] = args.gains
     else:
@@ -361,9 +364,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    if args.what != "dp":
-        raise UserError(f"'berthjax tune {args.what}' is not implemented yet (only 'dp'); see the issue notes")
+    if args.what == "vpm":
+        raise UserError("'berthjax tune vpm' is not implemented yet (dp and pathfollow are); see the issue notes")
     _check_output(args.out, "out")
+    if args.what == "pathfollow":
+        return _tune_pathfollow(args)
+    args.steps = 150 if args.steps is None else args.steps
+    args.batch = 16 if args.batch is None else args.batch
     if args.steps < 1 or args.batch < 1:
         raise UserError("--steps and --batch must be >= 1")
     import math as _m
@@ -409,6 +416,49 @@ def cmd_tune(args: argparse.Namespace) -> int:
                f"{time.perf_counter() - t0:.0f} s, final loss {history[-1]['loss']:.4f}\n"
                f"dp-step-100m-0deg / 10deg with TA: max |psi - psi_d| {m['max_heading_dev_deg'][0]:.3f} / "
                f"{m['max_heading_dev_deg'][1]:.3f} deg, settled {m['settling_s'][0]:.0f} / {m['settling_s'][1]:.0f} s")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_pathfollow(args: argparse.Namespace) -> int:
+    if args.batch is not None:
+        raise UserError("--batch does not apply to 'tune pathfollow' (it tunes on the thesis's three paths)")
+    if args.resume:
+        raise UserError("--resume does not apply to 'tune pathfollow' (a run is a handful of steps)")
+    steps = 6 if args.steps is None else args.steps
+    if steps < 1:
+        raise UserError("--steps must be >= 1")
+    try:
+        from tuning.pathfollow import evaluate, thesis_cases, tune_pathfollow
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    from .low_level import LowLevelGains
+    from .mission import MissionGains
+    from .scenario_file import gains_to_toml
+    from .simulate import Ship
+
+    ship = Ship.default()
+    cases = thesis_cases()
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * (k + 1) / steps) + "-" * (30 - int(30 * (k + 1) / steps))
+        los = rec["los"]
+        print(f"tune pathfollow [{bar}] {k + 1}/{steps} loss {loss:.3f}  Σe² circle {rec['sum_e2']['pf-circle']:.3g} m²  "
+              f"Δ {los['delta']:.0f} m K1 {los['K1']:.4f} kκ {los['k_kappa']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    los, hist = tune_pathfollow(ship, steps=steps, cases=cases, on_step=progress)
+    if tty:
+        print(file=sys.stderr)
+    ev = evaluate(los, ship, LowLevelGains.thesis(ship), cases)
+    g = MissionGains.default(ship).replace(los=los)
+    comment = (f"berthjax tune pathfollow --steps {steps}: {time.perf_counter() - t0:.0f} s, {steps * len(cases)} rollouts; "
+               f"Δ = {float(los.delta):.1f} m, K1 = {float(los.K1):.5f}, k_kappa = {float(los.k_kappa):.3f}\n"
+               + ", ".join(f"{c.name} Σe² {ev[c.name]['sum_e2']:.4g} m²" for c in cases)
+               + f"; pf-circle steady mean |e| {ev['pf-circle']['steady_abs_e_m']:.2f} m (with TA)")
     _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
     print(comment.replace("\n", "\n  "))
     return 0
@@ -629,8 +679,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=cmd_plan)
     t = sub.add_parser("tune", help="tune gains by gradient descent through the simulator (optax)")
     t.add_argument("what", choices=("dp", "vpm", "pathfollow"), help="which controller")
-    t.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
-    t.add_argument("--batch", type=int, default=16, help="randomised scenarios per step (default 16)")
+    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, pathfollow 6)")
+    t.add_argument("--batch", type=int, help="dp: randomised scenarios per step (default 16); pathfollow tunes on the "
+                                            "thesis's three paths")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")

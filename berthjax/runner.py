@@ -83,9 +83,18 @@ def _obstacles(spec: MissionSpec) -> dict:
     for i, (n, e, r) in enumerate(spec.circles):
         cen[i], rad[i], mask[i] = (n, e), r, True
     cen[len(spec.circles):] = 1e7  # far away, masked out
-    polys = Polygons.from_lists(spec.polygons, n_max=MAX_POLYGONS, v_max=max([8] + [len(p) for p in spec.polygons]))
-    return {"circle_centres": cen, "circle_radii": rad, "circle_mask": mask, "poly_vertices": np.asarray(polys.vertices),
-            "poly_vertex_mask": np.asarray(polys.vmask), "poly_mask": np.asarray(polys.mask)}
+    # the layout of vpm.Polygons.from_lists, built in numpy (this runs once per Monte-Carlo sample)
+    V = max([8] + [len(p) for p in spec.polygons])
+    verts = np.zeros((MAX_POLYGONS, V, 2), np.float32)
+    vm = np.zeros((MAX_POLYGONS, V), bool)
+    for i, poly in enumerate(spec.polygons):
+        a = np.asarray(poly, np.float32)
+        verts[i, : len(a)] = a
+        verts[i, len(a):] = a[-1]
+        vm[i, : len(a)] = True
+    pmask = np.arange(MAX_POLYGONS) < len(spec.polygons)
+    return {"circle_centres": cen, "circle_radii": rad, "circle_mask": mask, "poly_vertices": verts, "poly_vertex_mask": vm,
+            "poly_mask": pmask}
 
 
 def mission_values(spec: MissionSpec, start: Pose) -> dict[str, np.ndarray]:

@@ -169,21 +169,21 @@ def path_following(points_ne, start: tuple[float, float, float], duration: float
     return res
 
 
-def _pf_straight(ideal: bool) -> dict:
+def _pf_straight(ideal: bool, los=None) -> dict:
     from .path import straight_path
 
-    return path_following(straight_path((0.0, 0.0), 0.0, 12000.0), (0.0, 500.0, 0.0), 3300.0, ideal)
+    return path_following(straight_path((0.0, 0.0), 0.0, 12000.0), (0.0, 500.0, 0.0), 3300.0, ideal, los=los)
 
 
-def _pf_circle(ideal: bool) -> dict:
+def _pf_circle(ideal: bool, los=None) -> dict:
     from .path import circle_path
 
     # start on the circle's west point heading north, turning to starboard (clockwise on the chart)
     pts = circle_path((0.0, 1500.0), 1500.0, start_angle_deg=270.0, turns=1.25, clockwise=True)
-    return path_following(pts, (0.0, 0.0, 0.0), 3000.0, ideal, steady_from=1500.0)
+    return path_following(pts, (0.0, 0.0, 0.0), 3000.0, ideal, steady_from=1500.0, los=los)
 
 
-def _pf_planned(ideal: bool) -> dict:
+def _pf_planned(ideal: bool, los=None) -> dict:
     from .maps import load_map
     from .planner import plan
 
@@ -193,7 +193,7 @@ def _pf_planned(ideal: bool) -> dict:
     pts = res.path[:n] * 10.0
     heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
     length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
-    return path_following(pts, (pts[0, 0], pts[0, 1], heading), length / 4.0 * 1.3, ideal, sigma_m=100.0)
+    return path_following(pts, (pts[0, 0], pts[0, 1], heading), length / 4.0 * 1.3, ideal, sigma_m=100.0, los=los)
 
 
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "clustering"))
@@ -354,9 +354,10 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
 }
 
 
-def run_scenario(name: str, ideal: bool = False) -> dict:
+def run_scenario(name: str, ideal: bool = False, **kwargs) -> dict:
+    """Run a built-in scenario; ``kwargs`` go to its builder (``los=`` for the pf-* scenarios)."""
     if name not in SCENARIOS:
         raise KeyError(name)
-    res = SCENARIOS[name][1](ideal)
+    res = SCENARIOS[name][1](ideal, **kwargs)
     res["scenario"] = name
     return res

@@ -120,3 +120,29 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
         assert rep[k] == worst[k], k
     i = worst["sample"]
     assert rep["berth_position_error_m"] == res.metrics["berth_position_error_m"][i]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["montecarlo", "pf-circle", "--samples", "4"], "built-in"),
+    (["montecarlo", "demo", "--samples", "0"], "--samples"),
+    (["montecarlo", "demo", "--samples", "4", "--chunk", "0"], "--chunk"),
+    (["montecarlo", "demo", "--samples", "4", "--out", "/no/such/dir/mc.json"], "does not exist"),
+    (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
+])
+def test_cli_errors_are_one_line_exit_2(capsys, argv, needle):
+    from berthjax.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1
+
+
+def test_cli_bad_montecarlo_table_is_one_line(tmp_path, capsys):
+    from berthjax.cli import main
+
+    p = tmp_path / "bad.toml"
+    p.write_text(SCENARIO.replace("mass = 0.1", "mas = 0.1"))
+    assert main(["montecarlo", str(p), "--samples", "4", "--out", str(tmp_path / "mc.json")]) == 2
+    err = capsys.readouterr().err
+    assert "montecarlo.mas" in err and err.count("\n") == 1
+    assert not (tmp_path / "mc.json").exists()

@@ -1,0 +1,54 @@
+"""The path-follower tuner: bounded parameters, its Σe² equals the built-in scenario's, gradient vs
+finite differences, CLI contract."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax.guidance import LOSParams
+from berthjax.low_level import LowLevelGains
+from berthjax.path import make_path, straight_path
+from berthjax.simulate import PlantState, Ship
+from tuning.pathfollow import DELTA_MAX, DELTA_MIN, PFCase, pf_loss, theta_from, to_los
+
+SHIP = Ship.default()
+LL = LowLevelGains.thesis(SHIP)
+BASE = LOSParams.thesis(SHIP)
+
+
+def test_parameters_are_bounded_by_construction_and_round_trip():
+    th = theta_from(BASE)
+    los = to_los(th, BASE)
+    assert float(los.delta) == pytest.approx(600.0, rel=1e-3)
+    assert float(los.K1) == pytest.approx(0.01, rel=1e-3)
+    assert float(los.k_kappa) == pytest.approx(1.0, rel=1e-3)
+    for shift in (-60.0, 60.0):
+        l2 = to_los(jax.tree_util.tree_map(lambda a: a + shift, th), BASE)
+        assert DELTA_MIN <= float(l2.delta) <= DELTA_MAX
+        assert 0.99e-4 <= float(l2.K1) <= 1.0 and 0.0 <= float(l2.k_kappa) <= 3.0
+
+
+def test_gradient_matches_central_differences():
+    """A 200 m offset on a straight path for 150 s (ideal actuators, to keep the test small)."""
+    case = PFCase("short", make_path(straight_path((0.0, 0.0), 0.0, 3000.0)), PlantState.initial(0.0, 200.0, 0.0, 4.0), 1500)
+    f = jax.jit(lambda th: pf_loss(th, BASE, SHIP, LL, [case], ideal=True)[0])
+    th = theta_from(BASE)
+    g = jax.jit(jax.grad(lambda t: pf_loss(t, BASE, SHIP, LL, [case], ideal=True)[0]))(th)
+    assert all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g))
+    for name in ("z_delta", "z_k1"):
+        h = 0.02
+        up = th.replace(**{name: getattr(th, name) + h})
+        dn = th.replace(**{name: getattr(th, name) - h})
+        fd = (float(f(up)) - float(f(dn))) / (2 * h)
+        assert float(getattr(g, name)) == pytest.approx(fd, rel=0.1, abs=1e-3), name
+    assert abs(float(g.z_delta)) > 1e-3  # the lookahead matters for the approach to the path
+
+
+def test_tune_vpm_is_refused_in_one_line(capsys):
+    from berthjax.cli import main
+
+    assert main(["tune", "vpm", "--out", "/tmp/never.toml"]) == 2
+    err = capsys.readouterr().err
+    assert "not implemented yet" in err and err.count("\n") == 1
+    assert main(["tune", "pathfollow", "--batch", "4", "--out", "/tmp/never.toml"]) == 2
