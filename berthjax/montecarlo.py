@@ -163,6 +163,16 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
                    description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
 
 
+def _to_host(a) -> np.ndarray:
+    """A (possibly sharded) result as a numpy array; across several processes (``jax.distributed``)
+    the shards are gathered from every host first."""
+    if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+    return np.asarray(a)
+
+
 def device_mesh(devices=None):
     """A 1-D mesh over ``devices`` (default all of ``jax.devices()``), or None for one device."""
     devices = jax.devices() if devices is None else devices
@@ -253,15 +263,15 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
                                               dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh)
             carry = (x, m, rep)
             done += seg
-            st = np.asarray(m.status)[: len(ids)]
-            trk.append(np.asarray(x.eta)[: len(ids)])
+            st = _to_host(m.status)[: len(ids)]
+            trk.append(_to_host(x.eta)[: len(ids)])
             if progress is not None:
                 progress({"chunk_start": c0, "chunk_size": len(ids), "samples": samples, "t": min(done, n_total) * dt,
                           "duration": n_total * dt, "running": int(np.sum(st == M.RUNNING)),
                           "elapsed": time.perf_counter() - t0})
             if not np.any(st == M.RUNNING):
                 break
-        x, m = jax.device_get((carry[0], carry[1]))
+        x, m = jax.tree_util.tree_map(_to_host, (carry[0], carry[1]))
         k = len(ids)
         sl = slice(c0, c0 + k)
         st = np.asarray(m.status)[:k]

@@ -149,7 +149,7 @@ def evaluate(los: LOSParams, ship: Ship, ll: LowLevelGains, cases: list[PFCase],
     return out
 
 
-def tune_pathfollow(ship: Ship | None = None, steps: int = 6, lr: float = 0.3, ideal: bool = False, cases=None,
+def tune_pathfollow(ship: Ship | None = None, steps: int = 6, lr: float = 0.6, ideal: bool = False, cases=None,
                     on_step: Callable[[int, float, dict], None] | None = None):
     """Adam on :func:`pf_loss` from the thesis's gains (Table 8.1, k_κ = 1).  Returns (LOSParams,
     history)."""
