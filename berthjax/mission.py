@@ -399,13 +399,18 @@ def land_aware_rotor(world: MissionWorld, vpm: VPMParams, x, w):
     return jnp.where(flip, -d0, 0.0)
 
 
-def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParams, s_arc, hull_d_c, hull_d_p):
-    """((K,), (P,)) masks of the obstacles that block the planned path ahead (boundary within
-    ``vpm_trigger`` of any of 24 path points over the next sensor range) and are within
-    ``vpm_activation`` of the hull."""
+def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParams, s_arc, hull_d_c, hull_d_p, x=None, chi=None):
+    """((K,), (P,)) masks of the obstacles that block the way ahead — boundary within
+    ``vpm_trigger`` of any of 24 points of the planned path over the next sensor range or, given
+    the position ``x`` (N, E) and course over ground ``chi``, of 12 points of the ship's own
+    course line over the next ``vpm_activation`` metres (a ship that lags behind a bend of the
+    path sweeps water the path does not) — and within ``vpm_activation`` of the hull."""
     path = world.path
     s_q = jnp.minimum(s_arc + jnp.linspace(0.0, 1.0, 24) * vpm.sensor_range, _path_end(path))
     q = jnp.stack(interp(s_q, path.s, [path.points[:, 0], path.points[:, 1]]), axis=-1)
+    if x is not None:
+        d = jnp.linspace(0.0, 1.0, 12) * params.vpm_activation
+        q = jnp.concatenate([q, jnp.stack([x[0] + d * jnp.cos(chi), x[1] + d * jnp.sin(chi)], axis=-1)], axis=0)
     # minimum over squared distances, one square root per obstacle (this test ran 24 × (K + P·V)
     # square roots per step and was the mission step's most expensive part; see `berthjax bench`)
     c = world.circles
@@ -501,7 +506,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
-    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p)
+    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
     hull_d = (hull_d_c, hull_d_p)
     a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d,
                        relevant=relevant)

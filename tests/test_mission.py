@@ -203,3 +203,16 @@ def test_only_obstacles_that_block_the_path_engage_the_vpm():
     assert not rel_c[2]  # beyond the path's end (1200 m)
     far = jnp.full(w.circles.radii.shape, 5000.0)
     assert not np.any(np.asarray(M.blocking_obstacles(p, w, prep.gains.vpm, jnp.float32(0.0), far, far[:4])[0]))
+
+
+def test_an_obstacle_on_the_ships_own_course_engages_the_vpm_even_off_the_path():
+    """A ship lagging behind a bend sweeps water the path does not: the course line counts too."""
+    prep = prepare(open_water_transit(circles=[(600.0, 400.0, 40.0)]))
+    w, p = prep.world, prep.params
+    near = jnp.full(w.circles.radii.shape, 300.0)
+    args = (p, w, prep.gains.vpm, jnp.float32(0.0), near, jnp.full(w.polygons.mask.shape, 300.0))
+    assert not bool(M.blocking_obstacles(*args)[0][0])  # 370 m off the path: the path test alone ignores it
+    x = jnp.array([0.0, 0.0])
+    towards = jnp.arctan2(400.0, 600.0)
+    assert bool(M.blocking_obstacles(*args, x, towards)[0][0])  # but the ship is heading straight at it
+    assert not bool(M.blocking_obstacles(*args, x, towards - 1.0)[0][0])  # and not when it heads elsewhere
