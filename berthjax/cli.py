@@ -515,6 +515,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(f"--chunk must be >= 1, got {args.chunk}")
     if args.worst < 0:
         raise UserError(f"--worst must be >= 0, got {args.worst}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.gains is not None and not os.path.isfile(args.gains):
         raise UserError(f"gains file not found: {args.gains}")
     _set_cpu_devices(args.devices)

@@ -125,6 +125,7 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
 @pytest.mark.parametrize("argv, needle", [
     (["montecarlo", "pf-circle", "--samples", "4"], "built-in"),
     (["montecarlo", "demo", "--samples", "0"], "--samples"),
+    (["montecarlo", "demo", "--samples", "4", "--seed", "-1"], "--seed"),
     (["montecarlo", "demo", "--samples", "4", "--chunk", "0"], "--chunk"),
     (["montecarlo", "demo", "--samples", "4", "--out", "/no/such/dir/mc.json"], "does not exist"),
     (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
