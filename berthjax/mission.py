@@ -63,8 +63,8 @@ from .reference_model import RefModelParams, RefModelState, ref_model_matrices, 
 from .simulate import PlantState, Ship, StepReport, step
 from .uncertainty import Gusts, ModelError
 from .vessel import damping_force, wind_force
-from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometry, pass_side_vector, rotor_direction, vpm_accel,
-                  yaw_rate_command)
+from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometry, pass_side_vector, polygon_edges, rotor_direction,
+                  vpm_accel, yaw_rate_command)
 
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
@@ -426,12 +426,7 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
 def _polygon_path_distance(polys: Polygons, q):
     """(P,) smallest distance (m) from the points q (Q, 2) to each polygon's boundary, −1 where a
     point lies inside."""
-    V = polys.vertices.shape[1]
-    idx = jnp.arange(V)
-    nxt = (idx + 1) % V
-    nxt = jnp.where(polys.vmask[:, nxt], nxt[None, :], 0)
-    a = polys.vertices  # (P, V, 2)
-    b = jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
+    a, b = polygon_edges(polys)  # (P, V, 2)
     ab = b - a
     L2 = jnp.maximum(ab[..., 0] ** 2 + ab[..., 1] ** 2, 1e-9)  # (P, V)
     qn, qe = q[None, None, :, 0], q[None, None, :, 1]  # (1, 1, Q)

@@ -43,7 +43,7 @@ from ._xp import ordered_sum, safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
 __all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geometry", "obstacle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
-           "local_space", "cluster", "vpm_accel", "yaw_rate_command", "pass_side_vector", "rotor_direction"]
+           "local_space", "cluster", "vpm_accel", "yaw_rate_command", "pass_side_vector", "rotor_direction", "polygon_edges"]
 
 
 @pytree_dataclass
@@ -114,15 +114,20 @@ class Polygons:
         return cls(jnp.asarray(verts), jnp.asarray(vm), jnp.asarray(mask))
 
 
-def polygon_geometry(x, polys: Polygons):
-    """Signed boundary distance d (P,) (negative inside), outward normal n̂ (P, 2), centroid (P, 2),
-    centroid distance ρ (P,), angular half-width (P,) rad."""
+def polygon_edges(polys: Polygons):
+    """Edge start and end points (a, b), each (P, V, 2): edge i runs from vertex i to the next valid
+    vertex, the last valid one wrapping to the first (padding vertices repeat the last point)."""
     V = polys.vertices.shape[1]
     idx = jnp.arange(V)
     nxt = (idx + 1) % V
     nxt = jnp.where(polys.vmask[:, nxt], nxt[None, :], 0)  # wrap to the first vertex after the last valid one
-    a = polys.vertices
-    b = jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
+    return polys.vertices, jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
+
+
+def polygon_geometry(x, polys: Polygons):
+    """Signed boundary distance d (P,) (negative inside), outward normal n̂ (P, 2), centroid (P, 2),
+    centroid distance ρ (P,), angular half-width (P,) rad."""
+    a, b = polygon_edges(polys)
     ab = b - a
     L2 = jnp.maximum(jnp.sum(ab * ab, axis=-1), 1e-9)
     t = jnp.clip(jnp.sum((x - a) * ab, axis=-1) / L2, 0.0, 1.0)
