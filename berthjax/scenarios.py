@@ -183,16 +183,20 @@ def _pf_circle(ideal: bool, los=None) -> dict:
     return path_following(pts, (0.0, 0.0, 0.0), 3000.0, ideal, steady_from=1500.0, los=los)
 
 
-def _pf_planned(ideal: bool, los=None) -> dict:
+def rijeka_x10_path() -> tuple[np.ndarray, float, float]:
+    """The thesis's §8.2.3 path: the planner's path on the ``rijeka`` map scaled ×10 — (points (n, 2) in
+    m, initial heading along it (rad), length (m))."""
     from .maps import load_map
     from .planner import plan
 
-    m = load_map("rijeka")
-    res = plan(m)
-    n = int(res.mask.sum())
-    pts = res.path[:n] * 10.0
+    res = plan(load_map("rijeka"))
+    pts = res.path[: int(res.mask.sum())] * 10.0
     heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
-    length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+    return pts, heading, float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+
+
+def _pf_planned(ideal: bool, los=None) -> dict:
+    pts, heading, length = rijeka_x10_path()
     return path_following(pts, (pts[0, 0], pts[0, 1], heading), length / 4.0 * 1.3, ideal, sigma_m=100.0, los=los)
 
 
@@ -307,13 +311,8 @@ def _vpm_narrow(ideal: bool) -> dict:
 
 
 def _vpm_planned(ideal: bool) -> dict:
-    from .maps import load_map
-    from .planner import plan
-
-    m = load_map("rijeka")
-    res = plan(m)
-    n = int(res.mask.sum())
-    pts = res.path[:n] * 10.0
+    pts, heading, _ = rijeka_x10_path()
+    n = len(pts)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
     obstacles = []
     for frac, rad in ((0.3, 120.0), (0.62, 100.0)):
@@ -326,7 +325,6 @@ def _vpm_planned(ideal: bool) -> dict:
     nrm = np.array([-t[1], t[0]])
     c0 = pts[k]
     rect = [list(c0 + 120 * t + 150 * nrm), list(c0 + 120 * t - 150 * nrm), list(c0 - 120 * t - 150 * nrm), list(c0 - 120 * t + 150 * nrm)]
-    heading = math.atan2(pts[5, 1] - pts[0, 1], pts[5, 0] - pts[0, 0])
     return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal, polygons=[rect])
 
 

@@ -95,25 +95,11 @@ def bench_jax(ship, env, batch, n_steps, repeats, shard):
 
 
 def bench_numpy(ship, env, n_steps, repeats):
-    shp, e = bj.to_numpy(ship), bj.to_numpy(env)
+    """The numpy per-step loop of ``berthjax bench`` (default ship, the same weather)."""
+    from berthjax.bench import bench_numpy as run
 
-    def run():
-        x = bj.to_numpy(bj.PlantState.initial(speed=3.0))
-        for k in range(n_steps):
-            t = 0.1 * k
-            tau = np.array([1.5e5 + 2e4 * np.sin(0.01 * t + x.eta[2]), 5e4 * np.sin(0.013 * t),
-                            1.5e7 * np.sin(0.005 * t + x.eta[2])])
-            x, _ = bj.step(shp, x, tau, e, 0.1)
-        return x
-
-    run()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
-    return {"batch": 1, "steps": n_steps, "devices": 0, "seconds": med, "vessel_steps_per_s": n_steps / med}
+    r = run(n_steps, repeats)
+    return {k: r[k] for k in ("batch", "steps", "devices", "seconds", "vessel_steps_per_s")}
 
 
 def main():

@@ -83,21 +83,15 @@ class PFCase:
 
 def thesis_cases() -> list[PFCase]:
     """The thesis's three §8.2 paths with the built-in scenarios' start poses and durations."""
-    from berthjax.maps import load_map
     from berthjax.path import circle_path, straight_path
-    from berthjax.planner import plan
+    from berthjax.scenarios import rijeka_x10_path
 
     out = []
     out.append(PFCase("pf-straight", make_path(straight_path((0.0, 0.0), 0.0, 12000.0)),
                       PlantState.initial(0.0, 500.0, 0.0, 4.0), 33000))
     pts = circle_path((0.0, 1500.0), 1500.0, start_angle_deg=270.0, turns=1.25, clockwise=True)
     out.append(PFCase("pf-circle", make_path(pts), PlantState.initial(0.0, 0.0, 0.0, 4.0), 30000))
-    m = load_map("rijeka")
-    res = plan(m)
-    n = int(res.mask.sum())
-    p = res.path[:n] * 10.0
-    heading = math.atan2(p[5, 1] - p[0, 1], p[5, 0] - p[0, 0])
-    length = float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
+    p, heading, length = rijeka_x10_path()
     out.append(PFCase("pf-planned", make_path(p, sigma_m=100.0), PlantState.initial(p[0, 0], p[0, 1], heading, 4.0),
                       int(round(length / 4.0 * 1.3 / 0.1))))
     return out
