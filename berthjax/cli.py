@@ -564,7 +564,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     worst_dir = f"{stem}-worst" if stem else None
     files = []
     for rank, i in enumerate(worst, 1):
-        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block)
+        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block, prep.start_pose.speed)
         fname = f"worst-{rank:02d}-sample-{i:06d}.toml"
         entry = {"sample": i, "status": names[int(res.status[i])],
                  **{k: (None if not np.isfinite(v[i]) else float(v[i])) for k, v in res.metrics.items()}}

@@ -68,7 +68,7 @@ from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometr
 
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
-           "mission_init", "mission_step", "simulate_mission", "clearance", "yaw_rate_capability", "curve_speed",
+           "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "yaw_rate_capability", "curve_speed",
            "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "BLOCK", "WORLD_AXES"]
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
@@ -473,9 +473,17 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32))
 
 
+def true_plant(ship: Ship, world: MissionWorld) -> Ship:
+    """The ship the hull integrates: the controllers' nominal ``ship`` with ``world.model``'s error."""
+    return Ship(world.model.apply(ship.vessel), ship.thrusters)
+
+
 def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
-                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32):
+                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32, plant: Ship | None = None):
     """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+
+    ``plant``: the true plant (the nominal ship with the world's model error), precomputed by
+    :func:`simulate_mission` once per scan; computed here when None.
 
     Returns (x⁺, m⁺, rep⁺, record)."""
     dtype = x.eta.dtype
@@ -569,7 +577,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
                                params.los_integral_limit), m.e_int)
     tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
     # the true plant: the nominal ship with the world's model error, in the gusting wind
-    plant = Ship(world.model.apply(ship.vessel), ship.thrusters)
+    plant = true_plant(ship, world) if plant is None else plant
     env_t = world.env.replace(wind_speed=jnp.maximum(world.env.wind_speed + world.gusts.speed(t), 0.0))
     x1, rep1 = step(plant, x, tau_cmd, env_t, dt, ideal, P, thrust_scale=world.model.thrust)
 
@@ -629,10 +637,11 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     rep0 = StepReport.idle(x0.eta.dtype) if rep0 is None else rep0
     P = None if ideal else pseudo_inverse(ship.thrusters)
     mats = ref_model_matrices(gains.ref, dt)
+    plant = true_plant(ship, world)  # once per scan, not once per step
 
     def body(carry, _):
         x, m, rep = carry
-        x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window)
+        x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window, plant)
         return (x, m, rep), (rec if record else None)
 
     return jax.lax.scan(body, (x0, m0, rep0), None, length=n_steps)

@@ -118,12 +118,13 @@ class MonteCarloSpec:
 
 
 def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float,
-                block: int | None = None) -> MissionSpec:
+                block: int | None = None, start_speed: float | None = None) -> MissionSpec:
     """Sample ``i`` of the study with seed ``seed``: a complete mission spec.
 
     ``start_xy``, ``berth_xy``: the nominal start and berth positions (m), ``L``: ship length (m) —
     a jittered obstacle is re-drawn (up to 20 times, else left where it was) while it comes
-    within L/2 + 50 m of either."""
+    within L/2 + 50 m of either.  ``start_speed``: the nominal start speed (m/s); the speed jitter
+    is clipped so the sample never starts going astern."""
     rng = np.random.default_rng([int(seed), int(i)])
     u = lambda r: float(rng.uniform(r[0], r[1]))  # noqa: E731
     env = dict(base.environment)
@@ -138,6 +139,8 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
     off["heading_deg"] = off.get("heading_deg", 0.0) + mc.start_heading_std_deg * float(d[2])
     if base.start_phase == "transit":
         off["speed"] = off.get("speed", 0.0) + mc.start_speed_std * float(d[3])
+        if start_speed is not None:
+            off["speed"] = max(off["speed"], -float(start_speed))
     keep_out = [np.asarray(start_xy, float), np.asarray(berth_xy, float)]
 
     def jitter(centre, radius):
@@ -247,7 +250,7 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     phase0 = int(prep.m0.phase)
     for c0 in range(0, samples, C):
         ids = list(range(c0, min(samples, c0 + C)))
-        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block) for i in ids]
+        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block, start_pose.speed) for i in ids]
         for i, s in zip(ids, specs):
             for k, v in _sample_params(s).items():
                 params.setdefault(k, np.full(samples, np.nan))[i] = v
