@@ -182,8 +182,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.animate is not None:
             _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
         return 0 if out["status"] != "diverged" else 1
-    if args.gains is not None and not target.startswith(("dp-step", "pf-")):
-        raise UserError(f"--gains applies to mission scenarios and the dp-step and pf-* built-ins, not to '{target}'")
+    if args.gains is not None and not target.startswith(("dp-step", "pf-", "vpm-")):
+        raise UserError(f"--gains applies to mission scenarios and the dp-step, pf-* and vpm-* built-ins, not to '{target}'")
     if args.animate is not None:
         raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
     from .scenarios import dp_step, run_scenario
@@ -201,6 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UserError(str(e)) from None
         if target.startswith("pf-"):
             res = run_scenario(target, ideal=args.no_ta, los=g.los)
+        elif target.startswith("vpm-"):
+            res = run_scenario(target, ideal=args.no_ta, los=g.los, vpm=g.vpm)
         else:
             res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
                           ref_params=g.ref)
@@ -364,11 +366,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    if args.what == "vpm":
-        raise UserError("'berthjax tune vpm' is not implemented yet (dp and pathfollow are); see the issue notes")
     _check_output(args.out, "out")
     if args.what == "pathfollow":
         return _tune_pathfollow(args)
+    if args.what == "vpm":
+        return _tune_vpm(args)
     args.steps = 150 if args.steps is None else args.steps
     args.batch = 16 if args.batch is None else args.batch
     if args.steps < 1 or args.batch < 1:
@@ -459,6 +461,55 @@ def _tune_pathfollow(args: argparse.Namespace) -> int:
                f"Δ = {float(los.delta):.1f} m, K1 = {float(los.K1):.5f}, k_kappa = {float(los.k_kappa):.3f}\n"
                + ", ".join(f"{c.name} Σe² {ev[c.name]['sum_e2']:.4g} m²" for c in cases)
                + f"; pf-circle steady mean |e| {ev['pf-circle']['steady_abs_e_m']:.2f} m (with TA)")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_vpm(args: argparse.Namespace) -> int:
+    steps = 12 if args.steps is None else args.steps
+    batch = 8 if args.batch is None else args.batch
+    if steps < 1 or batch < 1:
+        raise UserError("--steps and --batch must be >= 1")
+    try:
+        from tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, sample_fields, tune_vpm
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    import jax
+    import numpy as np
+
+    from .mission import MissionGains
+    from .scenario_file import gains_to_toml
+    from .simulate import Ship
+
+    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    if args.resume and not os.path.isfile(ckpt):
+        raise UserError(f"--resume: no checkpoint at {ckpt}")
+    cfg = VPMTuneConfig(steps=steps, batch=batch, seed=args.seed, checkpoint_path=ckpt)
+    ship = Ship.default()
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * k / steps) + "-" * (30 - int(30 * k / steps))
+        p = rec["params"]
+        print(f"tune vpm [{bar}] {k}/{steps} loss {loss:.3f}  collisions {rec['collisions']}/{batch}  max dev {rec['max_dev_m']:.0f} m  "
+              f"A_o {p['A_o']:.0f} A_r {p['A_r']:.0f} A_w0 {p['A_w0']:.3f} T {p['horizon']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    try:
+        vpm, hist = tune_vpm(cfg, ship, resume=args.resume, progress=progress)
+    except ValueError as e:  # a checkpoint of another tuner
+        raise UserError(str(e)) from None
+    if tty:
+        print(file=sys.stderr)
+    fields, _ = sample_fields(jax.random.PRNGKey(10_000 + args.seed), 64)  # held out: never a training key
+    ev = evaluate_fields(vpm, fields, ship)
+    g = MissionGains.default(ship).replace(vpm=vpm)
+    comment = (f"berthjax tune vpm --steps {steps} --batch {batch} --seed {args.seed}: {time.perf_counter() - t0:.0f} s, "
+               f"{steps * batch} rollouts; " + ", ".join(f"{k} = {float(getattr(vpm, k)):.4g}" for k in BOUNDS)
+               + f"\n64 held-out random fields (with TA): {int(ev['collided'].sum())} collisions, "
+               f"max deviation p50 {np.median(ev['max_dev_m']):.0f} m / max {ev['max_dev_m'].max():.0f} m")
     _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
     print(comment.replace("\n", "\n  "))
     return 0
@@ -681,9 +732,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=cmd_plan)
     t = sub.add_parser("tune", help="tune gains by gradient descent through the simulator (optax)")
     t.add_argument("what", choices=("dp", "vpm", "pathfollow"), help="which controller")
-    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, pathfollow 6)")
-    t.add_argument("--batch", type=int, help="dp: randomised scenarios per step (default 16); pathfollow tunes on the "
-                                            "thesis's three paths")
+    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, vpm 12, pathfollow 6)")
+    t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields); "
+                                            "pathfollow tunes on the thesis's three paths")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")

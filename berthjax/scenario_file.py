@@ -235,7 +235,7 @@ _GAIN_KEYS = {
     "los": {"delta": 0, "K1": 0, "k_kappa": 0, "u_low": 0},
     "low_level": {"Kp_r": 0, "Kp_s": 0, "Ki_s": 0, "ff": 0},
     "vpm": {"A_o": 0, "A_r": 0, "A_w0": 0, "d_w0": 0, "sensor_range": 0, "fov_deg": 0, "omega_max": 0, "alpha_max": 0,
-            "min_gap": 0},
+            "min_gap": 0, "horizon": 0},
 }
 
 
@@ -268,6 +268,8 @@ def load_gains(path: str, gains):
                 arr = _num(path, f"{table}.{k}", v, nonneg=True)
             if k == "fov_deg":
                 changes["fov"] = jnp.asarray(math.radians(arr), jnp.float32)
+            elif k == "horizon" and not arr >= 0.01:
+                raise ScenarioError(f"{path}: 'vpm.horizon' must be at least 0.01 s (got {arr})")
             else:
                 changes[k] = jnp.asarray(arr, jnp.float32)
         out = out.replace(**{table: sub.replace(**changes)})

@@ -203,48 +203,29 @@ def _pf_planned(ideal: bool, los=None) -> dict:
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "clustering"))
 def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, polys, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool,
                  clustering: bool):
-    from .collision import hull_circle_clearance, hull_polygon_clearance
-    from .guidance import los_yaw_rate
-    from .low_level import surge_speed_pi, yaw_rate_control
-    from .path import project
-    from .vpm import cluster, vpm_accel, yaw_rate_command
-    from .vessel import damping_force
+    from .avoidance import avoidance_control, avoidance_init, hull_clearance
+    from .vpm import cluster
 
     obs_used = cluster(vpm, obs) if clustering else obs
-    n_valid = path.n_valid
 
     def controller(t, x, c, rep):
-        idx, integ, r_prev = c[0], c[1], c[2]
-        idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, 32)
-        r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
-        s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[n_valid - 1])  # waypoint one sensor range ahead (§6.6)
-        w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
-        a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], obs_used, w, polygons=polys)
-        active = jnp.any(vis)
-        r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, r_prev, x.nu[2]), dt)
-        r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way
-        N = yaw_rate_control(ll, x.nu[2], r_d)
-        X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
-        clear = jnp.min(jnp.where(obs.mask, hull_circle_clearance(x.eta, ship.vessel.L, ship.vessel.B, obs.centres, obs.radii), jnp.inf))
-        clear_p = jnp.min(jnp.where(polys.mask, hull_polygon_clearance(x.eta, ship.vessel.L, ship.vessel.B, polys), jnp.inf))
-        clear = jnp.minimum(clear, clear_p)
-        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, r_d, e, clear, active, s_arc)
+        tau, c1, e, active, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c[0], rep, u_d, dt)
+        return tau, (c1, e, hull_clearance(ship, x.eta, obs, polys), active, s_arc)
 
-    integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
-    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.asarray(False),
-          jnp.float32(0.0))
-    _, _, (t, xs, reps, (_, _, _, es, clears, actives, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
+    z = jnp.float32(0.0)
+    c0 = (avoidance_init(ship, ll, u_d), z, jnp.float32(jnp.inf), jnp.asarray(False), z)
+    _, _, (t, xs, reps, (_, es, clears, actives, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
                                                                record=True, record_controller=True)
     return t, xs, reps, es, clears, actives, ss, obs_used
 
 
 def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clustering=True, ship: Ship | None = None,
                         speed: float = 4.0, dt: float = 0.1, vpm=None, env: Environment | None = None,
-                        polygons=None) -> dict:
+                        polygons=None, los=None) -> dict:
     """Path following with the VPM taking over while obstacles are in the local space (thesis §8.3).
 
     ``obstacles``: list of (north, east, radius) circles and ``polygons``: list of vertex lists
-    [[north, east], ...], all unknown to the planner.
+    [[north, east], ...], all unknown to the planner; ``vpm`` / ``los`` default to Tables 8.2 / 8.1.
     """
     from .vpm import Polygons
 
@@ -262,7 +243,8 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     env = Environment.calm() if env is None else env
     x0 = PlantState.initial(north=start[0], east=start[1], heading=start[2], speed=speed)
     n = int(round(duration / dt))
-    out = jax.device_get(_vpm_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, obs, polys, x0,
+    los = LOSParams.thesis(ship) if los is None else los
+    out = jax.device_get(_vpm_rollout(ship, path, los, LowLevelGains.thesis(ship), vpm, obs, polys, x0,
                                       jnp.float32(speed), env, n, jnp.float32(dt), ideal, clustering))
     t, xs, reps, es, clears, actives, ss, obs_used = out
     s_end = float(np.asarray(path.s)[int(path.n_valid) - 1])
@@ -290,27 +272,27 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     return res
 
 
-def _vpm_single(ideal: bool) -> dict:
+def _vpm_single(ideal: bool, **kw) -> dict:
     from .path import straight_path
 
-    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), [(5000.0, 0.0, 150.0)], (0.0, 0.0, 0.0), 3600.0, ideal)
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), [(5000.0, 0.0, 150.0)], (0.0, 0.0, 0.0), 3600.0, ideal, **kw)
 
 
-def _vpm_cluster(ideal: bool, clustering: bool = True) -> dict:
+def _vpm_cluster(ideal: bool, clustering: bool = True, **kw) -> dict:
     from .path import straight_path
 
     obstacles = [(5000.0, -140.0, 90.0), (5000.0, 90.0, 90.0), (5180.0, -20.0, 90.0)]  # gaps ~50 m < beam + margins
-    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal, clustering)
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal, clustering, **kw)
 
 
-def _vpm_narrow(ideal: bool) -> dict:
+def _vpm_narrow(ideal: bool, **kw) -> dict:
     from .path import straight_path
 
     obstacles = [(n, side * 320.0, 100.0) for n in np.arange(4000.0, 7001.0, 500.0) for side in (-1.0, 1.0)]
-    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal)
+    return collision_avoidance(straight_path((0.0, 0.0), 0.0, 12000.0), obstacles, (0.0, 0.0, 0.0), 3600.0, ideal, **kw)
 
 
-def _vpm_planned(ideal: bool) -> dict:
+def _vpm_planned(ideal: bool, **kw) -> dict:
     pts, heading, _ = rijeka_x10_path()
     n = len(pts)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
@@ -325,7 +307,7 @@ def _vpm_planned(ideal: bool) -> dict:
     nrm = np.array([-t[1], t[0]])
     c0 = pts[k]
     rect = [list(c0 + 120 * t + 150 * nrm), list(c0 + 120 * t - 150 * nrm), list(c0 - 120 * t - 150 * nrm), list(c0 - 120 * t + 150 * nrm)]
-    return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal, polygons=[rect])
+    return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal, polygons=[rect], **kw)
 
 
 def _turning_circle(ideal: bool) -> dict:
@@ -353,7 +335,8 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
 
 
 def run_scenario(name: str, ideal: bool = False, **kwargs) -> dict:
-    """Run a built-in scenario; ``kwargs`` go to its builder (``los=`` for the pf-* scenarios)."""
+    """Run a built-in scenario; ``kwargs`` go to its builder (``los=`` for the pf-* and vpm-* scenarios,
+    ``vpm=`` for the vpm-* ones)."""
     if name not in SCENARIOS:
         raise KeyError(name)
     res = SCENARIOS[name][1](ideal, **kwargs)

@@ -6,8 +6,10 @@ obstacle *boundary*.  Positions are 2-D NED vectors x = [north, east].
 
 * Obstacle potential (6.4): P_o(d) = e^{A_o/d} − 1, acceleration (6.5, 6.14)
   a_o = (A_o/d²) e^{A_o/d} n̂ with n̂ the outward unit normal (obstacle → ship).
-  d is floored at A_o/60 so e^{A_o/d} stays finite in float32 (the ship is
-  then inside the obstacle anyway).
+  d is floored at A_o/40 so e^{A_o/d} ≤ e^40 and its derivatives stay finite in
+  float32 (the ship is then inside the obstacle anyway); obstacles outside the local
+  space are evaluated at a safe distance before being masked, so their (unused)
+  derivatives cannot overflow into the gradient (the where-NaN pitfall).
 * Waypoint potential (6.10, 6.11): a_w = −min(A_w0 d/d_w0, A_w0) n̂_w, n̂_w
   pointing from the waypoint to the ship (saturated attraction).
 * Rotor field (6.15–6.18): discriminator r_i = ŵ_i·n̂_i with ŵ_i the unit vector
@@ -24,7 +26,15 @@ obstacle *boundary*.  Positions are 2-D NED vectors x = [north, east].
   the whole cluster, before rotor directions are chosen.
 * Control derivation (6.19–6.28): with the total acceleration in the body
   frame f_b = Rᵀ(ψ) a, r_c = atan2(T f_v, u + T f_u)/T, limited to |r_c| ≤ ω_max
-  and |ṙ_c| ≤ α_max (rate limit against the previous command).
+  and |ṙ_c| ≤ α_max (rate limit against the previous command).  The thesis's T is
+  the sample time (an Euler step of the velocity): with T = 0.1 s and this ship's
+  ω_max = 0.0026 rad/s, a lateral acceleration of only 0.01 m/s² already saturates
+  r_c, so the law is bang-bang and its response does not depend on A_o, A_r, A_w0
+  except through the sign of f_v.  berthjax keeps T = dt as the thesis default but
+  exposes it as ``VPMParams.horizon`` (s): with T of tens of seconds, eq. 6.23 is a
+  proportional course law r_c ≈ (angle of the velocity after T)/T, and the
+  potentials' amplitudes matter — which is what makes them tunable by gradient
+  (:mod:`tuning.vpm`).
 
 Polygons (padded vertex arrays (P, V, 2) with a vertex mask) use the exact
 distance to their boundary (negative inside, by the crossing-number test),
@@ -49,7 +59,8 @@ __all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geome
 @pytree_dataclass
 class VPMParams:
     """Table 8.2 defaults: A_o = 1000 m, A_r = 2000 m, A_w0 = 0.3 m/s², d_w0 (m), sensor range 1500 m,
-    FOV ±45°; limits ω_max (rad/s), α_max (rad/s²); clustering gap (m)."""
+    FOV ±45°; limits ω_max (rad/s), α_max (rad/s²); clustering gap (m); ``horizon`` T (s) of the
+    control derivation (6.19–6.24; the thesis: the sample time, 0.1 s)."""
 
     A_o: jnp.ndarray
     A_r: jnp.ndarray
@@ -60,12 +71,16 @@ class VPMParams:
     omega_max: jnp.ndarray
     alpha_max: jnp.ndarray
     min_gap: jnp.ndarray
+    horizon: jnp.ndarray
 
     @classmethod
-    def thesis(cls, omega_max: float = 4.0 / 1515.0, alpha_max: float = 4e-5, min_gap: float = 37.9 + 2 * 50.0) -> "VPMParams":
-        """Table 8.2; ω_max = U/R at 4 m/s on this ship's 1515 m turning circle, α_max ≈ N_max/M66."""
+    def thesis(cls, omega_max: float = 4.0 / 1515.0, alpha_max: float = 4e-5, min_gap: float = 37.9 + 2 * 50.0,
+               horizon: float = 0.1) -> "VPMParams":
+        """Table 8.2; ω_max = U/R at 4 m/s on this ship's 1515 m turning circle, α_max ≈ N_max/M66,
+        T = the 0.1 s sample time."""
         f = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-        return cls(f(1000.0), f(2000.0), f(0.3), f(100.0), f(1500.0), f(math.radians(45.0)), f(omega_max), f(alpha_max), f(min_gap))
+        return cls(f(1000.0), f(2000.0), f(0.3), f(100.0), f(1500.0), f(math.radians(45.0)), f(omega_max), f(alpha_max), f(min_gap),
+                   f(horizon))
 
 
 @pytree_dataclass
@@ -169,7 +184,7 @@ def obstacle_geometry(x, obs):
 
 
 def _exp_gain(A, d):
-    d = jnp.maximum(d, A / 60.0)
+    d = jnp.maximum(d, A / 40.0)
     return A / (d * d) * jnp.exp(A / d)
 
 
@@ -281,17 +296,20 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
         d, n, centres, _, _ = obstacle_geometry(x, o)
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
+        d = jnp.where(vis, d, 1e6)  # masked obstacles: a safe distance (their terms are discarded below)
         a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else None)
         a = a + ordered_sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
         masks.append(vis)
     return a, jnp.concatenate(masks)
 
 
-def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, T):
-    """r_c from eqs. 6.22–6.24 with the limits 6.27–6.28 (rad/s)."""
+def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, dt):
+    """r_c from eqs. 6.22–6.24 with the limits 6.27–6.28 (rad/s): the Euler step of 6.23 over
+    ``p.horizon`` T (s), the rate limit 6.28 against the previous command over the step ``dt`` (s)."""
     c, s = jnp.cos(psi), jnp.sin(psi)
     f_u = c * a[0] + s * a[1]
     f_v = -s * a[0] + c * a[1]
+    T = p.horizon
     r_c = safe_atan2(T * f_v, u + T * f_u) / T
     r_c = jnp.clip(r_c, -p.omega_max, p.omega_max)
-    return jnp.clip(r_c, r_c_prev - p.alpha_max * T, r_c_prev + p.alpha_max * T)
+    return jnp.clip(r_c, r_c_prev - p.alpha_max * dt, r_c_prev + p.alpha_max * dt)

@@ -19,7 +19,6 @@ per step (a 6000-step gradient of a batch of 8 fits in well under 1 GB).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -40,6 +39,8 @@ from berthjax.pytree import pytree_dataclass
 from berthjax.reference_model import RefModelParams, ref_model_init, ref_model_matrices, ref_model_step
 from berthjax.simulate import PlantState, Ship, StepReport, step
 from berthjax.vessel import wind_force
+
+from .checkpoint import load_checkpoint, save_checkpoint
 
 __all__ = ["DPTheta", "theta_from", "to_gains", "sample_batch", "dp_rollout", "dp_loss", "DPTuneConfig", "tune_dp",
            "evaluate_steps", "grid_search", "random_search"]
@@ -151,25 +152,6 @@ class DPTuneConfig:
     checkpoint_every: int = 5
 
 
-def _save_checkpoint(path: str, k: int, theta: DPTheta, opt_state, history: list) -> None:
-    leaves = [np.asarray(x).tolist() for x in jax.tree_util.tree_leaves((theta, opt_state))]
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump({"step": k, "leaves": leaves, "history": history}, f)
-    os.replace(tmp, path)
-
-
-def _load_checkpoint(path: str, theta: DPTheta, opt_state):
-    with open(path) as f:
-        raw = json.load(f)
-    ref_leaves, treedef = jax.tree_util.tree_flatten((theta, opt_state))
-    if len(raw["leaves"]) != len(ref_leaves):
-        raise ValueError(f"checkpoint {path} does not match this tuner (leaf count)")
-    leaves = [jnp.asarray(np.asarray(v, dtype=np.asarray(r).dtype).reshape(np.shape(r))) for v, r in zip(raw["leaves"], ref_leaves)]
-    theta, opt_state = jax.tree_util.tree_unflatten(treedef, leaves)
-    return int(raw["step"]), theta, opt_state, raw["history"]
-
-
 def _optimizer(lr: float, steps: int, clip: float):
     """Adam with global-norm clipping and a cosine-decayed learning rate."""
     return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.1)))
@@ -196,7 +178,7 @@ def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False
     history: list = []
     k0 = 0
     if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
-        k0, theta, opt_state, history = _load_checkpoint(cfg.checkpoint_path, theta, opt_state)
+        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state)
 
     def update(theta, opt_state, key):
         return _update(theta, opt_state, key, ship, n, cfg.batch, cfg.dt, cfg.lr, cfg.steps, cfg.clip)
@@ -212,7 +194,7 @@ def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False
         if progress is not None:
             progress(k + 1, float(l), rec)
         if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.steps):
-            _save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history)
+            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history)
     return theta, history
 
 

@@ -1,0 +1,105 @@
+"""The VPM tuner: random fields, bounded parameters, finite-difference gradient, checkpoint/resume."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax.guidance import LOSParams
+from berthjax.low_level import LowLevelGains
+from berthjax.simulate import Ship
+from berthjax.vpm import Circles, VPMParams, cluster
+from tuning.vpm import (BOUNDS, VPMTheta, VPMTuneConfig, evaluate_fields, field_path, sample_fields, theta_from, to_vpm,
+                        tune_vpm, vpm_loss)
+
+
+def test_fields_are_deterministic_and_of_each_kind():
+    f1, k1 = sample_fields(jax.random.PRNGKey(3), 8)
+    f2, _ = sample_fields(jax.random.PRNGKey(3), 8)
+    assert np.array_equal(np.asarray(f1.centres), np.asarray(f2.centres))
+    assert list(np.asarray(k1)) == [0, 1, 2, 3, 0, 1, 2, 3]
+    counts = np.asarray(f1.mask).sum(axis=1)
+    assert list(counts[:4]) == [1, 3, 6, 2]
+    c = np.asarray(f1.centres)
+    r = np.asarray(f1.radii)
+    m = np.asarray(f1.mask)
+    # no obstacle within 3 km of the start, all within 8 km
+    rho = np.hypot(c[..., 0], c[..., 1]) - r
+    assert np.all(rho[m] > 3000.0) and np.all(c[m][:, 0] < 8000.0)
+    # the cluster's gaps are narrower than the clustering gap, so clustering merges it into one circle
+    vpm = VPMParams.thesis()
+    one = jax.tree_util.tree_map(lambda a: a[1], f1)
+    merged = cluster(vpm, one)
+    assert int(np.asarray(merged.mask).sum()) == 1
+    # the narrow passage leaves at least 350 m between the rows
+    i = 2
+    east = c[i, :, 1]
+    gap = (east[3:] - r[i, 3:]) - (east[:3] + r[i, :3])
+    assert np.all(gap >= 350.0 - 1e-3)
+
+
+def test_parameters_are_bounded_and_round_trip():
+    v = VPMParams.thesis()
+    back = to_vpm(theta_from(v), v)
+    for k in BOUNDS:
+        assert float(getattr(back, k)) == pytest.approx(float(getattr(v, k)), rel=1e-4)
+    for z in (-50.0, 0.0, 50.0):
+        t = VPMTheta(*(jnp.float32(z),) * 4)
+        out = to_vpm(t, v)
+        for k, (lo, hi) in BOUNDS.items():
+            assert lo * (1 - 1e-5) <= float(getattr(out, k)) <= hi * (1 + 1e-5)
+
+
+def _near_field():
+    # one obstacle 1.2 km ahead and 60 m to port: the VPM is active within a short horizon
+    return Circles(jnp.array([[[1700.0, -60.0], [0.0, 0.0]]]), jnp.array([[120.0, 1.0]]), jnp.array([[True, False]]))
+
+
+def test_gradient_is_finite_and_matches_finite_differences():
+    ship = Ship.default()
+    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    base = VPMParams.thesis()
+    th = theta_from(base)
+    n = 3500
+    f = jax.jit(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0])
+    g = jax.jit(jax.grad(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0]))(th)
+    leaves = jax.tree_util.tree_leaves(g)
+    assert all(np.isfinite(float(x)) for x in leaves)
+    assert abs(float(g.z_Ao)) + abs(float(g.z_Ar)) > 0.0
+    for name in ("z_Ao", "z_Ar", "z_Aw"):
+        eps = 0.01
+        fd = (float(f(th.replace(**{name: getattr(th, name) + eps}))) - float(f(th.replace(**{name: getattr(th, name) - eps})))) / (2 * eps)
+        assert float(getattr(g, name)) == pytest.approx(fd, rel=0.05)
+
+
+def test_resume_after_a_kill_ends_at_the_same_result(tmp_path):
+    ckpt = str(tmp_path / "vpm.ckpt.json")
+    cfg = VPMTuneConfig(steps=2, batch=2, duration=60.0, lr=0.3, checkpoint_path=ckpt)
+    ref, hist_ref = tune_vpm(VPMTuneConfig(steps=2, batch=2, duration=60.0, lr=0.3))
+
+    class Killed(Exception):
+        pass
+
+    def kill(k, loss, rec):
+        if k == 1:
+            raise Killed
+
+    with pytest.raises(Killed):
+        tune_vpm(cfg, progress=kill)
+    out, hist = tune_vpm(cfg, resume=True)
+    assert [h["loss"] for h in hist] == [h["loss"] for h in hist_ref]
+    assert [h["z"] for h in hist] == [h["z"] for h in hist_ref]
+    for k in BOUNDS:
+        assert float(getattr(out, k)) == float(getattr(ref, k))
+
+
+def test_evaluation_flags_a_collision():
+    # an obstacle straight ahead with the VPM switched off (zero sensor range): the hull hits it
+    blind = VPMParams.thesis().replace(sensor_range=jnp.float32(0.0))
+    f = Circles(jnp.array([[[800.0, 0.0], [0.0, 0.0]]]), jnp.array([[100.0, 1.0]]), jnp.array([[True, False]]))
+    r = evaluate_fields(blind, f, duration=300.0, chunk=1)
+    assert bool(r["collided"][0]) and r["min_clearance_m"][0] < 0
+    r2 = evaluate_fields(VPMParams.thesis(), f, duration=300.0, chunk=1)
+    assert math.isfinite(float(r2["loss"][0]))

@@ -1,0 +1,323 @@
+"""Gradient tuning of the Virtual Potential Method (thesis ch. 6) over random obstacle fields.
+
+Tuned: the amplitudes A_o (m, obstacle potential 6.4), A_r (m, rotor 6.15), A_w0 (m/s²,
+saturated waypoint attraction 6.10) and the horizon T (s) of the control derivation 6.23
+(the thesis: the 0.1 s sample time, see :mod:`berthjax.vpm`).  All four are bounded by
+construction (logistic transforms in log space): A_o ∈ [50, 5000] m, A_r ∈ [100, 20000] m,
+A_w0 ∈ [0.01, 3] m/s², T ∈ [0.05, 120] s.  Sensor range (1500 m), FOV (±45°) and the
+clustering gap stay at Table 8.2's values: they act through masks and have no gradient.
+
+Fields (:func:`sample_fields`, explicit PRNG keys, ``vmap``-able) on a 12 km straight path
+due north, the ship starting on it at 4 m/s, four kinds as in the thesis's §8.3:
+
+0. a single circle (R 80–200 m) 3.5–5.5 km ahead, up to ±80 m off the path (head-on);
+1. a cluster of three equal circles (R 60–100 m) with 10–80 m gaps (narrower than the ship's
+   beam plus margins — clustering merges them), up to ±100 m off the path;
+2. a narrow passage: three pairs of circles (R 80–120 m) 500 m apart along the path, a free
+   gap of 350–550 m between the rows, the passage's centre up to ±50 m off the path;
+3. two obstacles on the path (R 80–150 m, up to ±100 m off it), 3.5–4.5 km and 6.5–7.5 km ahead.
+
+One rollout is the thesis's avoidance loop (:func:`berthjax.avoidance.avoidance_control`,
+LOS Table 8.1, low-level 3.7/3.9) with thrust allocation in the loop, 2400 s at dt = 0.1 s.
+Loss per field (smooth; averaged over the batch):
+
+* collision: 5·softplus((40 m − c̃)/10 m), c̃ the soft minimum over time of the hull's clearance
+  (L × B rectangle, −5 m·log Σ e^{−c/5 m});
+* deviation: (ẽ / 300 m)², ẽ the soft maximum over time of |e| (10 m·log Σ e^{|e|/10 m});
+* progress: softplus((8500 m − s_end)/500 m), s_end the arc length reached.
+
+Every step of the scan is :func:`jax.checkpoint`-ed, so a 24,000-step gradient stores only the
+carry per step.  Grid search (the thesis's method) and random search over the same bounds
+evaluate the same loss on the same fields, for the honest comparison.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from functools import partial
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from berthjax.allocation import pseudo_inverse
+from berthjax.avoidance import avoidance_control, avoidance_init, hull_clearance
+from berthjax.environment import Environment
+from berthjax.guidance import LOSParams
+from berthjax.low_level import LowLevelGains
+from berthjax.path import Path, make_path, straight_path
+from berthjax.pytree import pytree_dataclass
+from berthjax.simulate import PlantState, Ship, StepReport, step
+from berthjax.vpm import Circles, Polygons, VPMParams, cluster
+
+from .checkpoint import load_checkpoint, save_checkpoint
+
+__all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_path", "vpm_rollout", "vpm_loss",
+           "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search", "random_search", "K_MAX", "DURATION_S"]
+
+K_MAX = 6  # circles per field (padded)
+DURATION_S = 2400.0
+PATH_LENGTH = 12000.0
+BOUNDS = {"A_o": (50.0, 5000.0), "A_r": (100.0, 20000.0), "A_w0": (0.01, 3.0), "horizon": (0.05, 120.0)}
+
+
+@pytree_dataclass
+class VPMTheta:
+    """Unconstrained parameters: logits of ln A_o, ln A_r, ln A_w0, ln T within :data:`BOUNDS`."""
+
+    z_Ao: jnp.ndarray
+    z_Ar: jnp.ndarray
+    z_Aw: jnp.ndarray
+    z_T: jnp.ndarray
+
+
+def _z(v, name):
+    lo, hi = (math.log(b) for b in BOUNDS[name])
+    u = (jnp.log(jnp.asarray(v, jnp.float32)) - lo) / (hi - lo)
+    u = jnp.clip(u, 1e-4, 1 - 1e-4)
+    return jnp.log(u) - jnp.log1p(-u)
+
+
+def _v(z, name):
+    lo, hi = (math.log(b) for b in BOUNDS[name])
+    return jnp.exp(lo + (hi - lo) * jax.nn.sigmoid(z))
+
+
+def theta_from(vpm: VPMParams) -> VPMTheta:
+    return VPMTheta(_z(vpm.A_o, "A_o"), _z(vpm.A_r, "A_r"), _z(vpm.A_w0, "A_w0"), _z(vpm.horizon, "horizon"))
+
+
+def to_vpm(theta: VPMTheta, base: VPMParams) -> VPMParams:
+    return base.replace(A_o=_v(theta.z_Ao, "A_o"), A_r=_v(theta.z_Ar, "A_r"), A_w0=_v(theta.z_Aw, "A_w0"),
+                        horizon=_v(theta.z_T, "horizon"))
+
+
+def field_path() -> Path:
+    """The fields' path: 12 km due north from the origin (10 m spacing)."""
+    return make_path(straight_path((0.0, 0.0), 0.0, PATH_LENGTH))
+
+
+def _one_field(key, kind):
+    ks = jax.random.split(key, 8)
+    U = lambda k, lo, hi, shape=(): jax.random.uniform(k, shape, minval=lo, maxval=hi)  # noqa: E731
+    cen = jnp.zeros((K_MAX, 2))
+    rad = jnp.ones(K_MAX)
+    # 0: single head-on
+    c0 = cen.at[0].set(jnp.stack([U(ks[0], 3500.0, 5500.0), U(ks[1], -80.0, 80.0)]))
+    r0 = rad.at[0].set(U(ks[2], 80.0, 200.0))
+    m0 = jnp.arange(K_MAX) < 1
+    # 1: cluster of three (equilateral triangle, side 2r + gap)
+    r = U(ks[2], 60.0, 100.0)
+    rho = (2 * r + U(ks[3], 10.0, 80.0)) / math.sqrt(3.0)
+    th = U(ks[4], 0.0, 2 * math.pi) + jnp.arange(3) * (2 * math.pi / 3)
+    mid = jnp.stack([U(ks[0], 3500.0, 5500.0), U(ks[1], -100.0, 100.0)])
+    c1 = cen.at[:3].set(mid[None, :] + rho * jnp.stack([jnp.cos(th), jnp.sin(th)], axis=-1))
+    r1 = rad.at[:3].set(r)
+    m1 = jnp.arange(K_MAX) < 3
+    # 2: narrow passage, three pairs
+    r = U(ks[2], 80.0, 120.0)
+    half = 0.5 * U(ks[3], 350.0, 550.0) + r
+    n0 = U(ks[0], 3500.0, 4500.0) + 500.0 * jnp.arange(3)
+    off = U(ks[1], -50.0, 50.0)
+    c2 = jnp.concatenate([jnp.stack([n0, off - half + 0 * n0], -1), jnp.stack([n0, off + half + 0 * n0], -1)])
+    r2 = jnp.full(K_MAX, r)
+    m2 = jnp.ones(K_MAX, bool)
+    # 3: two obstacles on the path
+    c3 = cen.at[:2].set(jnp.stack([jnp.stack([U(ks[0], 3500.0, 4500.0), U(ks[1], -100.0, 100.0)]),
+                                   jnp.stack([U(ks[5], 6500.0, 7500.0), U(ks[6], -100.0, 100.0)])]))
+    r3 = rad.at[:2].set(U(ks[7], 80.0, 150.0, (2,)))
+    m3 = jnp.arange(K_MAX) < 2
+    sel = lambda *xs: jnp.select([kind == i for i in range(4)], list(xs))  # noqa: E731
+    return Circles(sel(c0, c1, c2, c3), sel(r0, r1, r2, r3), sel(m0, m1, m2, m3).astype(bool))
+
+
+def sample_fields(key, n: int, kinds=None):
+    """(Circles batched over n fields, kinds (n,) int32): kind i = (seed-independent) i mod 4
+    unless ``kinds`` is given, so every batch holds each kind equally."""
+    kinds = jnp.arange(n, dtype=jnp.int32) % 4 if kinds is None else jnp.asarray(kinds, jnp.int32)
+    return jax.vmap(_one_field)(jax.random.split(key, n), kinds), kinds
+
+
+def vpm_rollout(vpm: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, path: Path, circles: Circles, n_steps: int,
+                ideal: bool = False, dt: float = 0.1, u_d: float = 4.0, checkpoint: bool = True):
+    """One field's rollout.  Returns a dict of scalars: soft-min and min hull clearance (m),
+    soft-max and max |e| (m), arc length reached (m)."""
+    polys = Polygons.from_lists([])
+    obs_used = cluster(vpm, circles)
+    P = None if ideal else pseudo_inverse(ship.thrusters)
+    env = Environment.calm()
+    x0 = PlantState.initial(0.0, 0.0, 0.0, u_d)
+    u_d = jnp.float32(u_d)
+
+    def body(carry, _):
+        x, c, rep, lse_c, lse_e, cmin, emax, s_max = carry
+        tau, c1, e, _, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c, rep, u_d, dt)
+        clear = hull_clearance(ship, x.eta, circles, polys)
+        x1, rep1 = step(ship, x, tau, env, dt, ideal, P)
+        ae = jnp.abs(e)
+        return (x1, c1, rep1, jnp.logaddexp(lse_c, -clear / 5.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
+                jnp.maximum(emax, ae), jnp.maximum(s_max, s_arc)), None
+
+    if checkpoint:
+        body = jax.checkpoint(body)
+    z = jnp.float32(0.0)
+    c0 = (x0, avoidance_init(ship, ll, u_d), StepReport.idle(), jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z, z)
+    (_, _, _, lse_c, lse_e, cmin, emax, s_end), _ = jax.lax.scan(body, c0, None, length=n_steps)
+    return {"soft_clearance_m": -5.0 * lse_c, "min_clearance_m": cmin, "soft_dev_m": 10.0 * lse_e, "max_dev_m": emax,
+            "s_end_m": s_end}
+
+
+def _field_loss(m):
+    collide = 5.0 * jax.nn.softplus((40.0 - m["soft_clearance_m"]) / 10.0)
+    dev = (m["soft_dev_m"] / 300.0) ** 2
+    progress = jax.nn.softplus((8500.0 - m["s_end_m"]) / 500.0)
+    return collide + dev + progress
+
+
+def vpm_loss(theta: VPMTheta, base: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, path: Path, fields: Circles,
+             n_steps: int, ideal: bool = False):
+    """(mean loss over the fields, per-field metrics)."""
+    vpm = to_vpm(theta, base)
+    m = jax.vmap(lambda f: vpm_rollout(vpm, ship, los, ll, path, f, n_steps, ideal))(fields)
+    return jnp.mean(_field_loss(m)), m
+
+
+@dataclass
+class VPMTuneConfig:
+    steps: int = 12
+    batch: int = 8
+    seed: int = 0
+    duration: float = DURATION_S
+    lr: float = 0.25
+    clip: float = 1.0
+    ideal: bool = False
+    checkpoint_path: str | None = None
+    checkpoint_every: int = 1
+
+
+def _optimizer(lr: float, steps: int, clip: float):
+    return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.2)))
+
+
+@partial(jax.jit, static_argnames=("n", "batch", "ideal", "lr", "steps", "clip"))
+def _update(theta, opt_state, key, base, ship, los, ll, path, n: int, batch: int, ideal: bool, lr: float, steps: int, clip: float):
+    fields, _ = sample_fields(key, batch)
+    (l, m), g = jax.value_and_grad(vpm_loss, has_aux=True)(theta, base, ship, los, ll, path, fields, n, ideal)
+    g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
+    upd, opt_state = _optimizer(lr, steps, clip).update(g, opt_state, theta)
+    return optax.apply_updates(theta, upd), opt_state, l, m
+
+
+def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | None = None, resume: bool = False,
+             progress: Callable[[int, float, dict], None] | None = None):
+    """Adam (global-norm clip, cosine-decayed rate) from Table 8.2's parameters; step k trains on
+    the fields of ``fold_in(PRNGKey(seed), k)`` (so a resumed run sees the same batches).
+    Returns (VPMParams of the best step, history); plain-JSON checkpoints every step."""
+    ship = Ship.default() if ship is None else ship
+    base = VPMParams.thesis() if base is None else base
+    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    n = int(round(cfg.duration / 0.1))
+    opt = _optimizer(cfg.lr, cfg.steps, cfg.clip)
+    theta = theta_from(base)
+    opt_state = opt.init(theta)
+    history: list = []
+    k0 = 0
+    if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
+        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state)
+    root = jax.random.PRNGKey(cfg.seed)
+    t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
+    for k in range(k0, cfg.steps):
+        v = to_vpm(theta, base)
+        new_theta, opt_state, l, m = _update(theta, opt_state, jax.random.fold_in(root, k), base, ship, los, ll, path, n, cfg.batch,
+                                             cfg.ideal, cfg.lr, cfg.steps, cfg.clip)
+        rec = {"step": k + 1, "loss": float(l), "wall_s": time.perf_counter() - t0, "rollouts": (k + 1) * cfg.batch,
+               "collisions": int(np.sum(np.asarray(m["min_clearance_m"]) <= 0.0)),
+               "max_dev_m": float(np.max(np.asarray(m["max_dev_m"]))),
+               "params": {name: float(getattr(v, name)) for name in BOUNDS}, "z": [float(a) for a in jax.tree_util.tree_leaves(theta)]}
+        history.append(rec)
+        theta = new_theta
+        if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.steps):
+            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history)
+        if progress is not None:
+            progress(k + 1, float(l), rec)
+    best = min(history, key=lambda r: r["loss"])  # each record holds the parameters its loss was measured at
+    return base.replace(**{k: jnp.float32(v) for k, v in best["params"].items()}), history
+
+
+@partial(jax.jit, static_argnames=("n", "ideal"))
+def _eval(vpm, ship, los, ll, path, fields, n: int, ideal: bool):
+    return jax.vmap(lambda f: vpm_rollout(vpm, ship, los, ll, path, f, n, ideal, checkpoint=False))(fields)
+
+
+def evaluate_fields(vpm: VPMParams, fields: Circles, ship: Ship | None = None, ideal: bool = False, chunk: int = 64,
+                    duration: float = DURATION_S) -> dict:
+    """Per-field numpy arrays: min_clearance_m, max_dev_m, s_end_m, collided (clearance ≤ 0),
+    arrived (reached 8.5 km), loss (the tuning loss).  Fields are run ``chunk`` at a time (the last
+    chunk padded with copies of the first field)."""
+    ship = Ship.default() if ship is None else ship
+    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    n_f = int(fields.radii.shape[0])
+    n = int(round(duration / 0.1))
+    outs = []
+    for i in range(0, n_f, chunk):
+        idx = np.arange(i, i + chunk)
+        idx = np.where(idx < n_f, idx, 0)
+        part = jax.tree_util.tree_map(lambda a: a[idx], fields)
+        m = _eval(vpm, ship, los, ll, path, part, n, ideal)
+        m["loss"] = _field_loss(m)
+        outs.append({k: np.asarray(v)[: min(chunk, n_f - i)] for k, v in m.items()})
+    res = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+    res["collided"] = res["min_clearance_m"] <= 0.0
+    res["arrived"] = res["s_end_m"] >= 8500.0
+    return res
+
+
+def _search(loss_fn, candidates, budget_s: float):
+    best, trace, t0 = np.inf, [], time.perf_counter()
+    best_p = None
+    for p in candidates:
+        val = float(loss_fn(p))
+        if val < best:
+            best, best_p = val, p
+        trace.append({"wall_s": time.perf_counter() - t0, "best_loss": best, "evaluations": len(trace) + 1})
+        if trace[-1]["wall_s"] > budget_s:
+            break
+    return best_p, trace
+
+
+def _loss_fn(base, ship, fields, n, ideal):
+    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    f = jax.jit(lambda v: jnp.mean(_field_loss(jax.vmap(lambda c: vpm_rollout(v, ship, los, ll, path, c, n, ideal, checkpoint=False))(fields))))
+    return lambda p: f(base.replace(**{k: jnp.float32(x) for k, x in p.items()}))
+
+
+def grid_search(fields: Circles, budget_s: float, levels: int = 4, ship: Ship | None = None, base: VPMParams | None = None,
+                ideal: bool = False, duration: float = DURATION_S):
+    """The thesis's method: a log-spaced grid over (A_o, A_r, A_w0) within :data:`BOUNDS`
+    (T = Table 8.2's 0.1 s), the same loss on the same fields, until ``budget_s`` is spent.
+    Returns (best parameters, trace of (wall_s, best_loss, evaluations))."""
+    ship = Ship.default() if ship is None else ship
+    base = VPMParams.thesis() if base is None else base
+    g = {k: np.geomspace(*BOUNDS[k], levels) for k in ("A_o", "A_r", "A_w0")}
+    cands = [{"A_o": a, "A_r": b, "A_w0": c} for a in g["A_o"] for b in g["A_r"] for c in g["A_w0"]]
+    order = np.random.default_rng(0).permutation(len(cands))  # a budget cut then samples the whole grid evenly
+    return _search(_loss_fn(base, ship, fields, int(round(duration / 0.1)), ideal), [cands[i] for i in order], budget_s)
+
+
+def random_search(fields: Circles, budget_s: float, seed: int = 0, ship: Ship | None = None, base: VPMParams | None = None,
+                  ideal: bool = False, duration: float = DURATION_S):
+    """Log-uniform random samples of all four parameters within :data:`BOUNDS`, same loss and fields."""
+    ship = Ship.default() if ship is None else ship
+    base = VPMParams.thesis() if base is None else base
+    rng = np.random.default_rng(seed)
+
+    def cands():
+        while True:
+            yield {k: float(np.exp(rng.uniform(*np.log(BOUNDS[k])))) for k in BOUNDS}
+
+    return _search(_loss_fn(base, ship, fields, int(round(duration / 0.1)), ideal), cands(), budget_s)
