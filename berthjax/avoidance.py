@@ -7,8 +7,9 @@ The thesis's collision-avoidance loop, as one pure function shared by the chapte
   cross-track error e (m), the path course and curvature, and the arc length s (m);
 * the LOS path-following law (5.1–5.3) gives r_LOS;
 * the VPM's waypoint is the path point one sensor range ahead of s (§6.6); its total control
-  (6.4–6.18) over the local space gives r_VPM (6.23, limits 6.27–6.28), used while the local
-  space is non-empty;
+  (6.4–6.18) over the local space (intersected with the course test of
+  :func:`berthjax.vpm.course_relevance`, off at Table 8.2's values) gives r_VPM (6.23, limits
+  6.27–6.28), used while that set is non-empty;
 * the yaw-rate controller (3.7) and the surge speed PI (3.9, anti-windup from the allocation's
   saturation report) turn r_d and the speed set-point u_d into τ = [X, 0, N].
 
@@ -27,7 +28,7 @@ from .path import Path, project
 from .pytree import pytree_dataclass
 from .simulate import PlantState, Ship, StepReport
 from .vessel import damping_force
-from .vpm import Circles, Polygons, VPMParams, vpm_accel, yaw_rate_command
+from .vpm import Circles, Polygons, VPMParams, course_relevance, vpm_accel, yaw_rate_command
 
 __all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "hull_clearance"]
 
@@ -50,16 +51,19 @@ def avoidance_init(ship: Ship, ll: LowLevelGains, u_d) -> AvoidanceState:
 
 
 def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMParams, circles: Circles, polygons: Polygons,
-                      x: PlantState, c: AvoidanceState, rep: StepReport, u_d, dt):
+                      x: PlantState, c: AvoidanceState, rep: StepReport, u_d, dt, half_beam):
     """One step: (τ_cmd (3,) [N, N, N·m], new state, e (m), VPM active, s (m)).
 
     ``circles`` are the obstacles the VPM sees (already merged by :func:`berthjax.vpm.cluster`
-    if clustering is used)."""
+    if clustering is used); ``half_beam`` (m) widens the course test of
+    :func:`berthjax.vpm.course_relevance`."""
     idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], c.idx, 32)
     r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
     s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[path.n_valid - 1])  # waypoint one sensor range ahead (§6.6)
     w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
-    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons)
+    relevant = (course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, circles),
+                course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, polygons))  # all of them at Table 8.2's values
+    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons, relevant=relevant)
     active = jnp.any(vis)
     r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, c.r_prev, x.nu[2]), dt)
     r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way

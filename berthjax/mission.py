@@ -63,8 +63,8 @@ from .reference_model import RefModelParams, RefModelState, ref_model_matrices, 
 from .simulate import PlantState, Ship, StepReport, step
 from .uncertainty import Gusts, ModelError
 from .vessel import damping_force, wind_force
-from .vpm import (Circles, Polygons, VPMParams, obstacle_accel, obstacle_geometry, pass_side_vector, polygon_edges, rotor_direction,
-                  vpm_accel, yaw_rate_command)
+from .vpm import (Circles, Polygons, VPMParams, course_relevance, obstacle_accel, obstacle_geometry, pass_side_vector, polygon_edges,
+                  rotor_direction, vpm_accel, yaw_rate_command)
 
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
@@ -510,6 +510,9 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
     relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
+    half_b = 0.5 * ship.vessel.B  # and the VPM's course test (off at Table 8.2's values)
+    relevant = (relevant[0] & course_relevance(vpm, eta[:2], chi, half_b, world.circles),
+                relevant[1] & course_relevance(vpm, eta[:2], chi, half_b, world.polygons))
     hull_d = (hull_d_c, hull_d_p)
     a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d,
                        relevant=relevant)

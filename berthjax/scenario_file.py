@@ -235,7 +235,7 @@ _GAIN_KEYS = {
     "los": {"delta": 0, "K1": 0, "k_kappa": 0, "u_low": 0},
     "low_level": {"Kp_r": 0, "Kp_s": 0, "Ki_s": 0, "ff": 0},
     "vpm": {"A_o": 0, "A_r": 0, "A_w0": 0, "d_w0": 0, "sensor_range": 0, "fov_deg": 0, "omega_max": 0, "alpha_max": 0,
-            "min_gap": 0, "horizon": 0},
+            "min_gap": 0, "horizon": 0, "pass_margin": 0},
 }
 
 

@@ -209,7 +209,8 @@ def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, polys, x0: PlantState, u_d
     obs_used = cluster(vpm, obs) if clustering else obs
 
     def controller(t, x, c, rep):
-        tau, c1, e, active, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c[0], rep, u_d, dt)
+        tau, c1, e, active, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c[0], rep, u_d, dt,
+                                                   0.5 * ship.vessel.B)
         return tau, (c1, e, hull_clearance(ship, x.eta, obs, polys), active, s_arc)
 
     z = jnp.float32(0.0)

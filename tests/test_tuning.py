@@ -70,5 +70,5 @@ def test_cli_tune_writes_a_gains_file_that_run_accepts(tmp_path):
     res = tmp_path / "r.json"
     assert main(["run", "dp-step-100m-0deg", "--gains", str(out), "--out", str(res)]) == 0
     assert json.loads(res.read_text())["status"] in ("berthed", "timeout")
-    assert main(["tune", "vpm", "--out", str(tmp_path / "v.toml")]) == 2
+    assert main(["tune", "vpm", "--steps", "0", "--out", str(tmp_path / "v.toml")]) == 2
     assert not os.path.exists(tmp_path / "v.toml")

@@ -45,10 +45,11 @@ def test_gradient_matches_central_differences():
     assert abs(float(g.z_delta)) > 1e-3  # the lookahead matters for the approach to the path
 
 
-def test_tune_vpm_is_refused_in_one_line(capsys):
+def test_tune_errors_are_one_line(capsys, tmp_path):
     from berthjax.cli import main
 
-    assert main(["tune", "vpm", "--out", "/tmp/never.toml"]) == 2
+    assert main(["tune", "vpm", "--resume", "--out", str(tmp_path / "v.toml")]) == 2
     err = capsys.readouterr().err
-    assert "not implemented yet" in err and err.count("\n") == 1
+    assert "no checkpoint" in err and err.count("\n") == 1
+    assert not (tmp_path / "v.toml").exists()
     assert main(["tune", "pathfollow", "--batch", "4", "--out", "/tmp/never.toml"]) == 2

@@ -103,3 +103,26 @@ def test_evaluation_flags_a_collision():
     assert bool(r["collided"][0]) and r["min_clearance_m"][0] < 0
     r2 = evaluate_fields(VPMParams.thesis(), f, duration=300.0, chunk=1)
     assert math.isfinite(float(r2["loss"][0]))
+
+
+def test_run_vpm_scenario_with_a_gains_file(tmp_path):
+    import json
+
+    from berthjax.cli import main
+    from berthjax.mission import MissionGains
+    from berthjax.scenario_file import gains_to_toml, load_gains
+
+    ship = Ship.default()
+    g = MissionGains.default(ship).replace(vpm=VPMParams.thesis(pass_margin=50.0))
+    path = tmp_path / "vpm.toml"
+    path.write_text(gains_to_toml(g, "test"))
+    back = load_gains(str(path), MissionGains.default(ship))
+    assert float(back.vpm.pass_margin) == 50.0 and float(back.vpm.horizon) == pytest.approx(0.1)
+    out = tmp_path / "r.json"
+    assert main(["run", "vpm-single", "--gains", str(path), "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    # the course test: the thesis's 815 m swing with TA becomes < 300 m, still without contact
+    assert res["collided"] is False and res["cross_track_max_m"] < 300.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vpm]\nhorizon = 0.0\n")
+    assert main(["run", "vpm-single", "--gains", str(bad)]) == 2

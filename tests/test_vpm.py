@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from berthjax.vpm import (Circles, VPMParams, circle_geometry, cluster, local_space, obstacle_accel, rotor_accel,
+from berthjax.vpm import (Circles, Polygons, VPMParams, circle_geometry, cluster, local_space, obstacle_accel, rotor_accel,
                           vpm_accel, waypoint_accel, yaw_rate_command)
 
 P = VPMParams.thesis()
@@ -161,3 +161,28 @@ def test_hull_polygon_clearance():
     assert float(hull_polygon_clearance(eta, 294.0, 37.9, sq)[0]) == pytest.approx(53.0, abs=1e-3)
     eta = jnp.array([100.0, 0.0, 0.0])  # bow 47 m into the square
     assert float(hull_polygon_clearance(eta, 294.0, 37.9, sq)[0]) < -40.0
+
+
+def test_course_relevance_keeps_only_obstacles_near_the_course_line():
+    from berthjax.vpm import course_relevance
+
+    p = VPMParams.thesis(pass_margin=50.0)
+    x = jnp.array([0.0, 0.0])
+    # circles (R 100) 1 km ahead at lateral offsets 0, 150, 180 m (boundary 50, 80 m off the line) and one behind
+    obs = Circles(jnp.array([[1000.0, 0.0], [1000.0, 150.0], [1000.0, 180.0], [-500.0, 0.0]]), jnp.full(4, 100.0), jnp.ones(4, bool))
+    m = np.asarray(course_relevance(p, x, 0.0, 19.0, obs))
+    assert list(m) == [True, True, False, False]  # 50 < 69 ≤ 80; the one behind: 400 m from the segment's start
+    # beyond the sensor range the segment ends: a circle on the line 2 km ahead is 400 m from its end
+    far = Circles(jnp.array([[2000.0, 0.0]]), jnp.array([100.0]), jnp.array([True]))
+    assert not bool(course_relevance(p, x, 0.0, 19.0, far)[0])
+    # turning the course towards the offset circle makes it relevant
+    assert bool(course_relevance(p, x, np.arctan2(180.0, 1000.0), 19.0, obs)[2])
+    # Table 8.2's values: everything counts
+    assert np.all(np.asarray(course_relevance(VPMParams.thesis(), x, 0.0, 19.0, obs)))
+    # polygons: a square crossed by the line, one beside it (80 m off), and the ship inside one
+    sq = lambda n, e, h: [[n - h, e - h], [n - h, e + h], [n + h, e + h], [n + h, e - h]]  # noqa: E731
+    polys = Polygons.from_lists([sq(800.0, 0.0, 50.0), sq(800.0, 130.0, 50.0), sq(0.0, 0.0, 10.0)])
+    pm = np.asarray(course_relevance(p, x, 0.0, 19.0, polys))
+    assert list(pm) == [True, False, True]
+    pm2 = np.asarray(course_relevance(p.replace(pass_margin=jnp.float32(70.0)), x, 0.0, 19.0, polys))
+    assert list(pm2) == [True, True, True]

@@ -21,8 +21,8 @@ One rollout is the thesis's avoidance loop (:func:`berthjax.avoidance.avoidance_
 LOS Table 8.1, low-level 3.7/3.9) with thrust allocation in the loop, 2400 s at dt = 0.1 s.
 Loss per field (smooth; averaged over the batch):
 
-* collision: 5·softplus((40 m − c̃)/10 m), c̃ the soft minimum over time of the hull's clearance
-  (L × B rectangle, −5 m·log Σ e^{−c/5 m});
+* collision: 10·softplus((10 m − c̃)/5 m), c̃ the soft minimum over time of the hull's clearance
+  (L × B rectangle, −2 m·log Σ e^{−c/2 m}; a few metres below the true minimum);
 * deviation: (ẽ / 300 m)², ẽ the soft maximum over time of |e| (10 m·log Σ e^{|e|/10 m});
 * progress: softplus((8500 m − s_end)/500 m), s_end the arc length reached.
 
@@ -156,11 +156,11 @@ def vpm_rollout(vpm: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, p
 
     def body(carry, _):
         x, c, rep, lse_c, lse_e, cmin, emax, s_max = carry
-        tau, c1, e, _, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c, rep, u_d, dt)
+        tau, c1, e, _, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c, rep, u_d, dt, 0.5 * ship.vessel.B)
         clear = hull_clearance(ship, x.eta, circles, polys)
         x1, rep1 = step(ship, x, tau, env, dt, ideal, P)
         ae = jnp.abs(e)
-        return (x1, c1, rep1, jnp.logaddexp(lse_c, -clear / 5.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
+        return (x1, c1, rep1, jnp.logaddexp(lse_c, -clear / 2.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
                 jnp.maximum(emax, ae), jnp.maximum(s_max, s_arc)), None
 
     if checkpoint:
@@ -168,12 +168,12 @@ def vpm_rollout(vpm: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, p
     z = jnp.float32(0.0)
     c0 = (x0, avoidance_init(ship, ll, u_d), StepReport.idle(), jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z, z)
     (_, _, _, lse_c, lse_e, cmin, emax, s_end), _ = jax.lax.scan(body, c0, None, length=n_steps)
-    return {"soft_clearance_m": -5.0 * lse_c, "min_clearance_m": cmin, "soft_dev_m": 10.0 * lse_e, "max_dev_m": emax,
+    return {"soft_clearance_m": -2.0 * lse_c, "min_clearance_m": cmin, "soft_dev_m": 10.0 * lse_e, "max_dev_m": emax,
             "s_end_m": s_end}
 
 
 def _field_loss(m):
-    collide = 5.0 * jax.nn.softplus((40.0 - m["soft_clearance_m"]) / 10.0)
+    collide = 10.0 * jax.nn.softplus((10.0 - m["soft_clearance_m"]) / 5.0)
     dev = (m["soft_dev_m"] / 300.0) ** 2
     progress = jax.nn.softplus((8500.0 - m["s_end_m"]) / 500.0)
     return collide + dev + progress
@@ -193,9 +193,11 @@ class VPMTuneConfig:
     batch: int = 8
     seed: int = 0
     duration: float = DURATION_S
-    lr: float = 0.25
+    lr: float = 0.1
     clip: float = 1.0
     ideal: bool = False
+    resample: bool = False
+    pass_margin: float = 50.0
     checkpoint_path: str | None = None
     checkpoint_every: int = 1
 
@@ -204,9 +206,8 @@ def _optimizer(lr: float, steps: int, clip: float):
     return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.2)))
 
 
-@partial(jax.jit, static_argnames=("n", "batch", "ideal", "lr", "steps", "clip"))
-def _update(theta, opt_state, key, base, ship, los, ll, path, n: int, batch: int, ideal: bool, lr: float, steps: int, clip: float):
-    fields, _ = sample_fields(key, batch)
+@partial(jax.jit, static_argnames=("n", "ideal", "lr", "steps", "clip"))
+def _update(theta, opt_state, fields, base, ship, los, ll, path, n: int, ideal: bool, lr: float, steps: int, clip: float):
     (l, m), g = jax.value_and_grad(vpm_loss, has_aux=True)(theta, base, ship, los, ll, path, fields, n, ideal)
     g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
     upd, opt_state = _optimizer(lr, steps, clip).update(g, opt_state, theta)
@@ -215,11 +216,14 @@ def _update(theta, opt_state, key, base, ship, los, ll, path, n: int, batch: int
 
 def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | None = None, resume: bool = False,
              progress: Callable[[int, float, dict], None] | None = None):
-    """Adam (global-norm clip, cosine-decayed rate) from Table 8.2's parameters; step k trains on
-    the fields of ``fold_in(PRNGKey(seed), k)`` (so a resumed run sees the same batches).
-    Returns (VPMParams of the best step, history); plain-JSON checkpoints every step."""
+    """Adam (global-norm clip, cosine-decayed rate) from ``base`` (default: Table 8.2 with the course
+    test of :func:`berthjax.vpm.course_relevance` at ``cfg.pass_margin``) on a training set
+    of ``batch`` fields drawn from ``PRNGKey(seed)`` (each kind equally often); with ``resample``
+    step k draws fresh fields from ``fold_in(PRNGKey(seed), k)`` instead (stochastic, noisier).
+    Either way a resumed run sees the same fields.  Returns (VPMParams of the step with the
+    lowest loss, history); plain-JSON checkpoints every ``checkpoint_every`` steps."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis() if base is None else base
+    base = VPMParams.thesis(pass_margin=cfg.pass_margin) if base is None else base
     los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
     n = int(round(cfg.duration / 0.1))
     opt = _optimizer(cfg.lr, cfg.steps, cfg.clip)
@@ -233,8 +237,9 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
     t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
     for k in range(k0, cfg.steps):
         v = to_vpm(theta, base)
-        new_theta, opt_state, l, m = _update(theta, opt_state, jax.random.fold_in(root, k), base, ship, los, ll, path, n, cfg.batch,
-                                             cfg.ideal, cfg.lr, cfg.steps, cfg.clip)
+        fields = sample_fields(jax.random.fold_in(root, k) if cfg.resample else root, cfg.batch)[0]
+        new_theta, opt_state, l, m = _update(theta, opt_state, fields, base, ship, los, ll, path, n, cfg.ideal, cfg.lr, cfg.steps,
+                                             cfg.clip)
         rec = {"step": k + 1, "loss": float(l), "wall_s": time.perf_counter() - t0, "rollouts": (k + 1) * cfg.batch,
                "collisions": int(np.sum(np.asarray(m["min_clearance_m"]) <= 0.0)),
                "max_dev_m": float(np.max(np.asarray(m["max_dev_m"]))),
@@ -297,12 +302,13 @@ def _loss_fn(base, ship, fields, n, ideal):
 
 
 def grid_search(fields: Circles, budget_s: float, levels: int = 4, ship: Ship | None = None, base: VPMParams | None = None,
-                ideal: bool = False, duration: float = DURATION_S):
+                ideal: bool = False, duration: float = DURATION_S, pass_margin: float = VPMTuneConfig.pass_margin):
     """The thesis's method: a log-spaced grid over (A_o, A_r, A_w0) within :data:`BOUNDS`
-    (T = Table 8.2's 0.1 s), the same loss on the same fields, until ``budget_s`` is spent.
-    Returns (best parameters, trace of (wall_s, best_loss, evaluations))."""
+    (T = Table 8.2's 0.1 s), the same loss on the same fields and from the same ``base`` as
+    :func:`tune_vpm` (default: Table 8.2 with the course test at ``pass_margin``), until
+    ``budget_s`` is spent.  Returns (best parameters, trace of (wall_s, best_loss, evaluations))."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis() if base is None else base
+    base = VPMParams.thesis(pass_margin=pass_margin) if base is None else base
     g = {k: np.geomspace(*BOUNDS[k], levels) for k in ("A_o", "A_r", "A_w0")}
     cands = [{"A_o": a, "A_r": b, "A_w0": c} for a in g["A_o"] for b in g["A_r"] for c in g["A_w0"]]
     order = np.random.default_rng(0).permutation(len(cands))  # a budget cut then samples the whole grid evenly
@@ -310,10 +316,11 @@ def grid_search(fields: Circles, budget_s: float, levels: int = 4, ship: Ship | 
 
 
 def random_search(fields: Circles, budget_s: float, seed: int = 0, ship: Ship | None = None, base: VPMParams | None = None,
-                  ideal: bool = False, duration: float = DURATION_S):
-    """Log-uniform random samples of all four parameters within :data:`BOUNDS`, same loss and fields."""
+                  ideal: bool = False, duration: float = DURATION_S, pass_margin: float = VPMTuneConfig.pass_margin):
+    """Log-uniform random samples of all four parameters within :data:`BOUNDS`, same loss, fields
+    and base as :func:`grid_search`."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis() if base is None else base
+    base = VPMParams.thesis(pass_margin=pass_margin) if base is None else base
     rng = np.random.default_rng(seed)
 
     def cands():

@@ -1,0 +1,91 @@
+"""Traffic geometry (CPA, projected obstacle areas) and COLREGS classification on constructed encounters."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax import colregs as C
+from berthjax.traffic import Targets, cpa, poa_polygons, propagate
+from berthjax.vpm import polygon_geometry
+
+
+def _target(n, e, course_deg, speed, length=200.0, beam=30.0):
+    return Targets.from_lists([dict(north=n, east=e, course_deg=course_deg, speed=speed, length=length, beam=beam)])
+
+
+def test_cpa_hand_computed():
+    # own ship at the origin going north at 4 m/s; target 3 km north, 500 m east, going south at 4 m/s
+    t = _target(3000.0, 500.0, 180.0, 4.0)
+    t_cpa, d_cpa, rng = cpa(t, jnp.zeros(2), jnp.array([4.0, 0.0]))
+    assert float(t_cpa[0]) == pytest.approx(3000.0 / 8.0, rel=1e-5)
+    assert float(d_cpa[0]) == pytest.approx(500.0, rel=1e-4)
+    assert float(rng[0]) == pytest.approx(math.hypot(3000.0, 500.0), rel=1e-5)
+    # opening: CPA is now (t = 0)
+    t2, d2, _ = cpa(_target(-1000.0, 0.0, 180.0, 4.0), jnp.zeros(2), jnp.array([4.0, 0.0]))
+    assert float(t2[0]) == 0.0 and float(d2[0]) == pytest.approx(1000.0, rel=1e-5)
+    moved = propagate(t, 10.0)
+    np.testing.assert_allclose(np.asarray(moved.position[0]), [2960.0, 500.0], atol=1e-3)
+
+
+def test_poa_is_the_hull_swept_to_the_cpa():
+    t = _target(0.0, 0.0, 90.0, 5.0, length=200.0, beam=30.0)  # heading east
+    poly = poa_polygons(t, jnp.array([100.0]), 600.0, 10.0)
+    v = np.asarray(poly.vertices[0])
+    east = v[:, 1]
+    north = v[:, 0]
+    assert east.min() == pytest.approx(-110.0, abs=1e-3) and east.max() == pytest.approx(110.0 + 500.0, abs=1e-3)
+    assert north.min() == pytest.approx(-25.0, abs=1e-3) and north.max() == pytest.approx(25.0, abs=1e-3)
+    # a point ahead of the target within the swept horizon is inside, one beyond is outside
+    d_in = polygon_geometry(jnp.array([0.0, 400.0]), poly)[0]
+    d_out = polygon_geometry(jnp.array([0.0, 700.0]), poly)[0]
+    assert float(d_in[0]) < 0 < float(d_out[0])
+    # the horizon is capped
+    capped = poa_polygons(t, jnp.array([1e4]), 600.0, 10.0)
+    assert float(np.asarray(capped.vertices[0])[:, 1].max()) == pytest.approx(110.0 + 3000.0, abs=1e-2)
+
+
+P = C.ColregsParams.default()
+
+
+def _code(own_course_deg, own_speed, n, e, t_course_deg, t_speed):
+    t = _target(n, e, t_course_deg, t_speed)
+    chi = math.radians(own_course_deg)
+    v_own = own_speed * jnp.array([math.cos(chi), math.sin(chi)])
+    t_cpa, d_cpa, _ = cpa(t, jnp.zeros(2), v_own)
+    code = C.classify(P, jnp.zeros(2), chi, own_speed, t.position, t.course, t.speed, t_cpa, d_cpa)
+    return int(code[0]), float(t_cpa[0]), float(d_cpa[0])
+
+
+@pytest.mark.parametrize("case, expected", [
+    ((0.0, 4.0, 3000.0, 50.0, 180.0, 4.0), C.HEAD_ON),            # reciprocal, nearly ahead
+    ((0.0, 4.0, 2000.0, 2000.0, 270.0, 4.0), C.CROSSING_GIVE_WAY),  # from starboard, crossing to port
+    ((0.0, 4.0, 2000.0, -2000.0, 90.0, 4.0), C.CROSSING_STAND_ON),  # from port
+    ((0.0, 6.0, 1500.0, 20.0, 0.0, 2.0), C.OVERTAKING),            # slower ship ahead, same course
+    ((0.0, 2.0, -1500.0, 20.0, 0.0, 6.0), C.OVERTAKEN),            # faster ship astern
+    ((0.0, 4.0, 3000.0, 2000.0, 180.0, 4.0), C.SAFE),              # passes 2 km off
+    ((0.0, 4.0, -3000.0, 0.0, 180.0, 4.0), C.SAFE),                # already passed
+])
+def test_classification(case, expected):
+    assert _code(*case)[0] == expected
+
+
+def test_classification_near_pi_and_vmapped():
+    # own course just below +π, target's just above −π: the wrap must not break head-on
+    code, _, _ = _code(179.9, 4.0, -3000.0, 10.0, -0.1, 4.0)
+    assert code == C.HEAD_ON
+    ts = Targets.from_lists([dict(north=3000.0, east=50.0, course_deg=180.0, speed=4.0, length=200.0, beam=30.0),
+                             dict(north=2000.0, east=2000.0, course_deg=270.0, speed=4.0, length=200.0, beam=30.0)])
+    t_cpa, d_cpa, _ = cpa(ts, jnp.zeros(2), jnp.array([4.0, 0.0]))
+    f = jax.jit(jax.vmap(lambda p, c, u, tc, dc: C.classify(P, jnp.zeros(2), 0.0, 4.0, p, c, u, tc, dc)))
+    assert list(np.asarray(f(ts.position, ts.course, ts.speed, t_cpa, d_cpa))) == [C.HEAD_ON, C.CROSSING_GIVE_WAY]
+
+
+def test_actions_follow_the_rules():
+    codes = jnp.array([C.SAFE, C.OVERTAKING, C.OVERTAKEN, C.HEAD_ON, C.CROSSING_GIVE_WAY, C.CROSSING_STAND_ON])
+    far = C.rotor_preference(P, codes, jnp.full(6, 1000.0), jnp.full(6, 400.0))
+    assert list(np.asarray(far)) == [0.0, 1.0, 0.0, 1.0, 1.0, 0.0]  # stand-on ships keep course and speed
+    close = C.rotor_preference(P, codes, jnp.full(6, 100.0), jnp.full(6, 100.0))
+    assert list(np.asarray(close)) == [0.0, 1.0, 1.0, 1.0, 1.0, 1.0]  # Rule 17: the stand-on ship acts, to starboard
