@@ -51,19 +51,21 @@ def avoidance_init(ship: Ship, ll: LowLevelGains, u_d) -> AvoidanceState:
 
 
 def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMParams, circles: Circles, polygons: Polygons,
-                      x: PlantState, c: AvoidanceState, rep: StepReport, u_d, dt, half_beam):
+                      x: PlantState, c: AvoidanceState, rep: StepReport, u_d, dt, half_beam,
+                      prefer_polygons=None):
     """One step: (τ_cmd (3,) [N, N, N·m], new state, e (m), VPM active, s (m)).
 
     ``circles`` are the obstacles the VPM sees (already merged by :func:`berthjax.vpm.cluster`
     if clustering is used); ``half_beam`` (m) widens the course test of
-    :func:`berthjax.vpm.course_relevance`."""
+    :func:`berthjax.vpm.course_relevance`; ``prefer_polygons`` (P,) optional forced rotor directions
+    for the polygons (COLREGS, :mod:`berthjax.encounter`)."""
     idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], c.idx, 32)
     r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
     s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[path.n_valid - 1])  # waypoint one sensor range ahead (§6.6)
     w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
     relevant = (course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, circles),
                 course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, polygons))  # all of them at Table 8.2's values
-    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons, relevant=relevant)
+    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons, relevant=relevant, prefer_polygons=prefer_polygons)
     active = jnp.any(vis)
     r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, c.r_prev, x.nu[2]), dt)
     r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way

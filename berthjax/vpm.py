@@ -320,10 +320,12 @@ def cluster(p: VPMParams, obs: Circles) -> Circles:
     return Circles(jnp.where(is_rep[:, None], centre, obs.centres), jnp.where(is_rep, radius, obs.radii), is_rep)
 
 
-def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None, relevant=None):
+def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None, relevant=None,
+              prefer_polygons=None):
     """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons).
 
-    ``prefer``: optional (K,) forced rotor directions for the circles (see :func:`rotor_accel`).
+    ``prefer`` / ``prefer_polygons``: optional (K,) / (P,) forced rotor directions for the circles /
+    polygons (see :func:`rotor_accel`).
     ``hull_d``: optional tuple of distances ((K,), (P,)) from the *hull outline* to each obstacle
     (:mod:`berthjax.collision`) to use in the potentials instead of the distance from the point x:
     a 294 m ship is not a point, and its stern swings 147 m from its centre.
@@ -338,7 +340,7 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
         d = jnp.where(vis, d, 1e6)  # masked obstacles: a safe distance (their terms are discarded below)
-        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else None)
+        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else prefer_polygons)
         a = a + ordered_sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
         masks.append(vis)
     return a, jnp.concatenate(masks)

@@ -87,5 +87,18 @@ def test_actions_follow_the_rules():
     codes = jnp.array([C.SAFE, C.OVERTAKING, C.OVERTAKEN, C.HEAD_ON, C.CROSSING_GIVE_WAY, C.CROSSING_STAND_ON])
     far = C.rotor_preference(P, codes, jnp.full(6, 1000.0), jnp.full(6, 400.0))
     assert list(np.asarray(far)) == [0.0, 1.0, 0.0, 1.0, 1.0, 0.0]  # stand-on ships keep course and speed
-    close = C.rotor_preference(P, codes, jnp.full(6, 100.0), jnp.full(6, 100.0))
+    close = C.rotor_preference(P, codes, jnp.full(6, 300.0), jnp.full(6, 100.0))
     assert list(np.asarray(close)) == [0.0, 1.0, 1.0, 1.0, 1.0, 1.0]  # Rule 17: the stand-on ship acts, to starboard
+
+
+def test_encounter_give_way_alters_to_starboard_and_stand_on_keeps_course():
+    from berthjax.encounter import crossing, encounter
+
+    r = encounter(crossing(45.0), duration=1500.0)
+    e = r["encounters"][0]
+    assert e["rule"].startswith("crossing, give way") and e["compliant"] and "starboard" in e["own_action"]
+    assert r["collided"] is False and r["min_cpa_m"] > 0.0
+    # a ship from port that crosses 5 km ahead of the own ship: no risk, no action
+    far = [dict(north=8000.0, east=-3000.0, course_deg=90.0, speed=5.0, length=200.0, beam=30.0)]
+    r2 = encounter(far, duration=900.0)
+    assert r2["encounters"][0]["compliant"] and r2["cross_track_max_m"] < 5.0
