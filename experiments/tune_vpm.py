@@ -6,8 +6,9 @@ search on the same loss and fields for the same wall time.  Then every candidate
 fields (other PRNG keys) and the tuned parameters on the four thesis scenarios
 (``berthjax run vpm-… --gains``), with TA.
 
-    python experiments/tune_vpm.py [--steps 12] [--batch 16] [--heldout 1000]
-writes experiments/out/tune_vpm.json, docs/vpm_tuned.toml, docs/tune_vpm.png.
+    python experiments/tune_vpm.py [--steps 12] [--batch 16] [--heldout 1000] [--report-only]
+writes experiments/out/tune_vpm.json, docs/vpm_tuned.toml, docs/tune_vpm.png (``--report-only``
+reuses the JSON's searches and held-out numbers and redoes the scenarios, gains file and figure).
 """
 
 from __future__ import annotations
@@ -44,18 +45,9 @@ def _summary(ev, kinds):
             "min_clearance_m_p05": float(np.percentile(ev["min_clearance_m"], 5))}
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=12)
-    ap.add_argument("--batch", type=int, default=16, help="training fields")
-    ap.add_argument("--heldout", type=int, default=1000, help="held-out fields per candidate")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="experiments/out/tune_vpm.json")
-    ap.add_argument("--gains", default="docs/vpm_tuned.toml")
-    ap.add_argument("--fig", default="docs/tune_vpm.png")
-    args = ap.parse_args()
-    ship = Ship.default()
-    thesis = VPMParams.thesis()
+def _search(args, ship) -> dict:
+    """Adam, grid and random search at equal wall time on the training fields, every candidate on
+    the held-out fields."""
     cfg = VPMTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed)
     t0 = time.perf_counter()
     tuned, hist = tune_vpm(cfg, ship, progress=lambda k, l, r: print(f"adam {k}: loss {l:.3f} {r['params']} {r['wall_s']:.0f} s",
@@ -67,7 +59,7 @@ def main():
     rand_best, rand_trace = random_search(train, budget, seed=args.seed, ship=ship)
     print("random:", rand_best, rand_trace[-1], flush=True)
     start = VPMParams.thesis(pass_margin=cfg.pass_margin)  # where all three searches start / are based
-    cands = {"thesis (Table 8.2)": thesis, "Table 8.2 + course test": start, "adam": tuned,
+    cands = {"thesis (Table 8.2)": VPMParams.thesis(), "Table 8.2 + course test": start, "adam": tuned,
              "grid": start.replace(**{k: jnp.float32(v) for k, v in grid_best.items()}),
              "random": start.replace(**{k: jnp.float32(v) for k, v in rand_best.items()})}
     held, kinds = sample_fields(jax.random.PRNGKey(10_000 + args.seed), args.heldout)
@@ -81,56 +73,87 @@ def main():
         heldout[name] = {**_summary(done[key], kinds), "seconds": time.perf_counter() - t,
                          "params": {k: float(getattr(v, k)) for k in (*BOUNDS, "pass_margin")}}
         print(name, json.dumps(heldout[name]), flush=True)
-    scen = {}
-    tracks = {}
+    train_loss = {"adam": min(h["loss"] for h in hist), "grid": grid_trace[-1]["best_loss"], "random": rand_trace[-1]["best_loss"]}
+    return {"machine": os.uname().machine, "cores": os.cpu_count(), "budget_s": budget, "adam_history": hist,
+            "grid_trace": grid_trace, "random_trace": rand_trace, "grid_best": grid_best, "random_best": rand_best,
+            "heldout": heldout, "best_training_loss": train_loss,
+            "shipped": min(train_loss, key=train_loss.get),  # chosen on the training loss, never on the held-out fields
+            "config": vars(args)}
+
+
+def _report(args, ship, out: dict) -> None:
+    """The four thesis scenarios with TA for every candidate, the shipped gains file and the figure."""
+    base = VPMParams.thesis()
+    cands = {n: base.replace(**{k: jnp.float32(v) for k, v in h["params"].items()}) for n, h in out["heldout"].items()}
+    scen, tracks = {}, {}
     for name in ("vpm-single", "vpm-cluster", "vpm-narrow", "vpm-planned"):
-        for label in ("thesis (Table 8.2)", "Table 8.2 + course test", "adam"):
-            r = run_scenario(name, ideal=False, vpm=cands[label])
+        for label, v in cands.items():
+            r = run_scenario(name, ideal=False, vpm=v)
             scen[f"{name} {label}"] = {k: r[k] for k in ("status", "collided", "min_clearance_m", "cross_track_max_m", "cross_track_rms_m")}
             if name == "vpm-single":
                 tracks[label] = r["trajectory"]["eta"][::50, :2]
             print(name, label, scen[f"{name} {label}"], flush=True)
-    out = {"machine": os.uname().machine, "cores": os.cpu_count(), "budget_s": budget, "adam_history": hist,
-           "grid_trace": grid_trace, "random_trace": rand_trace, "grid_best": grid_best, "random_best": rand_best,
-           "heldout": heldout, "scenarios_with_ta": scen, "config": vars(args)}
-    train_loss = {"adam": min(h["loss"] for h in hist), "grid": grid_trace[-1]["best_loss"], "random": rand_trace[-1]["best_loss"]}
-    pick = min(train_loss, key=train_loss.get)  # chosen on the training loss, never on the held-out fields
-    out["best_training_loss"] = train_loss
-    out["shipped"] = pick
+    out["scenarios_with_ta"] = scen
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
+    pick, heldout = out["shipped"], out["heldout"]
     g = MissionGains.default(ship).replace(vpm=cands[pick])
     with open(args.gains, "w") as f:
         f.write(gains_to_toml(g, f"python experiments/tune_vpm.py --steps {args.steps} --batch {args.batch}: the {pick} search's VPM "
                                  f"parameters (lowest training loss of Adam / grid / random at equal wall time)\n"
                                  f"held-out {args.heldout} fields with TA: {heldout[pick]['collisions']} collisions "
                                  f"(Table 8.2: {heldout['thesis (Table 8.2)']['collisions']}), max deviation p50 "
-                                 f"{heldout[pick]['max_dev_m']['p50']:.0f} m"))
+                                 f"{heldout[pick]['max_dev_m']['p50']:.0f} m; vpm-single max deviation "
+                                 f"{scen['vpm-single ' + pick]['cross_track_max_m']:.0f} m"))
+    hist, grid_trace, rand_trace = out["adam_history"], out["grid_trace"], out["random_trace"]
     plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(16, 4.8))
+    fig, ax = plt.subplots(1, 3, figsize=(17, 5), gridspec_kw={"width_ratios": [1.1, 1.1, 0.8]})
     ax[0].plot([h["wall_s"] for h in hist], np.minimum.accumulate([h["loss"] for h in hist]), "o-", label="Adam (gradient)")
     ax[0].plot([t["wall_s"] for t in grid_trace], [t["best_loss"] for t in grid_trace], "s-", label="grid (the thesis's method)")
     ax[0].plot([t["wall_s"] for t in rand_trace], [t["best_loss"] for t in rand_trace], "^-", label="random search")
-    ax[0].set(xlabel="wall time (s, 2 CPU cores)", ylabel="best training loss", title=f"{args.batch} training fields, TA", yscale="log")
+    ax[0].set(xlabel="wall time (s, 2 CPU cores; Adam's first point includes compiling)", ylabel="best training loss",
+              title=f"{args.batch} training fields, TA", yscale="log")
     ax[0].legend()
     names = list(heldout)
     w = 0.8 / len(names)
     for i, n in enumerate(names):
-        ax[1].bar(np.arange(4) + i * w, [heldout[n]["collisions_per_kind"][k] for k in KINDS], w, label=n)
+        ax[1].bar(np.arange(4) + i * w, [heldout[n]["collisions_per_kind"][k] for k in KINDS], w,
+                  label=f"{n}: {100 * heldout[n]['success_rate']:.1f} %")
     ax[1].set_xticks(np.arange(4) + 0.4 - w / 2, KINDS)
-    ax[1].set(ylabel=f"collisions of {args.heldout // 4} fields", title=f"held-out fields ({args.heldout}), TA")
-    ax[1].legend(fontsize=8)
-    for label, tr in tracks.items():
-        ax[2].plot(tr[:, 1], tr[:, 0], label=label)
+    ax[1].set(ylabel=f"collisions of {args.heldout // 4} fields", title=f"held-out fields ({args.heldout}), TA: collisions by kind")
+    ax[1].legend(fontsize=8, title="success rate")
+    for label in ("thesis (Table 8.2)", "Table 8.2 + course test", pick):
+        tr = tracks[label]
+        ax[2].plot(tr[:, 1], tr[:, 0], label=f"{label}: {scen['vpm-single ' + label]['cross_track_max_m']:.0f} m")
     th = np.linspace(0, 2 * np.pi, 100)
     ax[2].fill(150 * np.sin(th), 5000 + 150 * np.cos(th), color="k", alpha=0.5)
     ax[2].axvline(0, color="0.6", ls="--", lw=0.8)
-    ax[2].set(xlabel="east (m)", ylabel="north (m)", title="vpm-single with TA", aspect="equal", ylim=(2500, 9000))
-    ax[2].legend(fontsize=8)
+    ax[2].set(xlabel="east (m)", ylabel="north (m)", title="vpm-single with TA: max deviation", xlim=(-600, 1200), ylim=(2500, 9500))
+    ax[2].legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(args.fig, dpi=110)
     print("wrote", args.out, args.gains, args.fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=12)
+    ap.add_argument("--batch", type=int, default=16, help="training fields")
+    ap.add_argument("--heldout", type=int, default=1000, help="held-out fields per candidate")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="experiments/out/tune_vpm.json")
+    ap.add_argument("--gains", default="docs/vpm_tuned.toml")
+    ap.add_argument("--fig", default="docs/tune_vpm.png")
+    ap.add_argument("--report-only", action="store_true", help="reuse OUT's searches and held-out numbers; redo scenarios and figure")
+    args = ap.parse_args()
+    ship = Ship.default()
+    if args.report_only:
+        with open(args.out) as f:
+            out = json.load(f)
+    else:
+        out = _search(args, ship)
+    _report(args, ship, out)
 
 
 if __name__ == "__main__":
