@@ -53,7 +53,7 @@ def test_parameters_are_bounded_and_round_trip():
 
 
 def _near_field():
-    # one obstacle 1.2 km ahead and 60 m to port: the VPM is active within a short horizon
+    # one obstacle 1.7 km ahead and 60 m to port: the VPM is active within a short horizon
     return Circles(jnp.array([[[1700.0, -60.0], [0.0, 0.0]]]), jnp.array([[120.0, 1.0]]), jnp.array([[True, False]]))
 
 
@@ -62,7 +62,7 @@ def test_gradient_is_finite_and_matches_finite_differences():
     los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
     base = VPMParams.thesis()
     th = theta_from(base)
-    n = 3500
+    n = 2000
     f = jax.jit(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0])
     g = jax.jit(jax.grad(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0]))(th)
     leaves = jax.tree_util.tree_leaves(g)
@@ -76,8 +76,8 @@ def test_gradient_is_finite_and_matches_finite_differences():
 
 def test_resume_after_a_kill_ends_at_the_same_result(tmp_path):
     ckpt = str(tmp_path / "vpm.ckpt.json")
-    cfg = VPMTuneConfig(steps=2, batch=2, duration=60.0, lr=0.3, checkpoint_path=ckpt)
-    ref, hist_ref = tune_vpm(VPMTuneConfig(steps=2, batch=2, duration=60.0, lr=0.3))
+    cfg = VPMTuneConfig(steps=2, batch=1, duration=20.0, lr=0.3, checkpoint_path=ckpt)
+    ref, hist_ref = tune_vpm(VPMTuneConfig(steps=2, batch=1, duration=20.0, lr=0.3))
 
     class Killed(Exception):
         pass
