@@ -35,7 +35,7 @@ from .simulate import PlantState, Ship, rollout
 from .traffic import Targets, cpa, poa_polygons, propagate
 from .vpm import Circles, VPMParams
 
-__all__ = ["encounter", "traffic_vpm", "head_on", "crossing", "POA_HORIZON_S", "POA_MARGIN_M"]
+__all__ = ["encounter", "traffic_vpm", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
 
 POA_HORIZON_S = 600.0  # the POA sweeps the target forward to the CPA, at most 10 minutes
 POA_MARGIN_M = 100.0  # and widens its hull rectangle by this on every side
@@ -162,3 +162,13 @@ def crossing(from_deg: float, t_meet: float = 900.0, own_speed: float = 4.0, spe
     start = meet + speed * t_meet * np.array([math.cos(b), math.sin(b)])
     course = (math.degrees(b) + 180.0) % 360.0
     return [dict(north=float(start[0]), east=float(start[1]), course_deg=course, speed=speed, length=length, beam=beam)]
+
+
+ENCOUNTER_CASES = {
+    "head-on": head_on(6000.0, 50.0),
+    "crossing-starboard": crossing(90.0),
+    "crossing-starboard-45": crossing(45.0),
+    "crossing-port": crossing(-90.0),
+    "crossing-port-45": crossing(-45.0),
+    "overtaking": [dict(north=1500.0, east=30.0, course_deg=0.0, speed=2.0, length=200.0, beam=30.0)],
+}

@@ -311,6 +311,15 @@ def _vpm_planned(ideal: bool, **kw) -> dict:
     return collision_avoidance(pts, obstacles, (pts[0, 0], pts[0, 1], heading), s[-1] / 4.0 * 1.6, ideal, polygons=[rect], **kw)
 
 
+def _encounter(kind: str):
+    def run(ideal: bool, **kw) -> dict:
+        from .encounter import ENCOUNTER_CASES, encounter
+
+        return encounter(ENCOUNTER_CASES[kind], duration=2400.0, ideal=ideal, **kw)
+
+    return run
+
+
 def _turning_circle(ideal: bool) -> dict:
     from .manoeuvres import turning_circle
 
@@ -328,6 +337,15 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
                     _vpm_cluster),
     "vpm-narrow": ("thesis §8.3.3: VPM through a 440 m passage between two rows of obstacles", _vpm_narrow),
     "vpm-planned": ("thesis §8.3.4: VPM and unforeseen obstacles on the planner's rijeka path scaled x10", _vpm_planned),
+    "encounter-head-on": ("traffic: a 200 m ship on the reciprocal course 6 km ahead, 50 m to starboard (Rule 14)",
+                          _encounter("head-on")),
+    "encounter-crossing-starboard": ("traffic: a ship crossing from 90° to starboard, meeting at the track in 15 min (Rule 15, give way)",
+                                     _encounter("crossing-starboard")),
+    "encounter-crossing-starboard-45": ("traffic: a ship crossing from 45° to starboard (Rule 15, give way)",
+                                        _encounter("crossing-starboard-45")),
+    "encounter-crossing-port": ("traffic: a ship crossing from 90° to port (Rules 15/17, stand on)", _encounter("crossing-port")),
+    "encounter-crossing-port-45": ("traffic: a ship crossing from 45° to port (Rules 15/17, stand on)", _encounter("crossing-port-45")),
+    "encounter-overtaking": ("traffic: overtaking a 2 m/s ship 1.5 km ahead on the same course (Rule 13)", _encounter("overtaking")),
     "dp-step-100m-10deg": ("thesis §8.4: DP from rest, 100 m sway step and 10° heading step (reference model, PID)",
                            lambda ideal: dp_step(ideal=ideal, heading_step_deg=10.0)),
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",

@@ -102,3 +102,15 @@ def test_encounter_give_way_alters_to_starboard_and_stand_on_keeps_course():
     far = [dict(north=8000.0, east=-3000.0, course_deg=90.0, speed=5.0, length=200.0, beam=30.0)]
     r2 = encounter(far, duration=900.0)
     assert r2["encounters"][0]["compliant"] and r2["cross_track_max_m"] < 5.0
+
+
+def test_cli_runs_an_encounter_builtin(tmp_path):
+    import json
+
+    from berthjax.cli import main
+
+    out, fig = tmp_path / "r.json", tmp_path / "f.png"
+    assert main(["run", "encounter-overtaking", "--out", str(out), "--plot", str(fig)]) == 0
+    r = json.loads(out.read_text())
+    assert r["status"] == "passed" and r["min_cpa_m"] > 0 and r["encounters"][0]["rule"].startswith("overtaking")
+    assert fig.stat().st_size > 10_000
