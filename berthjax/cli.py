@@ -373,6 +373,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return _tune_pathfollow(args)
     if args.what == "vpm":
         return _tune_vpm(args)
+    if args.method != "adam":
+        raise UserError(f"--method {args.method} applies to 'tune vpm' only")
     args.steps = 150 if args.steps is None else args.steps
     args.batch = 16 if args.batch is None else args.batch
     if args.steps < 1 or args.batch < 1:
@@ -485,12 +487,16 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     from .simulate import Ship
 
     ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    if args.resume and args.method != "adam":
+        raise UserError("--resume applies to --method adam (a random search is reproducible from its seed)")
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
     cfg = VPMTuneConfig(steps=steps, batch=batch, seed=args.seed, checkpoint_path=ckpt)
     ship = Ship.default()
     t0 = time.perf_counter()
     tty = sys.stderr.isatty()
+    if args.method == "random":
+        return _tune_vpm_random(args, cfg, ship, t0, tty)
 
     def progress(k, loss, rec):
         bar = "#" * int(30 * k / steps) + "-" * (30 - int(30 * k / steps))
@@ -510,6 +516,44 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     g = MissionGains.default(ship).replace(vpm=vpm)
     comment = (f"berthjax tune vpm --steps {steps} --batch {batch} --seed {args.seed}: {time.perf_counter() - t0:.0f} s, "
                f"{steps * batch} rollouts; " + ", ".join(f"{k} = {float(getattr(vpm, k)):.4g}" for k in BOUNDS)
+               + f"\n64 held-out random fields (with TA): {int(ev['collided'].sum())} collisions, "
+               f"max deviation p50 {np.median(ev['max_dev_m']):.0f} m / max {ev['max_dev_m'].max():.0f} m")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_vpm_random(args, cfg, ship, t0, tty) -> int:
+    """Random search with --steps draws on --batch training fields (the method that won at equal
+    wall time in experiments/tune_vpm.py)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from tuning.vpm import BOUNDS, evaluate_fields, random_search, sample_fields
+
+    from .mission import MissionGains
+    from .scenario_file import gains_to_toml
+    from .vpm import VPMParams
+
+    fields, _ = sample_fields(jax.random.PRNGKey(cfg.seed), cfg.batch)
+
+    def progress(k, loss, rec, best):
+        bar = "#" * int(30 * k / cfg.steps) + "-" * (30 - int(30 * k / cfg.steps))
+        print(f"tune vpm (random) [{bar}] {k}/{cfg.steps} loss {loss:.3f}  best {rec['best_loss']:.3f}  "
+              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    best, trace = random_search(fields, float("inf"), seed=cfg.seed, ship=ship, pass_margin=cfg.pass_margin, max_evals=cfg.steps,
+                                progress=progress)
+    if tty:
+        print(file=sys.stderr)
+    vpm = VPMParams.thesis(pass_margin=cfg.pass_margin).replace(**{k: jnp.float32(v) for k, v in best.items()})
+    held, _ = sample_fields(jax.random.PRNGKey(10_000 + cfg.seed), 64)
+    ev = evaluate_fields(vpm, held, ship)
+    g = MissionGains.default(ship).replace(vpm=vpm)
+    comment = (f"berthjax tune vpm --method random --steps {cfg.steps} --batch {cfg.batch} --seed {cfg.seed}: "
+               f"{time.perf_counter() - t0:.0f} s, {cfg.steps * cfg.batch} rollouts, best training loss {trace[-1]['best_loss']:.3f}; "
+               + ", ".join(f"{k} = {float(getattr(vpm, k)):.4g}" for k in BOUNDS)
                + f"\n64 held-out random fields (with TA): {int(ev['collided'].sum())} collisions, "
                f"max deviation p50 {np.median(ev['max_dev_m']):.0f} m / max {ev['max_dev_m'].max():.0f} m")
     _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
@@ -738,6 +782,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields); "
                                             "pathfollow tunes on the thesis's three paths")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--method", choices=("adam", "random"), default="adam",
+                   help="vpm only: Adam through the rollouts (default) or random search with --steps draws")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
     t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")

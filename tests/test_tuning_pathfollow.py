@@ -52,4 +52,7 @@ def test_tune_errors_are_one_line(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "no checkpoint" in err and err.count("\n") == 1
     assert not (tmp_path / "v.toml").exists()
+    assert main(["tune", "dp", "--method", "random", "--out", str(tmp_path / "d.toml")]) == 2
+    assert main(["tune", "vpm", "--method", "random", "--resume", "--out", str(tmp_path / "v.toml")]) == 2
+    assert not (tmp_path / "d.toml").exists() and not (tmp_path / "v.toml").exists()
     assert main(["tune", "pathfollow", "--batch", "4", "--out", "/tmp/never.toml"]) == 2

@@ -282,7 +282,7 @@ def evaluate_fields(vpm: VPMParams, fields: Circles, ship: Ship | None = None, i
     return res
 
 
-def _search(loss_fn, candidates, budget_s: float):
+def _search(loss_fn, candidates, budget_s: float, max_evals: int | None = None, progress=None):
     best, trace, t0 = np.inf, [], time.perf_counter()
     best_p = None
     for p in candidates:
@@ -290,7 +290,9 @@ def _search(loss_fn, candidates, budget_s: float):
         if val < best:
             best, best_p = val, p
         trace.append({"wall_s": time.perf_counter() - t0, "best_loss": best, "evaluations": len(trace) + 1})
-        if trace[-1]["wall_s"] > budget_s:
+        if progress is not None:
+            progress(len(trace), val, trace[-1], best_p)
+        if trace[-1]["wall_s"] > budget_s or (max_evals is not None and len(trace) >= max_evals):
             break
     return best_p, trace
 
@@ -316,9 +318,11 @@ def grid_search(fields: Circles, budget_s: float, levels: int = 4, ship: Ship | 
 
 
 def random_search(fields: Circles, budget_s: float, seed: int = 0, ship: Ship | None = None, base: VPMParams | None = None,
-                  ideal: bool = False, duration: float = DURATION_S, pass_margin: float = VPMTuneConfig.pass_margin):
-    """Log-uniform random samples of all four parameters within :data:`BOUNDS`, same loss, fields
-    and base as :func:`grid_search`."""
+                  ideal: bool = False, duration: float = DURATION_S, pass_margin: float = VPMTuneConfig.pass_margin,
+                  max_evals: int | None = None, progress=None):
+    """Log-uniform random samples of all four parameters within :data:`BOUNDS` (draw i is the
+    i-th of ``numpy.random.default_rng(seed)``, so a count-limited run is reproducible), same loss,
+    fields and base as :func:`grid_search`; stops after ``budget_s`` or ``max_evals``."""
     ship = Ship.default() if ship is None else ship
     base = VPMParams.thesis(pass_margin=pass_margin) if base is None else base
     rng = np.random.default_rng(seed)
@@ -327,4 +331,4 @@ def random_search(fields: Circles, budget_s: float, seed: int = 0, ship: Ship | 
         while True:
             yield {k: float(np.exp(rng.uniform(*np.log(BOUNDS[k])))) for k in BOUNDS}
 
-    return _search(_loss_fn(base, ship, fields, int(round(duration / 0.1)), ideal), cands(), budget_s)
+    return _search(_loss_fn(base, ship, fields, int(round(duration / 0.1)), ideal), cands(), budget_s, max_evals, progress)
