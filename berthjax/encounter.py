@@ -26,7 +26,8 @@ import numpy as np
 
 from .avoidance import avoidance_control, avoidance_init
 from .collision import hull_polygon_clearance
-from .colregs import ENCOUNTERS, SAFE, ColregsParams, classify, give_way, rotor_preference
+from .colregs import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, ENCOUNTERS, HEAD_ON, OVERTAKEN, OVERTAKING, SAFE, ColregsParams, classify,
+                      give_way, rotor_preference)
 from .environment import Environment
 from .guidance import LOSParams
 from .low_level import LowLevelGains
@@ -87,10 +88,10 @@ def _compliance(code: int, psi_dev_deg: np.ndarray, acting: np.ndarray, before_c
     dev = psi_dev_deg[before_cpa]
     stbd = float(dev.max(initial=0.0))
     port = float(-dev.min(initial=0.0))
-    if code in (1, 3, 4):  # give way: a clear alteration to starboard (Rule 16, 8), none to port (14, 15)
+    if code in (OVERTAKING, HEAD_ON, CROSSING_GIVE_WAY):  # give way: a clear alteration to starboard (Rule 16, 8), none to port (14, 15)
         action = f"altered {stbd:.0f} deg to starboard" if stbd >= 5.0 else "no clear alteration"
         return action, stbd >= 5.0 and port < 5.0
-    if code in (2, 5):  # stand on (17): keep course until acting is required, then not to port
+    if code in (OVERTAKEN, CROSSING_STAND_ON):  # stand on (17): keep course until acting is required, then not to port
         act = acting[before_cpa]
         pre = dev[: int(np.argmax(act))] if np.any(act) else dev
         kept = float(np.abs(pre).max(initial=0.0)) < 5.0

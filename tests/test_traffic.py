@@ -114,3 +114,16 @@ def test_cli_runs_an_encounter_builtin(tmp_path):
     r = json.loads(out.read_text())
     assert r["status"] == "passed" and r["min_cpa_m"] > 0 and r["encounters"][0]["rule"].startswith("overtaking")
     assert fig.stat().st_size > 10_000
+
+
+def test_no_nan_gradients_at_the_edge_cases():
+    from berthjax.vpm import Circles, VPMParams, course_distance
+
+    p = VPMParams.thesis(pass_margin=50.0)
+    touching = Circles(jnp.array([[100.0, 0.0]]), jnp.array([100.0]), jnp.array([True]))  # ship on the boundary
+    for psi in (math.pi, -math.pi, 0.0):
+        g = jax.grad(lambda x: course_distance(p, x, psi, touching).sum())(jnp.zeros(2))
+        assert np.all(np.isfinite(np.asarray(g)))
+    still = _target(0.0, 0.0, 180.0, 0.0)  # a stopped target at the own ship's position, own ship stopped
+    g = jax.grad(lambda v: sum(jnp.sum(a) for a in cpa(still, jnp.zeros(2), v)))(jnp.zeros(2))
+    assert np.all(np.isfinite(np.asarray(g)))
