@@ -225,7 +225,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         L, B = float(ship.vessel.L), float(ship.vessel.B)
         if target == "turning-circle":
             _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
-        elif target.startswith("encounter-"):
+        elif target.startswith(("encounter-", "imazu-")):
             _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, L, B, title=f"{target}, {mode}"))
         elif target.startswith(("pf-", "vpm-")):
             _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{target}, {mode}"))

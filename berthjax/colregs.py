@@ -60,7 +60,7 @@ class ColregsParams:
         ship lengths is a risk; head-on within ±15°; the stand-on ship acts when the CPA is under
         two ship lengths less than 10 minutes ahead (a 294 m ship at 4 m/s needs minutes to turn)."""
         f = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-        return cls(f(6000.0), f(2.0 * ship_length), f(math.radians(15.0)), f(2.0 * ship_length), f(600.0))
+        return cls(f(6000.0), f(2.0 * ship_length), f(math.radians(15.0)), f(2.0 * ship_length), f(900.0))
 
 
 def classify(p: ColregsParams, p_own, chi_own, u_own, p_t, chi_t, u_t, t_cpa, d_cpa):

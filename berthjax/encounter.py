@@ -24,22 +24,31 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .avoidance import avoidance_control, avoidance_init
+from ._xp import safe_atan2, wrap_angle
+from .avoidance import AvoidanceState, avoidance_control, avoidance_init
 from .collision import hull_polygon_clearance
 from .colregs import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, ENCOUNTERS, HEAD_ON, OVERTAKEN, OVERTAKING, SAFE, ColregsParams, classify,
                       give_way, rotor_preference)
 from .environment import Environment
-from .guidance import LOSParams
-from .low_level import LowLevelGains
-from .path import make_path, straight_path
+from .guidance import LOSParams, los_yaw_rate
+from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
+from .path import make_path, project, straight_path
+from .pytree import pytree_dataclass
+from .sbmpc import SBMPCParams, select_behaviour
 from .simulate import PlantState, Ship, rollout
 from .traffic import Targets, cpa, poa_polygons, propagate
 from .vpm import Circles, VPMParams
 
-__all__ = ["encounter", "traffic_vpm", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
+__all__ = ["encounter", "encounter_batch", "EncounterStats", "traffic_vpm", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
 
 POA_HORIZON_S = 600.0  # the POA sweeps the target forward to the CPA, at most 10 minutes
 POA_MARGIN_M = 100.0  # and widens its hull rectangle by this on every side
+METHODS = ("sbmpc", "vpm")
+PAST_AND_CLEAR_M = 1000.0  # m centre to centre, opening: a target is past and clear (Rule 8(d))
+BACK_ON_TRACK_M = 100.0  # m cross-track: a manoeuvre ends when the ship is back on its path
+COURSE_GAIN = 0.01  # 1/s: course error → yaw-rate command while the SB-MPC acts (15° saturates ω_max)
+MIN_SLOWDOWN = 0.25  # and a speed reduction by this fraction (Rule 8(b): course and/or speed)
+MIN_ALTERATION_DEG = 5.0  # a heading change this large counts as an action (Rule 8: "large enough to be readily apparent")
 
 
 def traffic_vpm() -> VPMParams:
@@ -52,56 +61,225 @@ def traffic_vpm() -> VPMParams:
     return VPMParams.thesis(pass_margin=50.0).replace(sensor_range=f(3000.0), A_r=f(4000.0), A_w0=f(0.1))
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal"))
-def _rollout(ship: Ship, path, los, ll, vpm, cp, targets: Targets, x0: PlantState, u_d, n_steps: int, dt, ideal: bool,
-             poa_horizon, poa_margin):
+@pytree_dataclass
+class EncounterStats:
+    """Running metrics of an encounter rollout, updated every step inside the scan (so a batch of
+    thousands needs no recorded trajectories).  Per target (M,): ``min_clear`` (m, hull to hull),
+    ``first_code`` (the first encounter code other than SAFE, −1 while none), ``acted`` (the own
+    ship has acted on it), ``pre_act_dev`` (deg, max |heading deviation| before it first acted),
+    and the own ship's running maxima frozen at the target's closest approach: ``stbd_at_cpa``,
+    ``port_at_cpa`` (deg, largest starboard / port heading deviation from the path's course up to
+    the CPA), ``pre_at_cpa``, ``t_at_cpa`` (s) and ``u_at_cpa`` (m/s, lowest surge speed up to the
+    CPA).  Scalars: the running ``stbd`` / ``port`` maxima (deg), ``u_min`` (m/s), ``e_max`` (m,
+    largest |cross-track error|), ``active_steps`` (steps with the avoidance acting), ``finite``."""
+
+    min_clear: jnp.ndarray
+    first_code: jnp.ndarray
+    acted: jnp.ndarray
+    pre_act_dev: jnp.ndarray
+    stbd_at_cpa: jnp.ndarray
+    port_at_cpa: jnp.ndarray
+    pre_at_cpa: jnp.ndarray
+    t_at_cpa: jnp.ndarray
+    u_at_cpa: jnp.ndarray
+    stbd: jnp.ndarray
+    port: jnp.ndarray
+    u_min: jnp.ndarray
+    passed: jnp.ndarray
+    e_max: jnp.ndarray
+    active_steps: jnp.ndarray
+    finite: jnp.ndarray
+
+    @classmethod
+    def init(cls, m: int) -> "EncounterStats":
+        z = jnp.zeros(m, jnp.float32)
+        return cls(jnp.full(m, jnp.inf, jnp.float32), jnp.full(m, -1, jnp.int32), jnp.zeros(m, bool), z, z, z, z, z, z,
+                   jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.zeros(m, bool), jnp.float32(0.0), jnp.int32(0),
+                   jnp.asarray(True))
+
+
+def _update_stats(s: EncounterStats, t, clear, code, act, other, past, dev_deg, u, e, active, finite) -> EncounterStats:
+    """One step of the running metrics (``dev_deg``: heading deviation from the path's course, + = starboard;
+    ``other`` (M,): the own ship is manoeuvring for another target — a stand-on ship's duty to keep
+    course gives way to its duty to keep out of the way of a third ship, so those steps do not count
+    against it, nor do those of its return to the planned track afterwards; ``past`` (M,): the target
+    is past and clear — from then on the action is no longer judged, the ship may return to its track)."""
+    stbd = jnp.maximum(s.stbd, dev_deg)
+    port = jnp.maximum(s.port, -dev_deg)
+    pre = jnp.where(s.acted | act | other, s.pre_act_dev, jnp.maximum(s.pre_act_dev, jnp.abs(dev_deg)))
+    u_min = jnp.minimum(s.u_min, u)
+    seen = (s.first_code >= 0) | (code != SAFE)
+    passed = s.passed | (seen & past)
+    closer = (clear < s.min_clear) & ~passed  # the action is judged up to the CPA or until past and clear
+    return EncounterStats(
+        min_clear=jnp.minimum(s.min_clear, clear),
+        first_code=jnp.where((s.first_code < 0) & (code != SAFE), code, s.first_code),
+        acted=s.acted | act, pre_act_dev=pre,
+        stbd_at_cpa=jnp.where(closer, stbd, s.stbd_at_cpa), port_at_cpa=jnp.where(closer, port, s.port_at_cpa),
+        pre_at_cpa=jnp.where(closer, pre, s.pre_at_cpa), t_at_cpa=jnp.where(closer, t, s.t_at_cpa),
+        u_at_cpa=jnp.where(closer, u_min, s.u_at_cpa), stbd=stbd, port=port, u_min=u_min, passed=passed, e_max=jnp.maximum(s.e_max, jnp.abs(e)), active_steps=s.active_steps + active.astype(jnp.int32),
+        finite=s.finite & finite)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "method", "decide_every"))
+def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targets, x0: PlantState, u_d, n_steps: int, dt,
+             ideal: bool, poa_horizon, poa_margin, record: bool = True, method: str = "sbmpc", decide_every: int = 50):
+    """The encounter loop: an outer ``lax.scan`` over decision periods of ``decide_every`` steps (the
+    SB-MPC re-selects its behaviour at the start of each), an inner :func:`~berthjax.simulate.rollout`
+    over the steps.  Returns the final :class:`EncounterStats` (and, with ``record``, the
+    trajectory)."""
     none = Circles(jnp.zeros((1, 2)), jnp.ones(1), jnp.zeros(1, bool))
     L, B = ship.vessel.L, ship.vessel.B
+    chi_path = path.course[0]
 
-    def controller(t, x, c, rep):
-        av, tg = c[0], c[1]
+    def kinematics(x, tg):
         psi = x.eta[2]
         v_own = jnp.stack([jnp.cos(psi) * x.nu[0] - jnp.sin(psi) * x.nu[1], jnp.sin(psi) * x.nu[0] + jnp.cos(psi) * x.nu[1]])
-        chi = jnp.arctan2(v_own[1], v_own[0] + 1e-9)
-        t_cpa, d_cpa, _ = cpa(tg, x.eta[:2], v_own)
-        code = classify(cp, x.eta[:2], chi, jnp.sqrt(jnp.sum(v_own**2) + 1e-12), tg.position, tg.course, tg.speed, t_cpa, d_cpa)
+        chi = safe_atan2(v_own[1], v_own[0])
+        U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
+        t_cpa, d_cpa, rng = cpa(tg, x.eta[:2], v_own)
+        code = classify(cp, x.eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
+        return chi, U, t_cpa, d_cpa, rng, code
+
+    def controller(_, x, c, rep):
+        av, tg, st, beh, time, _ = c
+        chi, U, t_cpa, d_cpa, rng, code = kinematics(x, tg)
         act = give_way(cp, code, t_cpa, d_cpa) & tg.mask
-        poa = poa_polygons(tg, t_cpa, poa_horizon, poa_margin)
-        poa = poa.replace(mask=poa.mask & act)
-        prefer = rotor_preference(cp, code, t_cpa, d_cpa)
-        tau, av1, e, active, s_arc = avoidance_control(path, los, ll, vpm, none, poa, x, av, rep, u_d, dt, 0.5 * B, prefer)
+        past = (t_cpa <= 0.0) & (rng > PAST_AND_CLEAR_M)
+        if method == "vpm":
+            poa = poa_polygons(tg, t_cpa, poa_horizon, poa_margin)
+            poa = poa.replace(mask=poa.mask & act)
+            prefer = rotor_preference(cp, code, t_cpa, d_cpa)
+            tau, av1, e, active, _ = avoidance_control(path, los, ll, vpm, none, poa, x, av, rep, u_d, dt, 0.5 * B, prefer)
+            busy = act
+        else:
+            # a target the own ship acted on stays engaged until it is past and clear (range opening beyond d_safe)
+            engaged = (beh.engaged | act) & ~past & tg.mask
+            beh = beh.replace(engaged=engaged)
+            tau, av1, e, active = _sbmpc_control(path, los, ll, vpm, x, av, rep, u_d, dt, chi, beh)
+            busy = engaged
         hulls = poa_polygons(tg, jnp.zeros_like(t_cpa), 0.0, 0.0)
         clear = jnp.where(tg.mask, hull_polygon_clearance(x.eta, L, B, hulls), jnp.inf)
-        return tau, (av1, propagate(tg, dt), tg.position, clear, code, act, e, active)
+        dev = jnp.degrees(wrap_angle(x.eta[2] - chi_path))
+        finite = jnp.all(jnp.isfinite(x.eta)) & jnp.all(jnp.isfinite(x.nu))
+        returning = jnp.any(st.acted) & ~jnp.any(busy) & (jnp.abs(e) > BACK_ON_TRACK_M)  # back to the path after a manoeuvre
+        other = ((jnp.sum(busy) - busy.astype(jnp.int32)) > 0) | returning  # manoeuvring for another target
+        st = _update_stats(st, time + dt, clear, code, act, other, past, dev, x.nu[0], e, active, finite)
+        out = (time + dt, tg.position, clear, code, act, e, active, beh.offset, beh.factor) if record else ()
+        return tau, (av1, propagate(tg, dt), st, beh, time + dt, out)
 
-    z = jnp.zeros(targets.mask.shape)
-    c0 = (avoidance_init(ship, ll, u_d), targets, targets.position, z, jnp.zeros(targets.mask.shape, jnp.int32),
-          jnp.zeros(targets.mask.shape, bool), jnp.float32(0.0), jnp.asarray(False))
-    _, _, (t, xs, reps, (_, _, pos, clears, codes, acts, es, actives)) = rollout(ship, x0, controller, c0, n_steps, Environment.calm(), dt,
-                                                                       ideal, record=True, record_controller=True)
-    return t, xs, pos, clears, codes, acts, es, actives
+    def period(carry, _):
+        x, c = carry
+        av, tg, st, beh, time, out = c
+        if method == "sbmpc":
+            chi, U, _, _, _, code = kinematics(x, tg)
+            _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
+            engaged = jnp.any(beh.engaged)
+            returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
+            chi_ref = jnp.where(returning, chi_p + jnp.arctan(-e / los.delta), chi_p)
+            off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
+                                           (code != SAFE) | beh.engaged | ((st.first_code >= 0) & ~st.passed),
+                                           beh.offset, beh.factor, chi_p)
+            on = engaged | returning
+            beh = beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning)
+        x, c, traj = rollout(ship, x, controller, (av, tg, st, beh, time, out), decide_every, Environment.calm(), dt, ideal,
+                             record=record, record_controller=record)
+        return (x, c), (traj[1], traj[3][5]) if record else None
+
+    m = targets.mask.shape[0]
+    z = jnp.zeros(m)
+    out0 = (jnp.float32(0.0), targets.position, z, jnp.zeros(m, jnp.int32), jnp.zeros(m, bool), jnp.float32(0.0),
+            jnp.asarray(False), jnp.float32(0.0), jnp.float32(1.0)) if record else ()
+    beh0 = Behaviour(jnp.float32(0.0), jnp.float32(1.0), jnp.zeros(m, bool), jnp.asarray(False))
+    c0 = (avoidance_init(ship, ll, u_d), targets, EncounterStats.init(m), beh0, jnp.float32(0.0), out0)
+    n_periods = -(-n_steps // decide_every)
+    (_, c), traj = jax.lax.scan(period, (x0, c0), None, length=n_periods)
+    if not record:
+        return c[2]
+    flat = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), traj)
+    xs, outs = flat
+    return c[2], (outs[0], xs) + tuple(outs[1:])
 
 
-def _compliance(code: int, psi_dev_deg: np.ndarray, acting: np.ndarray, before_cpa: np.ndarray) -> tuple[str, bool]:
-    """The own ship's action and whether it complied, from its heading deviation from the path's
-    course (deg, + = starboard) up to the CPA."""
-    dev = psi_dev_deg[before_cpa]
-    stbd = float(dev.max(initial=0.0))
-    port = float(-dev.min(initial=0.0))
-    if code in (OVERTAKING, HEAD_ON, CROSSING_GIVE_WAY):  # give way: a clear alteration to starboard (Rule 16, 8), none to port (14, 15)
-        action = f"altered {stbd:.0f} deg to starboard" if stbd >= 5.0 else "no clear alteration"
-        return action, stbd >= 5.0 and port < 5.0
-    if code in (OVERTAKEN, CROSSING_STAND_ON):  # stand on (17): keep course until acting is required, then not to port
-        act = acting[before_cpa]
-        pre = dev[: int(np.argmax(act))] if np.any(act) else dev
-        kept = float(np.abs(pre).max(initial=0.0)) < 5.0
-        return ("kept course" if kept else f"deviated {np.abs(pre).max():.0f} deg before Rule 17"), kept and port < 5.0
-    return "none required", True
+@pytree_dataclass
+class Behaviour:
+    """The SB-MPC's current behaviour: course offset χ_ca (rad), propulsion factor P, which targets
+    it is engaged with (M,) bool, and whether it is steering the ship back to its path after a
+    manoeuvre (offsets are then from the LOS course, else from the path's course)."""
+
+    offset: jnp.ndarray
+    factor: jnp.ndarray
+    engaged: jnp.ndarray
+    returning: jnp.ndarray
+
+
+def _sbmpc_control(path, los, ll, vpm, x, av, rep, u_d, dt, chi, beh):
+    """Path following, with the SB-MPC's behaviour while it is engaged with a target: the course
+    χ_p + χ_ca (path course plus the offset), tracked by a saturated course-error yaw-rate command,
+    and the speed set-point P·u_d; plain LOS path following (5.1–5.3) otherwise — which brings the
+    ship back to the path once every target is past and clear; the return itself is the SB-MPC's
+    too (offsets from the LOS course), so that it does not cut across a target just passed."""
+    idx, e, chi_p, kappa, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
+    r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+    engaged = jnp.any(beh.engaged)
+    on = engaged | (beh.returning & (jnp.abs(e) > BACK_ON_TRACK_M))
+    chi_ref = jnp.where(engaged, chi_p, chi_p + jnp.arctan(-e / los.delta))
+    r_course = COURSE_GAIN * wrap_angle(chi_ref + beh.offset - chi)
+    r_d = jnp.clip(jnp.where(on, r_course, r_los), -vpm.omega_max, vpm.omega_max)
+    N = yaw_rate_control(ll, x.nu[2], r_d)
+    X, integ = surge_speed_pi(ll, x.nu[0], jnp.where(on, beh.factor, 1.0) * u_d, av.integ, rep.scale < 1.0, dt)
+    tau = jnp.stack([X, jnp.zeros_like(X), N])
+    return tau, AvoidanceState(idx, integ, r_d), e, on
+
+
+def _summarise(st, specs: list[dict], dt: float, duration: float, ideal: bool, speed: float, method: str) -> dict:
+    """The result metrics of one encounter from its final :class:`EncounterStats` (numpy leaves)."""
+    finite = bool(st.finite)
+    encs = []
+    m = len(specs)
+    for j in range(m):
+        code = int(st.first_code[j])
+        code = SAFE if code < 0 else code
+        stbd, port, pre = float(st.stbd_at_cpa[j]), float(st.port_at_cpa[j]), float(st.pre_at_cpa[j])
+        slowed = float(st.u_at_cpa[j]) <= (1.0 - MIN_SLOWDOWN) * speed
+        if code in (OVERTAKING, HEAD_ON, CROSSING_GIVE_WAY):
+            # give way (Rules 8, 16): a clear alteration to starboard, or (not head-on, Rule 14) a clear
+            # reduction of speed; never to port (14, 15)
+            turned = stbd >= MIN_ALTERATION_DEG
+            ok = (turned or (slowed and code != HEAD_ON)) and port < MIN_ALTERATION_DEG
+            parts = ([f"altered {stbd:.0f} deg to starboard"] if turned else []) + \
+                ([f"slowed to {float(st.u_at_cpa[j]):.1f} m/s"] if slowed else [])
+            if port >= MIN_ALTERATION_DEG:
+                parts.append(f"{port:.0f} deg to port")
+            action = ", ".join(parts) if parts else "no clear action"
+        elif code in (OVERTAKEN, CROSSING_STAND_ON):  # stand on (17): keep course until acting is required, then not to port
+            ok = pre < MIN_ALTERATION_DEG and port < MIN_ALTERATION_DEG
+            action = "kept course" if pre < MIN_ALTERATION_DEG else f"deviated {pre:.0f} deg before Rule 17"
+            if bool(st.acted[j]):
+                action += f", then Rule 17: {stbd:.0f} deg to starboard" + (f", slowed to {float(st.u_at_cpa[j]):.1f} m/s" if slowed else "")
+        else:
+            ok, action = True, "none required"
+        encs.append({"target": j, "rule": ENCOUNTERS[code], "cpa_m": float(st.min_clear[j]),
+                     "t_cpa_s": float(st.t_at_cpa[j]), "own_action": action, "compliant": bool(ok)})
+    min_cpa = float(np.min(st.min_clear[:m])) if finite and m else None
+    return {
+        "status": "diverged" if not finite else ("collided" if min_cpa is not None and min_cpa <= 0.0 else "passed"),
+        "collided": bool(min_cpa is not None and min_cpa <= 0.0) if finite else None,
+        "min_cpa_m": min_cpa,
+        "encounters": encs,
+        "compliant": all(e["compliant"] for e in encs),
+        "cross_track_max_m": float(st.e_max) if finite else None,
+        "vpm_active_s": float(st.active_steps) * dt,
+        "duration_s": float(duration),
+        "thrust_allocation": not ideal,
+        "traffic_method": method,
+    }
 
 
 def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False, ship: Ship | None = None, speed: float = 4.0,
               dt: float = 0.1, vpm: VPMParams | None = None, colregs: ColregsParams | None = None, length: float = 16000.0,
-              poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M) -> dict:
+              poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M, method: str = "sbmpc",
+              sbmpc: SBMPCParams | None = None) -> dict:
     """The own ship from the origin due north along a straight path at ``speed`` m/s, meeting
     ``targets`` (dicts: north, east (m), course_deg, speed (m/s), length, beam (m)).  Returns the
     result metrics (``min_cpa_m`` hull to hull, ``encounters`` with rule, action and ``compliant``,
@@ -109,44 +287,60 @@ def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False
     ship = Ship.default() if ship is None else ship
     vpm = traffic_vpm() if vpm is None else vpm
     cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
+    sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
+    if method not in METHODS:
+        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
     tg = Targets.from_lists(targets)
     path = make_path(straight_path((0.0, 0.0), 0.0, length))
     n = int(round(duration / dt))
     x0 = PlantState.initial(0.0, 0.0, 0.0, speed)
-    out = jax.device_get(_rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, cp, tg, x0,
-                                  jnp.float32(speed), n, jnp.float32(dt), ideal, jnp.float32(poa_horizon), jnp.float32(poa_margin)))
-    t, xs, pos, clears, codes, acts, es, actives = out
-    eta = np.asarray(xs.eta, float)
-    clears = np.asarray(clears, float)[:, : len(targets)]
-    codes = np.asarray(codes)[:, : len(targets)]
-    acts = np.asarray(acts)[:, : len(targets)]
-    finite = bool(np.all(np.isfinite(eta)))
-    psi_dev = np.degrees(np.arctan2(np.sin(eta[:, 2]), np.cos(eta[:, 2])))
-    encs = []
-    for j, spec in enumerate(targets):
-        k_cpa = int(np.argmin(clears[:, j]))
-        seen = codes[: k_cpa + 1, j] != SAFE
-        code = int(codes[: k_cpa + 1, j][seen][0]) if np.any(seen) else SAFE
-        before = np.arange(len(t)) <= k_cpa
-        action, ok = _compliance(code, psi_dev, acts[:, j], before)
-        encs.append({"target": j, "rule": ENCOUNTERS[code], "cpa_m": float(clears[k_cpa, j]), "t_cpa_s": float(t[k_cpa]),
-                     "own_action": action, "compliant": bool(ok)})
-    min_cpa = float(clears.min()) if finite else None
-    return {
-        "status": "diverged" if not finite else ("collided" if min_cpa <= 0.0 else "passed"),
-        "collided": (min_cpa <= 0.0) if finite else None,
-        "min_cpa_m": min_cpa,
-        "encounters": encs,
-        "compliant": all(e["compliant"] for e in encs),
-        "cross_track_max_m": float(np.max(np.abs(es))) if finite else None,
-        "vpm_active_s": float(np.sum(np.asarray(actives)) * dt),
-        "duration_s": float(duration),
-        "thrust_allocation": not ideal,
-        "trajectory": {"t": np.asarray(t), "eta": eta, "targets": np.asarray(pos)[:, : len(targets)],
-                       "target_course": np.radians([s["course_deg"] for s in targets]),
-                       "target_size": np.array([[s["length"], s["beam"]] for s in targets]), "clearance": clears,
-                       "codes": codes, "acting": acts, "vpm_active": np.asarray(actives)},
-    }
+    st, (t, xs, pos, clears, codes, acts, es, actives, offs, facs) = jax.device_get(
+        _rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, cp, sb, tg, x0, jnp.float32(speed), n,
+                 jnp.float32(dt), ideal, jnp.float32(poa_horizon), jnp.float32(poa_margin), record=True, method=method))
+    res = _summarise(st, targets, dt, duration, ideal, speed, method)
+    m = len(targets)
+    res["trajectory"] = {"t": np.asarray(t), "eta": np.asarray(xs.eta, float), "targets": np.asarray(pos)[:, :m],
+                         "target_course": np.radians([s["course_deg"] for s in targets]),
+                         "target_size": np.array([[s["length"], s["beam"]] for s in targets]),
+                         "clearance": np.asarray(clears, float)[:, :m], "codes": np.asarray(codes)[:, :m],
+                         "acting": np.asarray(acts)[:, :m], "vpm_active": np.asarray(actives),
+                         "course_offset_deg": np.degrees(np.asarray(offs)), "speed_factor": np.asarray(facs)}
+    return res
+
+
+def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bool = False, ship: Ship | None = None,
+                    speed: float = 4.0, dt: float = 0.1, vpm: VPMParams | None = None, colregs: ColregsParams | None = None,
+                    length: float = 16000.0, poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M,
+                    chunk: int = 256, progress=None, method: str = "sbmpc", sbmpc: SBMPCParams | None = None) -> list[dict]:
+    """:func:`encounter` for many target lists at once: the targets are padded to the largest
+    count and the rollouts ``vmap``-ed, ``chunk`` at a time through one compiled function (no
+    trajectories are recorded — the metrics are kept as running :class:`EncounterStats`).  Each
+    result equals :func:`encounter`'s without its ``trajectory``.  ``progress(done, total)`` is
+    called after each chunk."""
+    ship = Ship.default() if ship is None else ship
+    vpm = traffic_vpm() if vpm is None else vpm
+    cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
+    sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
+    if method not in METHODS:
+        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
+    path = make_path(straight_path((0.0, 0.0), 0.0, length))
+    n = int(round(duration / dt))
+    x0 = PlantState.initial(0.0, 0.0, 0.0, speed)
+    m = max(1, max((len(c) for c in cases), default=1))
+    los, ll = LOSParams.thesis(ship), LowLevelGains.thesis(ship)
+    run = jax.jit(jax.vmap(lambda tg: _rollout(ship, path, los, ll, vpm, cp, sb, tg, x0, jnp.float32(speed), n, jnp.float32(dt), ideal,
+                                               jnp.float32(poa_horizon), jnp.float32(poa_margin), record=False, method=method)))
+    out: list[dict] = []
+    for i in range(0, len(cases), chunk):
+        part = cases[i:i + chunk]
+        pad = part + [[]] * (chunk - len(part)) if len(cases) > chunk else part  # one shape for every chunk
+        tg = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[Targets.from_lists(c, m) for c in pad])
+        st = jax.device_get(run(tg))
+        for k, specs in enumerate(part):
+            out.append(_summarise(jax.tree_util.tree_map(lambda a: a[k], st), specs, dt, duration, ideal, speed, method))
+        if progress is not None:
+            progress(len(out), len(cases))
+    return out
 
 
 def head_on(distance: float = 6000.0, offset: float = 0.0, speed: float = 4.0, length: float = 200.0, beam: float = 30.0) -> list[dict]:

@@ -148,39 +148,50 @@ def plot_dp(result: dict, path: str, L: float, B: float, title: str = "") -> Non
 
 
 def plot_encounter(result: dict, path: str, L: float, B: float, title: str = "") -> None:
-    """Both tracks with hull outlines at equal times (same colour = same time), the CPA marked,
-    and the hull-to-hull clearance against time."""
+    """Own and target tracks with hull outlines at equal times (same colour = same time, every
+    two minutes up to the last CPA), each CPA marked and annotated with its rule and the own
+    ship's action, and the hull-to-hull clearance to each target against time."""
     plt = _plt()
     tr = result["trajectory"]
     t, eta, tg = tr["t"], tr["eta"], tr["targets"]
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1.3, 1]})
-    ax.plot(eta[:, 1], eta[:, 0], color="C0", lw=1.2, label="own ship")
-    k_cpa = int(np.argmin(np.min(tr["clearance"], axis=1)))
+    m = tg.shape[1]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(14, 6.8), gridspec_kw={"width_ratios": [1.3, 1]})
+    ax.plot(eta[:, 1], eta[:, 0], color="k", lw=1.4, label="own ship")
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    k_cpas = [int(np.argmin(tr["clearance"][:, j])) for j in range(m)]
+    k_end = min(len(t) - 1, max(k_cpas) + int(300 / dt))
+    ks = list(range(0, k_end + 1, max(1, int(120 / dt))))
     cmap = plt.get_cmap("viridis")
-    window = range(max(0, k_cpa - int(480 / dt)), min(len(t), k_cpa + int(480 / dt) + 1), max(1, int(60 / dt)))
-    for i, k in enumerate(window):  # hulls every 60 s within 8 minutes of the CPA, same colour = same time
-        col = cmap(i / max(1, len(window) - 1))
+    for i, k in enumerate(ks):
+        col = cmap(i / max(1, len(ks) - 1))
         o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
         ax.fill(o[:, 0], o[:, 1], fc="none", ec=col, lw=0.9)
-        for j in range(tg.shape[1]):
+        for j in range(m):
             Lt, Bt = tr["target_size"][j]
             o = hull_outline(tg[k, j, 0], tg[k, j, 1], tr["target_course"][j], Lt, Bt)
             ax.fill(o[:, 0], o[:, 1], fc="none", ec=col, lw=0.9, ls="--")
-    c = eta[k_cpa, :2]
-    ax.set_xlim(c[1] - 2500.0, c[1] + 2500.0)
-    ax.set_ylim(c[0] - 2500.0, c[0] + 2500.0)
-    for j in range(tg.shape[1]):
-        ax.plot(tg[:, j, 1], tg[:, j, 0], color="C3", lw=1.0, ls="--", label="target" if j == 0 else None)
-        k = int(np.argmin(tr["clearance"][:, j]))
-        ax.plot([eta[k, 1], tg[k, j, 1]], [eta[k, 0], tg[k, j, 0]], "k-", lw=1.5, label="CPA" if j == 0 else None)
+    pts = [eta[: k_end + 1, :2]] + [tg[: k_end + 1, j] for j in range(m)]
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0) - 300.0, allp.max(axis=0) + 300.0
+    for j in range(m):
+        colr = f"C{j + 1}"
+        ax.plot(tg[:, j, 1], tg[:, j, 0], color=colr, lw=1.0, ls="--", label=f"target {j}")
+        k = k_cpas[j]
+        ax.plot([eta[k, 1], tg[k, j, 1]], [eta[k, 0], tg[k, j, 0]], "-", color=colr, lw=2.0)
+        ax.plot([eta[k, 1], tg[k, j, 1]], [eta[k, 0], tg[k, j, 0]], "o", color=colr, ms=3)
         e = result["encounters"][j]
-        ax.annotate(f"{e['rule']}\nCPA {e['cpa_m']:.0f} m, {e['own_action']}", (tg[k, j, 1], tg[k, j, 0]), fontsize=8,
-                    xytext=(10, -25), textcoords="offset points")
-        ax2.plot(t, np.maximum(tr["clearance"][:, j], 1.0), label=f"target {j}")
+        mark = "" if e["compliant"] else "  NOT COMPLIANT"
+        ax.annotate(f"{j}: {e['rule']}, CPA {e['cpa_m']:.0f} m at {e['t_cpa_s']:.0f} s\n{e['own_action']}{mark}",
+                    (tg[k, j, 1], tg[k, j, 0]), fontsize=7, xytext=(8, -22 - 10 * j), textcoords="offset points", color=colr)
+        ax2.plot(t, np.maximum(tr["clearance"][:, j], 1.0), color=colr, label=f"target {j}")
+    ax.set_xlim(lo[1], hi[1])
+    ax.set_ylim(lo[0], hi[0])
     ax.set_aspect("equal")
     ax.set(xlabel="east [m]", ylabel="north [m]")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.0, float(t[ks[-1]])))
+    fig.colorbar(sm, ax=ax, orientation="horizontal", shrink=0.7, pad=0.09,
+                 label="time of the hull outlines [s] (solid: own ship, dashed: targets)")
     ax.set_title(title, fontsize=9)
     ax2.axhline(L, color="0.5", ls=":", lw=0.8, label="one ship length")
     ax2.set(xlabel="t [s]", ylabel="hull-to-hull clearance [m] (log; ≤ 1 m shown as 1 m)", yscale="log")

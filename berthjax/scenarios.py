@@ -320,6 +320,27 @@ def _encounter(kind: str):
     return run
 
 
+def _imazu(case: int):
+    def run(ideal: bool, **kw) -> dict:
+        from .encounter import encounter
+        from .imazu import imazu_case
+
+        return encounter(imazu_case(case), duration=IMAZU_DURATION_S, ideal=ideal, **kw)
+
+    return run
+
+
+IMAZU_DURATION_S = 2700.0  # the ships meet at 1200 s; the rest lets the own ship pass and return to its path
+
+
+def _imazu_description(case: int) -> str:
+    from .imazu import IMAZU
+
+    ts = ", ".join(f"{c:03.0f}°" + (" slow" if slow else "") for c, slow in IMAZU[case])
+    n = len(IMAZU[case])
+    return f"traffic: Imazu case {case} ({n} target ship{'s' if n > 1 else ''} on courses {ts}, all converging at 1200 s)"
+
+
 def _turning_circle(ideal: bool) -> dict:
     from .manoeuvres import turning_circle
 
@@ -351,6 +372,9 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",
                           lambda ideal: dp_step(ideal=ideal, heading_step_deg=0.0)),
 }
+SCENARIOS.update({f"imazu-{k:02d}": (_imazu_description(k), _imazu(k)) for k in range(1, 23)})
+
+TRAFFIC_PREFIXES = ("encounter-", "imazu-")
 
 
 def run_scenario(name: str, ideal: bool = False, **kwargs) -> dict:

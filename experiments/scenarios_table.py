@@ -85,7 +85,7 @@ def main():
     L, B = float(ship.vessel.L), float(ship.vessel.B)
     lines = ["| scenario | actuators | " + " | ".join(COLUMNS) + " | thesis reports |", "|---|---|" + "---|" * (len(COLUMNS) + 1)]
     allres = {}
-    for name in (n for n in SCENARIOS if not n.startswith("encounter-")):  # chapter 8 only; traffic is not the thesis's
+    for name in (n for n in SCENARIOS if not n.startswith(("encounter-", "imazu-"))):  # chapter 8 only; traffic is not the thesis's
         for ideal in (False, True):
             res = run_scenario(name, ideal)
             mode = "ideal" if ideal else "TA"

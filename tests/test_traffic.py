@@ -127,3 +127,70 @@ def test_no_nan_gradients_at_the_edge_cases():
     still = _target(0.0, 0.0, 180.0, 0.0)  # a stopped target at the own ship's position, own ship stopped
     g = jax.grad(lambda v: sum(jnp.sum(a) for a in cpa(still, jnp.zeros(2), v)))(jnp.zeros(2))
     assert np.all(np.isfinite(np.asarray(g)))
+
+
+# --- SB-MPC and the Imazu set -------------------------------------------------------------------
+
+def test_imazu_cases_converge_on_one_point():
+    from berthjax.imazu import IMAZU, IMAZU_T_MEET_S, imazu_case
+
+    assert sorted(IMAZU) == list(range(1, 23))
+    counts = [len(IMAZU[k]) for k in range(1, 23)]
+    assert counts == [1] * 4 + [2] * 8 + [3] * 10  # Imazu: 4 single, 8 two-ship and 10 three-ship situations
+    meet = np.array([4.0 * IMAZU_T_MEET_S, 0.0])
+    for k in IMAZU:
+        t = Targets.from_lists(imazu_case(k))
+        np.testing.assert_allclose(np.asarray(propagate(t, IMAZU_T_MEET_S).position), np.tile(meet, (len(IMAZU[k]), 1)), atol=0.5)
+    assert imazu_case(3)[0]["speed"] == 2.0 and imazu_case(1)[0]["speed"] == 4.0  # overtaken targets at half speed
+    with pytest.raises(ValueError, match="1..22"):
+        imazu_case(23)
+
+
+def _select(tg_list, engaged=True, last=(0.0, 1.0)):
+    from berthjax.sbmpc import SBMPCParams, select_behaviour
+
+    sb = SBMPCParams.default()
+    t = Targets.from_lists(tg_list)
+    risk = jnp.full(t.mask.shape, engaged)
+    return select_behaviour(sb, jnp.zeros(2), 0.0, 4.0, 0.0, 4.0, t.position, t.velocity(), t.mask, risk, *last)
+
+
+def test_sbmpc_chooses_starboard_or_slower_and_never_port():
+    # nothing around: the nominal behaviour (no offset, full speed) costs nothing
+    off, fac, H = _select([dict(north=2e4, east=2e4, course_deg=0.0, speed=0.0, length=1.0, beam=1.0)])
+    assert float(off) == 0.0 and float(fac) == 1.0 and float(H) == pytest.approx(0.0, abs=1e-6)
+    # head-on, 4 km ahead: alter to starboard (Rule 14)
+    off, fac, _ = _select([dict(north=4000.0, east=0.0, course_deg=180.0, speed=4.0, length=294.0, beam=37.9)])
+    assert float(off) > 0.0
+    # crossing from starboard (Rule 15) and the fine crossing of Imazu 6 (a ship abeam converging slowly):
+    # starboard and/or slower, never to port
+    from berthjax.imazu import imazu_case
+
+    for tg in ([dict(north=3000.0, east=3000.0, course_deg=270.0, speed=4.0, length=294.0, beam=37.9)], imazu_case(6)[:1]):
+        off, fac, _ = _select(tg)
+        assert float(off) >= 0.0 and (float(off) > 0.0 or float(fac) < 1.0)
+
+
+def test_sbmpc_hazard_is_finite_with_a_target_on_top_of_the_ship():
+    from berthjax.sbmpc import SBMPCParams, select_behaviour
+
+    sb = SBMPCParams.default()
+    t = Targets.from_lists([dict(north=0.0, east=0.0, course_deg=0.0, speed=4.0, length=294.0, beam=37.9)])
+
+    def h(p0):
+        return select_behaviour(sb, p0, 0.0, 4.0, 0.0, 4.0, t.position, t.velocity(), t.mask, jnp.array([True]), 0.0, 1.0)[2]
+
+    assert np.isfinite(float(h(jnp.zeros(2))))
+    assert np.all(np.isfinite(np.asarray(jax.grad(h)(jnp.zeros(2)))))
+
+
+def test_imazu_fine_crossing_and_the_batch_agrees_with_the_single_run():
+    from berthjax.encounter import encounter, encounter_batch
+    from berthjax.imazu import imazu_case
+
+    case = imazu_case(6)  # two give-way crossings from starboard, one nearly abeam at 800 m: the closest of the 22
+    r = encounter(case, duration=1500.0)
+    assert r["status"] == "passed" and r["compliant"] and r["min_cpa_m"] >= 294.0
+    assert all(e["rule"].startswith("crossing, give way") for e in r["encounters"])
+    (b,) = encounter_batch([case], duration=1500.0)
+    assert b["min_cpa_m"] == pytest.approx(r["min_cpa_m"], abs=0.5) and b["encounters"][0]["own_action"] == r["encounters"][0]["own_action"]
