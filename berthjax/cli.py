@@ -167,6 +167,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UserError(f"gains file not found: {args.gains}")
     mode = "ideal actuators" if args.no_ta else "with thrust allocation"
     if kind == "mission":
+        enc = _encounter_file(target)
+        if enc is not None:
+            return _run_encounter_file(enc, args)
         prep, res = _mission(target, args.no_ta, args.gains, _Progress(prep_label(target)))
         metrics = {k: v for k, v in res.items() if k != "trajectory"}
         out = _result_json(metrics)
@@ -232,6 +235,122 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{target}, {mode}"))
     return 0 if out["status"] != "diverged" else 1
+
+
+def _encounter_file(path: str):
+    """The scenario if it is an open-water encounter file ([[traffic]], no map), else None."""
+    from .scenario_file import ScenarioError, load_scenario
+
+    try:
+        spec = load_scenario(path)
+    except ScenarioError as e:
+        raise UserError(str(e)) from None
+    if not spec.traffic:
+        return None
+    if spec.map is not None:
+        raise UserError(f"{path}: [[traffic]] is supported in open-water encounter files (no 'map') only; "
+                        "traffic in harbour missions is not implemented yet")
+    return spec
+
+
+def _run_encounter_file(spec, args: argparse.Namespace) -> int:
+    from .encounter import encounter
+    from .simulate import Ship
+
+    for opt, what in (("gains", "--gains"), ("animate", "--animate")):
+        if getattr(args, opt) is not None:
+            raise UserError(f"{what} does not apply to an encounter file ({spec.path})")
+    st = spec.start or {}
+    speed = float(st.get("speed", 4.0))
+    if speed <= 0.0:
+        raise UserError(f"{spec.path}: the own ship's start.speed must be > 0 in an encounter file, got {speed}")
+    ideal = args.no_ta or not spec.thrust_allocation
+    mode = "ideal actuators" if ideal else "with thrust allocation"
+    t0 = time.perf_counter()
+    res = encounter(spec.traffic, duration=spec.duration, ideal=ideal, speed=speed, dt=spec.dt,
+                    start=(float(st.get("north", 0.0)), float(st.get("east", 0.0)), float(st.get("heading_deg", 0.0))))
+    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics.update(scenario=spec.name, wall_time_s=time.perf_counter() - t0)
+    out = _result_json(metrics)
+    cpa = out.get("min_cpa_m")
+    print(f"{spec.name} ({mode}): {out['status']}; min_cpa_m = {cpa:.3g}, compliant = {out['compliant']}" if cpa is not None
+          else f"{spec.name} ({mode}): {out['status']}", file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+    if args.plot is not None:
+        from . import plotting
+
+        ship = Ship.default()
+        _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, float(ship.vessel.L), float(ship.vessel.B),
+                                                                     title=f"{spec.name}, {mode}"))
+    return 0 if out["status"] != "diverged" else 1
+
+
+def _montecarlo_encounters(args: argparse.Namespace) -> int:
+    """`berthjax montecarlo encounters`: random single-ship encounters (berthjax.traffic_mc)."""
+    for opt, what in (("gains", "--gains"), ("duration", "--duration")):
+        if getattr(args, opt) is not None:
+            raise UserError(f"{what} does not apply to 'montecarlo encounters'")
+    _set_cpu_devices(args.devices)
+    import jax
+
+    from .montecarlo import device_mesh
+    from .scenario_file import MissionSpec, spec_to_toml
+    from .simulate import Ship
+    from .traffic_mc import run_encounter_mc
+
+    ship = Ship.default()
+    t_last = [0.0]
+
+    def progress(done, total):
+        if sys.stderr.isatty() or time.perf_counter() - t_last[0] > 30.0:
+            t_last[0] = time.perf_counter()
+            print(f"  encounters: {done}/{total}", file=sys.stderr, flush=True)
+
+    if args.no_ta:
+        raise UserError("--no-ta does not apply to 'montecarlo encounters' (they run with thrust allocation)")
+    out = run_encounter_mc(args.samples, seed=args.seed, chunk=args.chunk, mesh=device_mesh(), ship_length=float(ship.vessel.L),
+                           worst=args.worst, progress=progress)
+    out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
+    per = out.pop("per_sample")
+    stem = os.path.splitext(args.out)[0] if args.out else None
+    files = []
+    for rank, w in enumerate(out["worst_cases"], 1):
+        fname = f"worst-{rank:02d}-sample-{w['sample']:06d}.toml"
+        spec = MissionSpec(name=f"encounter-mc-seed{args.seed}-sample{w['sample']}", duration=2100.0, traffic=[w["target"]],
+                           start={"north": 0.0, "east": 0.0, "heading_deg": 0.0, "speed": 4.0})
+        note = (f"Monte-Carlo worst case {rank} of random single-ship encounters (seed {args.seed}, sample {w['sample']}): "
+                f"{w['status']}, CPA {w['min_cpa_m']:.0f} m\nreplay: berthjax run {fname}")
+        if stem:
+            w["file"] = os.path.join(os.path.basename(f"{stem}-worst"), fname)
+            files.append((fname, spec_to_toml(spec, comment=note)))
+    out = _json_clean(out)
+    print(f"encounters: {args.samples} samples, success {100 * out['success_rate']:.2f} % (collision-free "
+          f"{100 * out['collision_free_rate']:.2f} %, CPA >= L {100 * out['cpa_at_least_L_rate']:.2f} %, compliant "
+          f"{100 * out['compliant_rate']:.2f} %), {out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on "
+          f"{out['device_kind']}", file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+        _atomic_write(f"{stem}_samples.csv", lambda tmp: _write_rows_csv(tmp, per))
+        if files:
+            _write_dir(f"{stem}-worst", files)
+    if args.plot is not None:
+        from . import plotting
+
+        _atomic_write(args.plot, lambda tmp: plotting.plot_encounter_mc(out, per, tmp, float(ship.vessel.L)))
+    return 0
+
+
+def _write_rows_csv(path: str, cols: dict) -> None:
+    names = list(cols)
+    with open(path, "w") as f:
+        f.write("sample," + ",".join(names) + "\n")
+        for i in range(len(cols[names[0]])):
+            f.write(f"{i}," + ",".join(str(cols[k][i]) for k in names) + "\n")
 
 
 def prep_label(path: str) -> str:
@@ -601,6 +720,18 @@ class _MCProgress:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
+    if args.samples < 1:
+        raise UserError(f"--samples must be >= 1, got {args.samples}")
+    if args.chunk < 1:
+        raise UserError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    if args.worst < 0:
+        raise UserError(f"--worst must be >= 0, got {args.worst}")
+    for opt in ("out", "plot"):
+        _check_output(getattr(args, opt), opt)
+    if args.scenario == "encounters":
+        return _montecarlo_encounters(args)
     kind, target = _resolve_scenario(args.scenario)
     if kind != "mission":
         raise UserError(f"montecarlo runs mission scenario files; '{target}' is a built-in (see 'berthjax scenarios')")
@@ -789,7 +920,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")
     t.set_defaults(func=cmd_tune)
     mc = sub.add_parser("montecarlo", help="randomised robustness study of a mission scenario (vectorised, sharded)")
-    mc.add_argument("scenario", help="mission scenario .toml file or a shipped one (see 'berthjax scenarios')")
+    mc.add_argument("scenario", help="mission scenario .toml file or a shipped one (see 'berthjax scenarios'), "
+                                     "or 'encounters': random single-ship encounters (traffic, COLREGS)")
     mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
     mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
     mc.add_argument("--chunk", type=int, default=256, help="missions per compiled chunk (default 256)")

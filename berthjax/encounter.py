@@ -276,12 +276,21 @@ def _summarise(st, specs: list[dict], dt: float, duration: float, ideal: bool, s
     }
 
 
+def _own_start(start, speed: float, length: float):
+    """The own ship's straight path (``length`` m along its heading) and initial state at the start
+    pose (north, east (m), heading (deg)) at ``speed`` m/s."""
+    n0, e0, hdg = (float(v) for v in start)
+    path = make_path(straight_path((n0, e0), hdg, length))
+    return path, PlantState.initial(n0, e0, math.radians(hdg), speed)
+
+
 def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False, ship: Ship | None = None, speed: float = 4.0,
               dt: float = 0.1, vpm: VPMParams | None = None, colregs: ColregsParams | None = None, length: float = 16000.0,
               poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M, method: str = "sbmpc",
-              sbmpc: SBMPCParams | None = None) -> dict:
+              sbmpc: SBMPCParams | None = None, start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict:
     """The own ship from the origin due north along a straight path at ``speed`` m/s, meeting
-    ``targets`` (dicts: north, east (m), course_deg, speed (m/s), length, beam (m)).  Returns the
+    ``targets`` (dicts: north, east (m), course_deg, speed (m/s), length, beam (m)); ``start``
+    (north, east (m), heading (deg)) moves the own ship's start and turns its path.  Returns the
     result metrics (``min_cpa_m`` hull to hull, ``encounters`` with rule, action and ``compliant``,
     ``collided``, ``cross_track_max_m``) and a ``trajectory`` for plotting."""
     ship = Ship.default() if ship is None else ship
@@ -291,9 +300,8 @@ def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False
     if method not in METHODS:
         raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
     tg = Targets.from_lists(targets)
-    path = make_path(straight_path((0.0, 0.0), 0.0, length))
+    path, x0 = _own_start(start, speed, length)
     n = int(round(duration / dt))
-    x0 = PlantState.initial(0.0, 0.0, 0.0, speed)
     st, (t, xs, pos, clears, codes, acts, es, actives, offs, facs) = jax.device_get(
         _rollout(ship, path, LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, cp, sb, tg, x0, jnp.float32(speed), n,
                  jnp.float32(dt), ideal, jnp.float32(poa_horizon), jnp.float32(poa_margin), record=True, method=method))
@@ -308,34 +316,50 @@ def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False
     return res
 
 
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "method"))
+def _batch(args, targets: Targets, consts, n_steps: int, tail, ideal: bool, method: str):
+    """:func:`_rollout` without recording, ``vmap``-ed over a leading axis of ``targets``."""
+    x0, u_d = consts
+    dt, poa_horizon, poa_margin = tail
+    return jax.vmap(lambda tg: _rollout(*args, tg, x0, u_d, n_steps, dt, ideal, poa_horizon, poa_margin, record=False,
+                                        method=method))(targets)
+
+
 def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bool = False, ship: Ship | None = None,
                     speed: float = 4.0, dt: float = 0.1, vpm: VPMParams | None = None, colregs: ColregsParams | None = None,
                     length: float = 16000.0, poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M,
-                    chunk: int = 256, progress=None, method: str = "sbmpc", sbmpc: SBMPCParams | None = None) -> list[dict]:
+                    chunk: int = 256, progress=None, method: str = "sbmpc", sbmpc: SBMPCParams | None = None,
+                    start: tuple[float, float, float] = (0.0, 0.0, 0.0), mesh=None) -> list[dict]:
     """:func:`encounter` for many target lists at once: the targets are padded to the largest
     count and the rollouts ``vmap``-ed, ``chunk`` at a time through one compiled function (no
     trajectories are recorded — the metrics are kept as running :class:`EncounterStats`).  Each
-    result equals :func:`encounter`'s without its ``trajectory``.  ``progress(done, total)`` is
-    called after each chunk."""
+    result equals :func:`encounter`'s without its ``trajectory`` (to float rounding: the batch is
+    compiled separately).  ``progress(done, total)`` is called after each chunk.  With a 1-D
+    ``mesh`` (:func:`berthjax.montecarlo.device_mesh`) each chunk is sharded over its devices."""
     ship = Ship.default() if ship is None else ship
     vpm = traffic_vpm() if vpm is None else vpm
     cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
     sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
     if method not in METHODS:
         raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
-    path = make_path(straight_path((0.0, 0.0), 0.0, length))
+    path, x0 = _own_start(start, speed, length)
     n = int(round(duration / dt))
-    x0 = PlantState.initial(0.0, 0.0, 0.0, speed)
     m = max(1, max((len(c) for c in cases), default=1))
     los, ll = LOSParams.thesis(ship), LowLevelGains.thesis(ship)
-    run = jax.jit(jax.vmap(lambda tg: _rollout(ship, path, los, ll, vpm, cp, sb, tg, x0, jnp.float32(speed), n, jnp.float32(dt), ideal,
-                                               jnp.float32(poa_horizon), jnp.float32(poa_margin), record=False, method=method)))
+    args = (ship, path, los, ll, vpm, cp, sb)
+    consts = (x0, jnp.float32(speed))
+    tail = (jnp.float32(dt), jnp.float32(poa_horizon), jnp.float32(poa_margin))
     out: list[dict] = []
     for i in range(0, len(cases), chunk):
         part = cases[i:i + chunk]
-        pad = part + [[]] * (chunk - len(part)) if len(cases) > chunk else part  # one shape for every chunk
+        size = chunk if len(cases) > chunk else len(part)  # one shape for every chunk
+        if mesh is not None:
+            size = -(-size // mesh.devices.size) * mesh.devices.size
+        pad = part + [[]] * (size - len(part))
         tg = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[Targets.from_lists(c, m) for c in pad])
-        st = jax.device_get(run(tg))
+        if mesh is not None:
+            tg = jax.device_put(tg, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(mesh.axis_names[0])))
+        st = jax.device_get(_batch(args, tg, consts, n, tail, ideal, method))
         for k, specs in enumerate(part):
             out.append(_summarise(jax.tree_util.tree_map(lambda a: a[k], st), specs, dt, duration, ideal, speed, method))
         if progress is not None:

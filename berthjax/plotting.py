@@ -201,6 +201,42 @@ def plot_encounter(result: dict, path: str, L: float, B: float, title: str = "")
     plt.close(fig)
 
 
+def plot_encounter_mc(out: dict, per: dict, path: str, L: float) -> None:
+    """Random-encounter Monte-Carlo: where the targets came from (bearing at the start vs. their
+    course relative to the own ship, coloured by the hull-to-hull CPA, failures ringed), the CPA's
+    distribution against one ship length, and the success rate per COLREGS rule."""
+    plt = _plt()
+    cpa = np.asarray(per["min_cpa_m"], float)
+    ok = (np.asarray(per["status"]) == "passed") & np.asarray(per["compliant"], bool) & (cpa >= L)
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(16, 5.2), gridspec_kw={"width_ratios": [1.3, 1, 1]})
+    brg = np.asarray(per["bearing_deg"], float)
+    crs = (np.asarray(per["course_deg"], float) + 180.0) % 360.0 - 180.0
+    sc = a1.scatter(brg, crs, c=np.clip(cpa, 0, 3 * L), s=4, cmap="viridis")
+    a1.scatter(brg[~ok], crs[~ok], s=40, facecolors="none", edgecolors="r", label=f"failed ({int((~ok).sum())})")
+    fig.colorbar(sm := sc, ax=a1, label="hull-to-hull CPA [m] (clipped at 3 L)")
+    del sm
+    a1.set(xlabel="target's bearing from the own ship at the start [deg] (+ = starboard)",
+           ylabel="target's course relative to the own ship [deg]", xlim=(-180, 180), ylim=(-180, 180))
+    a1.legend(fontsize=8, loc="upper right")
+    a1.set_title(f"{out['samples']} random encounters, success {100 * out['success_rate']:.2f} %", fontsize=10)
+    c = np.sort(cpa[np.isfinite(cpa)])
+    a2.plot(c, np.arange(1, c.size + 1) / max(1, c.size), color="C0")
+    a2.axvline(L, color="r", ls=":", label=f"one ship length ({L:.0f} m)")
+    a2.set(xlabel="hull-to-hull CPA [m]", ylabel="fraction of samples ≤ CPA", xscale="log")
+    a2.legend(fontsize=8)
+    a2.set_title("CPA distribution (CDF)", fontsize=10)
+    rules = list(out["by_rule"])
+    rates = [100 * out["by_rule"][r]["success_rate"] for r in rules]
+    ns = [out["by_rule"][r]["samples"] for r in rules]
+    a3.barh(range(len(rules)), rates, color="C2")
+    a3.set_yticks(range(len(rules)), [f"{r}\n(n = {n})" for r, n in zip(rules, ns)], fontsize=7)
+    a3.set(xlabel="success [%]", xlim=(min(90.0, min(rates, default=100.0) - 1.0), 100.5))
+    a3.set_title("by encounter (first COLREGS classification)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_path_following(result: dict, path: str, L: float, B: float, title: str = "") -> None:
     """Path following like the thesis's Figs. 8.9–8.11: path and track with hull outlines,
     cross-track error, commanded vs produced yaw moment, azimuth angles."""

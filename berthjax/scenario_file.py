@@ -23,6 +23,11 @@ A scenario file (every key optional except where a pose is needed)::
     [montecarlo]                 # distributions for `berthjax montecarlo` (berthjax.montecarlo.MonteCarloSpec)
     [planner]                    # planner options (berthjax.planner.PlannerOptions), over the map's
     [mission]                    # mission parameters (berthjax.mission.MissionParams fields)
+    [[traffic]]                  # another ship: north, east (m), course_deg, speed (m/s), length, beam (m; default
+                                 # 200, 30) — constant course and speed.  A file with traffic and no map is an
+                                 # open-water encounter (berthjax.encounter): the own ship sails from [start]
+                                 # (default the origin, heading north, 4 m/s) along its heading for `duration`;
+                                 # traffic in harbour missions (with a map) is not supported yet
 
 Every error — missing or unreadable file, bad TOML, unknown key, wrong type,
 non-finite number — raises :class:`ScenarioError` with one line naming the
@@ -72,10 +77,12 @@ class MissionSpec:
     montecarlo: dict = field(default_factory=dict)
     description: str = ""
     block: int = 8
+    traffic: list = field(default_factory=list)  # dicts: north, east, course_deg, speed, length, beam
 
 
 _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
-        "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block"}
+        "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic"}
+_TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
 _START = {"north", "east", "heading_deg", "speed"}
 _BERTH = {"north", "east", "heading_deg"}
 _ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std", "gust_phases_deg"}
@@ -197,6 +204,17 @@ def load_scenario(path: str) -> MissionSpec:
             spec.polygons.append([[_num(w, f"{key}.points", a), _num(w, f"{key}.points", b)] for a, b in pts])
         else:
             raise ScenarioError(f"{w}: '{key}.shape' must be \"circle\" or \"polygon\", got {shape!r}")
+    traffic = raw.get("traffic", [])
+    if not isinstance(traffic, list):
+        raise ScenarioError(f"{w}: 'traffic' must be an array of tables ([[traffic]])")
+    for i, o in enumerate(traffic):
+        key = f"traffic[{i}]"
+        t = _table(w, key, o, _TRAFFIC, ("north", "east", "course_deg", "speed"))
+        ship = {k: _num(w, f"{key}.{k}", t[k]) for k in ("north", "east", "course_deg")}
+        ship["speed"] = _num(w, f"{key}.speed", t["speed"], nonneg=True)
+        ship["length"] = _num(w, f"{key}.length", t.get("length", 200.0), positive=True)
+        ship["beam"] = _num(w, f"{key}.beam", t.get("beam", 30.0), positive=True)
+        spec.traffic.append(ship)
     if "start_offset" in raw:
         t = _table(w, "start_offset", raw["start_offset"], _START)
         spec.start_offset = {k: _num(w, f"start_offset.{k}", v) for k, v in t.items()}
@@ -330,4 +348,7 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
                 f"radius = {_toml_value(float(r))}"]
     for pts in spec.polygons:
         out += ["\n[[obstacles]]", 'shape = "polygon"', f"points = {_toml_value([[float(a), float(b)] for a, b in pts])}"]
+    for ship in spec.traffic:
+        out.append("\n[[traffic]]")
+        out += [f"{k} = {_toml_value(float(ship[k]))}" for k in ("north", "east", "course_deg", "speed", "length", "beam")]
     return "\n".join(out) + "\n"

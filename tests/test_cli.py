@@ -77,3 +77,15 @@ def test_demo_is_the_main_job(tmp_path):
     for f in ("mission.png", "berthing.png"):
         assert (out_dir / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "status" in proc.stdout and "berthed" in proc.stdout  # the summary table
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["montecarlo", "encounters", "--samples", "4", "--gains", "g.toml"], "--gains does not apply"),
+    (["montecarlo", "encounters", "--samples", "0"], "--samples must be >= 1"),
+    (["montecarlo", "encounters", "--samples", "4", "--no-ta"], "--no-ta does not apply"),
+])
+def test_encounter_montecarlo_errors(tmp_path, argv, needle):
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert os.listdir(tmp_path) == []

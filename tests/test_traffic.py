@@ -194,3 +194,80 @@ def test_imazu_fine_crossing_and_the_batch_agrees_with_the_single_run():
     assert all(e["rule"].startswith("crossing, give way") for e in r["encounters"])
     (b,) = encounter_batch([case], duration=1500.0)
     assert b["min_cpa_m"] == pytest.approx(r["min_cpa_m"], abs=0.5) and b["encounters"][0]["own_action"] == r["encounters"][0]["own_action"]
+
+
+# --- traffic in scenario files and the encounter Monte-Carlo --------------------------------------
+
+_ENCOUNTER_TOML = """
+name = "ferry"
+duration = 300.0
+[start]
+north = 0.0
+east = 0.0
+heading_deg = 90.0
+speed = 4.0
+[[traffic]]
+north = -2000.0
+east = 2000.0
+course_deg = 0.0
+speed = 4.0
+length = 150.0
+beam = 25.0
+"""
+
+
+def test_traffic_in_a_scenario_file_runs_as_an_encounter(tmp_path):
+    import json
+
+    from berthjax.cli import main
+    from berthjax.scenario_file import load_scenario, spec_to_toml
+
+    f = tmp_path / "ferry.toml"
+    f.write_text(_ENCOUNTER_TOML)
+    spec = load_scenario(str(f))
+    assert spec.traffic == [dict(north=-2000.0, east=2000.0, course_deg=0.0, speed=4.0, length=150.0, beam=25.0)]
+    again = tmp_path / "again.toml"
+    again.write_text(spec_to_toml(spec))
+    assert load_scenario(str(again)).traffic == spec.traffic  # the writer round-trips
+    out = tmp_path / "r.json"
+    assert main(["run", str(f), "--out", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["status"] == "passed" and r["encounters"][0]["rule"].startswith("crossing, give way")  # from starboard, heading east
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda s: s.replace("beam = 25.0", "beam = 25.0\ncolour = 1"), "unknown key 'traffic[0].colour'"),
+    (lambda s: s.replace("speed = 4.0\nlength", "speed = nan\nlength"), "traffic[0].speed"),
+    (lambda s: s.replace("course_deg = 0.0\n", ""), "needs 'course_deg'"),
+    (lambda s: 'map = "port"\n' + s, "not implemented yet"),
+])
+def test_bad_traffic_is_a_one_line_error(tmp_path, edit, needle):
+    import os
+    import subprocess
+    import sys
+
+    f = tmp_path / "bad.toml"
+    f.write_text(edit(_ENCOUNTER_TOML))
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "run", str(f), "--out", str(tmp_path / "r.json")],
+                          capture_output=True, text=True)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert sorted(os.listdir(tmp_path)) == ["bad.toml"]
+
+
+def test_encounter_montecarlo_is_reproducible_and_chunk_independent():
+    from berthjax.traffic_mc import EncounterMCSpec, run_encounter_mc, sample_encounter
+
+    spec = EncounterMCSpec(duration=200.0)
+    assert sample_encounter(spec, 7, 3) == sample_encounter(spec, 7, 3) != sample_encounter(spec, 7, 4)
+    for i in range(20):  # every draw starts clear of the own ship
+        d = sample_encounter(spec, 7, i)
+        assert np.hypot(d["north"], d["east"]) >= spec.min_start_distance and d["beam"] == pytest.approx(d["length"] / 7)
+    a = run_encounter_mc(4, seed=7, chunk=4, spec=spec)
+    b = run_encounter_mc(4, seed=7, chunk=2, spec=spec)
+    assert a["per_sample"]["status"] == b["per_sample"]["status"]
+    np.testing.assert_allclose(a["per_sample"]["min_cpa_m"], b["per_sample"]["min_cpa_m"], atol=0.5)
+    for k in ("success_rate", "status_counts", "samples", "seed"):
+        assert a[k] == b[k]
+    assert set(a) >= {"collision_free_rate", "cpa_at_least_L_rate", "compliant_rate", "by_rule", "min_cpa_m", "runtime_s",
+                      "vessel_steps_per_s", "devices", "worst_cases"}
