@@ -154,8 +154,10 @@ def _write_json(path: str, out: dict) -> None:
 
 def _summary(name: str, mode: str, out: dict) -> str:
     keys = ("turning_radius_m", "max_heading_deviation_deg", "berth_position_error_m", "berth_heading_error_deg",
-            "time_to_berth_s", "cross_track_rms_m", "cross_track_steady_m", "min_clearance_m")
+            "time_to_berth_s", "cross_track_rms_m", "cross_track_steady_m", "min_clearance_m", "min_cpa_m")
     summary = ", ".join(f"{k} = {out[k]:.3g}" for k in keys if isinstance(out.get(k), (int, float)) and out.get(k) is not None)
+    if isinstance(out.get("compliant"), bool):
+        summary += f", COLREGS-compliant = {out['compliant']}"
     return f"{name} ({mode}): {out['status']}; {summary}"
 
 
