@@ -65,7 +65,8 @@ def traffic_vpm() -> VPMParams:
 class EncounterStats:
     """Running metrics of an encounter rollout, updated every step inside the scan (so a batch of
     thousands needs no recorded trajectories).  Per target (M,): ``min_clear`` (m, hull to hull),
-    ``first_code`` (the first encounter code other than SAFE, −1 while none), ``acted`` (the own
+    ``first_code`` (the first encounter code other than SAFE, −1 while none), ``first_side`` (the
+    sign of the target's relative bearing then, + = starboard), ``acted`` (the own
     ship has acted on it), ``pre_act_dev`` (deg, max |heading deviation| before it first acted),
     and the own ship's running maxima frozen at the target's closest approach: ``stbd_at_cpa``,
     ``port_at_cpa`` (deg, largest starboard / port heading deviation from the path's course up to
@@ -75,6 +76,7 @@ class EncounterStats:
 
     min_clear: jnp.ndarray
     first_code: jnp.ndarray
+    first_side: jnp.ndarray
     acted: jnp.ndarray
     pre_act_dev: jnp.ndarray
     stbd_at_cpa: jnp.ndarray
@@ -93,12 +95,12 @@ class EncounterStats:
     @classmethod
     def init(cls, m: int) -> "EncounterStats":
         z = jnp.zeros(m, jnp.float32)
-        return cls(jnp.full(m, jnp.inf, jnp.float32), jnp.full(m, -1, jnp.int32), jnp.zeros(m, bool), z, z, z, z, z, z,
+        return cls(jnp.full(m, jnp.inf, jnp.float32), jnp.full(m, -1, jnp.int32), jnp.zeros(m, jnp.float32), jnp.zeros(m, bool), z, z, z, z, z, z,
                    jnp.float32(0.0), jnp.float32(0.0), jnp.float32(jnp.inf), jnp.zeros(m, bool), jnp.float32(0.0), jnp.int32(0),
                    jnp.asarray(True))
 
 
-def _update_stats(s: EncounterStats, t, clear, code, act, other, past, dev_deg, u, e, active, finite) -> EncounterStats:
+def _update_stats(s: EncounterStats, t, clear, code, beta, act, other, past, dev_deg, u, e, active, finite) -> EncounterStats:
     """One step of the running metrics (``dev_deg``: heading deviation from the path's course, + = starboard;
     ``other`` (M,): the own ship is manoeuvring for another target — a stand-on ship's duty to keep
     course gives way to its duty to keep out of the way of a third ship, so those steps do not count
@@ -114,6 +116,7 @@ def _update_stats(s: EncounterStats, t, clear, code, act, other, past, dev_deg, 
     return EncounterStats(
         min_clear=jnp.minimum(s.min_clear, clear),
         first_code=jnp.where((s.first_code < 0) & (code != SAFE), code, s.first_code),
+        first_side=jnp.where((s.first_code < 0) & (code != SAFE), jnp.sign(beta), s.first_side),
         acted=s.acted | act, pre_act_dev=pre,
         stbd_at_cpa=jnp.where(closer, stbd, s.stbd_at_cpa), port_at_cpa=jnp.where(closer, port, s.port_at_cpa),
         pre_at_cpa=jnp.where(closer, pre, s.pre_at_cpa), t_at_cpa=jnp.where(closer, t, s.t_at_cpa),
@@ -139,11 +142,13 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
         U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
         t_cpa, d_cpa, rng = cpa(tg, x.eta[:2], v_own)
         code = classify(cp, x.eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
-        return chi, U, t_cpa, d_cpa, rng, code
+        rel = tg.position - x.eta[:2]
+        beta = wrap_angle(safe_atan2(rel[:, 1], rel[:, 0]) - chi)  # relative bearing of each target (+ = starboard)
+        return chi, U, t_cpa, d_cpa, rng, code, beta
 
     def controller(_, x, c, rep):
         av, tg, st, beh, time, _ = c
-        chi, U, t_cpa, d_cpa, rng, code = kinematics(x, tg)
+        chi, U, t_cpa, d_cpa, rng, code, beta = kinematics(x, tg)
         act = give_way(cp, code, t_cpa, d_cpa) & tg.mask
         past = (t_cpa <= 0.0) & (rng > PAST_AND_CLEAR_M)
         if method == "vpm":
@@ -164,7 +169,7 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
         finite = jnp.all(jnp.isfinite(x.eta)) & jnp.all(jnp.isfinite(x.nu))
         returning = jnp.any(st.acted) & ~jnp.any(busy) & (jnp.abs(e) > BACK_ON_TRACK_M)  # back to the path after a manoeuvre
         other = ((jnp.sum(busy) - busy.astype(jnp.int32)) > 0) | returning  # manoeuvring for another target
-        st = _update_stats(st, time + dt, clear, code, act, other, past, dev, x.nu[0], e, active, finite)
+        st = _update_stats(st, time + dt, clear, code, beta, act, other, past, dev, x.nu[0], e, active, finite)
         out = (time + dt, tg.position, clear, code, act, e, active, beh.offset, beh.factor) if record else ()
         return tau, (av1, propagate(tg, dt), st, beh, time + dt, out)
 
@@ -172,13 +177,13 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
         x, c = carry
         av, tg, st, beh, time, out = c
         if method == "sbmpc":
-            chi, U, _, _, _, code = kinematics(x, tg)
+            chi, U, _, _, _, code, beta = kinematics(x, tg)
             _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
             engaged = jnp.any(beh.engaged)
             returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
             chi_ref = jnp.where(returning, chi_p + jnp.arctan(-e / los.delta), chi_p)
             off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
-                                           (code != SAFE) | beh.engaged | ((st.first_code >= 0) & ~st.passed),
+                                           _port_barred(code, st, beh, beta),
                                            beh.offset, beh.factor, chi_p)
             on = engaged | returning
             beh = beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning)
@@ -199,6 +204,17 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
     flat = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), traj)
     xs, outs = flat
     return c[2], (outs[0], xs) + tuple(outs[1:])
+
+
+def _port_barred(code, st: "EncounterStats", beh, beta):
+    """(M,) bool: targets for which a course to port of the planned one would break the rules
+    while they are near — a give-way ship alters to starboard (Rules 14, 15; 13 by convention), and
+    a stand-on ship that has to act does not turn to port for a ship on its own port side (17(c));
+    for a ship overtaking it from its starboard side a port alteration is allowed."""
+    stand = (code == OVERTAKEN) | (code == CROSSING_STAND_ON) | (
+        (code == SAFE) & ((st.first_code == OVERTAKEN) | (st.first_code == CROSSING_STAND_ON)))
+    near = (code != SAFE) | beh.engaged | ((st.first_code >= 0) & ~st.passed)
+    return near & ~(stand & (beta > 0.0))
 
 
 @pytree_dataclass
@@ -253,10 +269,14 @@ def _summarise(st, specs: list[dict], dt: float, duration: float, ideal: bool, s
                 parts.append(f"{port:.0f} deg to port")
             action = ", ".join(parts) if parts else "no clear action"
         elif code in (OVERTAKEN, CROSSING_STAND_ON):  # stand on (17): keep course until acting is required, then not to port
-            ok = pre < MIN_ALTERATION_DEG and port < MIN_ALTERATION_DEG
+            port_side = float(st.first_side[j]) < 0.0  # 17(c): no turn to port for a ship on the own port side
+            ok = pre < MIN_ALTERATION_DEG and (port < MIN_ALTERATION_DEG or not port_side)
             action = "kept course" if pre < MIN_ALTERATION_DEG else f"deviated {pre:.0f} deg before Rule 17"
             if bool(st.acted[j]):
-                action += f", then Rule 17: {stbd:.0f} deg to starboard" + (f", slowed to {float(st.u_at_cpa[j]):.1f} m/s" if slowed else "")
+                turns = ([f"{stbd:.0f} deg to starboard"] if stbd >= MIN_ALTERATION_DEG else []) + \
+                    ([f"{port:.0f} deg to port"] if port >= MIN_ALTERATION_DEG else [])
+                action += ", then Rule 17: " + (", ".join(turns) if turns else "no turn") + (
+                    f", slowed to {float(st.u_at_cpa[j]):.1f} m/s" if slowed else "")
         else:
             ok, action = True, "none required"
         encs.append({"target": j, "rule": ENCOUNTERS[code], "cpa_m": float(st.min_clear[j]),
