@@ -235,6 +235,16 @@ def test_traffic_in_a_scenario_file_runs_as_an_encounter(tmp_path):
     assert r["status"] == "passed" and r["encounters"][0]["rule"].startswith("crossing, give way")  # from starboard, heading east
 
 
+def test_the_shipped_encounter_file_loads():
+    import pathlib
+
+    from berthjax.scenario_file import load_scenario
+
+    f = pathlib.Path(__file__).resolve().parents[1] / "scenarios" / "encounters" / "ferry-crossing.toml"
+    spec = load_scenario(str(f))
+    assert len(spec.traffic) == 2 and spec.map is None and spec.start["heading_deg"] == 90.0
+
+
 @pytest.mark.parametrize("edit, needle", [
     (lambda s: s.replace("beam = 25.0", "beam = 25.0\ncolour = 1"), "unknown key 'traffic[0].colour'"),
     (lambda s: s.replace("speed = 4.0\nlength", "speed = nan\nlength"), "traffic[0].speed"),
