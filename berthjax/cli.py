@@ -737,16 +737,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     kind, target = _resolve_scenario(args.scenario)
     if kind != "mission":
         raise UserError(f"montecarlo runs mission scenario files; '{target}' is a built-in (see 'berthjax scenarios')")
-    for opt in ("out", "plot"):
-        _check_output(getattr(args, opt), opt)
-    if args.samples < 1:
-        raise UserError(f"--samples must be >= 1, got {args.samples}")
-    if args.chunk < 1:
-        raise UserError(f"--chunk must be >= 1, got {args.chunk}")
-    if args.worst < 0:
-        raise UserError(f"--worst must be >= 0, got {args.worst}")
-    if args.seed < 0:
-        raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.gains is not None and not os.path.isfile(args.gains):
         raise UserError(f"gains file not found: {args.gains}")
     _set_cpu_devices(args.devices)

@@ -296,6 +296,17 @@ def _summarise(st, specs: list[dict], dt: float, duration: float, ideal: bool, s
     }
 
 
+def _defaults(ship, vpm, colregs, sbmpc, method: str):
+    """The default ship, traffic VPM, COLREGS and SB-MPC parameters where None; checks ``method``."""
+    if method not in METHODS:
+        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
+    ship = Ship.default() if ship is None else ship
+    vpm = traffic_vpm() if vpm is None else vpm
+    cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
+    sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
+    return ship, vpm, cp, sb
+
+
 def _own_start(start, speed: float, length: float):
     """The own ship's straight path (``length`` m along its heading) and initial state at the start
     pose (north, east (m), heading (deg)) at ``speed`` m/s."""
@@ -313,12 +324,7 @@ def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False
     (north, east (m), heading (deg)) moves the own ship's start and turns its path.  Returns the
     result metrics (``min_cpa_m`` hull to hull, ``encounters`` with rule, action and ``compliant``,
     ``collided``, ``cross_track_max_m``) and a ``trajectory`` for plotting."""
-    ship = Ship.default() if ship is None else ship
-    vpm = traffic_vpm() if vpm is None else vpm
-    cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
-    sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
-    if method not in METHODS:
-        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
+    ship, vpm, cp, sb = _defaults(ship, vpm, colregs, sbmpc, method)
     tg = Targets.from_lists(targets)
     path, x0 = _own_start(start, speed, length)
     n = int(round(duration / dt))
@@ -356,12 +362,7 @@ def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bo
     result equals :func:`encounter`'s without its ``trajectory`` (to float rounding: the batch is
     compiled separately).  ``progress(done, total)`` is called after each chunk.  With a 1-D
     ``mesh`` (:func:`berthjax.montecarlo.device_mesh`) each chunk is sharded over its devices."""
-    ship = Ship.default() if ship is None else ship
-    vpm = traffic_vpm() if vpm is None else vpm
-    cp = ColregsParams.default(float(ship.vessel.L)) if colregs is None else colregs
-    sb = SBMPCParams.default(float(ship.vessel.L), float(vpm.omega_max)) if sbmpc is None else sbmpc
-    if method not in METHODS:
-        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
+    ship, vpm, cp, sb = _defaults(ship, vpm, colregs, sbmpc, method)
     path, x0 = _own_start(start, speed, length)
     n = int(round(duration / dt))
     m = max(1, max((len(c) for c in cases), default=1))
