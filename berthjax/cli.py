@@ -240,18 +240,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _encounter_file(path: str):
-    """The scenario if it is an open-water encounter file ([[traffic]], no map), else None."""
+    """The scenario if it is an open-water encounter file ([[traffic]], no map), else None (a mission)."""
     from .scenario_file import ScenarioError, load_scenario
 
     try:
         spec = load_scenario(path)
     except ScenarioError as e:
         raise UserError(str(e)) from None
-    if not spec.traffic:
-        return None
-    if spec.map is not None:
-        raise UserError(f"{path}: [[traffic]] is supported in open-water encounter files (no 'map') only; "
-                        "traffic in harbour missions is not implemented yet")
+    if not spec.traffic or spec.map is not None:
+        return None  # a mission (with or without traffic)
     return spec
 
 

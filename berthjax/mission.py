@@ -61,13 +61,14 @@ from .path import Path, project
 from .pytree import pytree_dataclass, static_field
 from .reference_model import RefModelParams, RefModelState, ref_model_matrices, ref_model_step
 from .simulate import PlantState, Ship, StepReport, step
+from .traffic import Targets, cpa
 from .uncertainty import Gusts, ModelError
 from .vessel import damping_force, wind_force
 from .vpm import (Circles, Polygons, VPMParams, course_relevance, obstacle_accel, obstacle_geometry, pass_side_vector, polygon_edges,
                   rotor_direction, vpm_accel, yaw_rate_command)
 
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
-           "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "speed_setpoint",
+           "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint",
            "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "yaw_rate_capability", "curve_speed",
            "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "BLOCK", "WORLD_AXES"]
 
@@ -238,7 +239,9 @@ class MissionWorld:
     """What the mission runs in: the planned path, unforeseen obstacles (padded), land, the berth
     poses P_b^i and P_b^f ([N, E, ψ], m and rad), the weather, the hull's perimeter samples
     (body frame, m; :func:`berthjax.land.hull_perimeter_body`), and what the controllers do not
-    know (:mod:`berthjax.uncertainty`): the plant's model error and the wind gusts."""
+    know (:mod:`berthjax.uncertainty`): the plant's model error and the wind gusts; and other ships
+    (:class:`berthjax.traffic.Targets` at t = 0, constant velocity; None = no traffic, and the step
+    does no traffic work at all)."""
 
     path: Path
     circles: Circles
@@ -250,6 +253,7 @@ class MissionWorld:
     perimeter: jnp.ndarray
     model: ModelError
     gusts: Gusts
+    traffic: Targets | None = None
 
 
 @pytree_dataclass
@@ -294,6 +298,79 @@ class MissionState:
     t_berth: jnp.ndarray
     sailed: jnp.ndarray
     vpm_steps: jnp.ndarray
+    traffic: "TrafficState | None" = None
+
+
+@pytree_dataclass
+class TrafficState:
+    """The SB-MPC's behaviour against the world's traffic (:mod:`berthjax.sbmpc`): course offset
+    χ_ca (rad) from the path's course and propulsion factor P, the targets it is engaged with (M,),
+    and the smallest hull-to-hull clearance to any target so far (m)."""
+
+    offset: jnp.ndarray
+    factor: jnp.ndarray
+    engaged: jnp.ndarray
+    min_cpa: jnp.ndarray
+
+
+TRAFFIC_DECIDE_EVERY = 50  # steps between SB-MPC decisions (5 s at dt = 0.1 s)
+LAND_COST = 20.0  # SB-MPC hazard of a behaviour predicted to bring the hull near land (at t_ref; falls as (t_ref/t)^p)
+
+
+def _traffic_positions(tg: Targets, t):
+    return tg.replace(position=tg.position + t * tg.velocity())
+
+
+def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m: "MissionState", eta, nu, chi_p, t, following,
+                     vpm_active, r_d, u_d, w_max):
+    """Traffic in the transit and approach phases: the encounter loop's SB-MPC
+    (:mod:`berthjax.encounter`) takes the yaw-rate and speed commands while it is engaged with a
+    target and the VPM is not acting on a static obstacle (the nearer danger); its predictions
+    start from the mission's speed set-point and it also scores grounding on the land field.  Returns
+    (r_d, u_d, new TrafficState)."""
+    from .colregs import SAFE, ColregsParams, classify, give_way
+    from .encounter import COURSE_GAIN, PAST_AND_CLEAR_M
+    from .sbmpc import SBMPCParams, select_behaviour
+
+    ts = m.traffic
+    tg = _traffic_positions(world.traffic, t)
+    L = ship.vessel.L
+    cp = ColregsParams.default(L)
+    sb = SBMPCParams.default(L)
+    v_own = jnp.stack([jnp.cos(eta[2]) * nu[0] - jnp.sin(eta[2]) * nu[1], jnp.sin(eta[2]) * nu[0] + jnp.cos(eta[2]) * nu[1]])
+    chi = jnp.arctan2(v_own[1], v_own[0] + 1e-9)
+    U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
+    t_cpa, d_cpa, rng = cpa(tg, eta[:2], v_own)
+    code = classify(cp, eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
+    act = give_way(cp, code, t_cpa, d_cpa) & tg.mask
+    past = (t_cpa <= 0.0) & (rng > PAST_AND_CLEAR_M)
+    engaged = (ts.engaged | act) & ~past & tg.mask & following
+    on = jnp.any(engaged) & ~vpm_active
+    half_l = 0.5 * L
+
+    def grounding(pos, tt):  # land (which the SB-MPC's targets do not include) within half a ship length + 50 m
+        d = sample_sdf(world.land, pos[..., 0], pos[..., 1])
+        hit = jax.nn.sigmoid((half_l + 50.0 - d) / 20.0)
+        return LAND_COST * jnp.max(hit * (sb.t_ref / tt[None, :]) ** sb.p, axis=1)
+
+    off, fac, _ = select_behaviour(sb, eta[:2], chi, U, chi_p, u_d, tg.position, tg.velocity(), tg.mask,
+                                   ((code != SAFE) | engaged) & tg.mask, ts.offset, ts.factor, chi_p, extra_cost=grounding)
+    decide = (m.k % TRAFFIC_DECIDE_EVERY) == 0
+    off = jnp.where(decide, jnp.where(on, off, 0.0), ts.offset)
+    fac = jnp.where(decide, jnp.where(on, fac, 1.0), ts.factor)
+    r_c = jnp.clip(COURSE_GAIN * wrap_angle(chi_p + off - chi), -w_max, w_max)
+    r_d = jnp.where(on, r_c, r_d)
+    u_d = jnp.where(on, jnp.minimum(u_d, fac * params.cruise_speed), u_d)
+    return r_d, u_d, TrafficState(off, fac, engaged, ts.min_cpa)
+
+
+def _traffic_clearance(ship: Ship, world: MissionWorld, eta, t):
+    """Smallest hull-to-hull clearance (m) between the own hull at η and the traffic at time t."""
+    from .traffic import poa_polygons
+
+    tg = _traffic_positions(world.traffic, t)
+    hulls = poa_polygons(tg, jnp.zeros_like(tg.speed), 0.0, 0.0)
+    return jnp.min(jnp.where(tg.mask, hull_polygon_clearance(eta, ship.vessel.L, ship.vessel.B, hulls), jnp.inf))
 
 
 @pytree_dataclass
@@ -470,7 +547,9 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         land_d=jnp.asarray(land_d, dt), land_n=jnp.asarray(land_n, dt), hull_d_c=d_c.astype(dt), hull_d_p=d_p.astype(dt),
         min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
-        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32))
+        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32),
+        traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
+                                                                jnp.asarray(jnp.inf, dt)))
 
 
 def true_plant(ship: Ship, world: MissionWorld) -> Ship:
@@ -547,6 +626,9 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
     u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
+    ts = m.traffic
+    if world.traffic is not None:
+        r_d, u_d, ts = _traffic_control(ship, world, params, m, eta, nu, chi_p, t, following, active, r_d, u_d, w_max)
     N = yaw_rate_control(gains.low_level, nu[2], r_d)
     X, integ = surge_speed_pi(gains.low_level, nu[0], u_d, m.integ, saturated, dt)
     tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
@@ -590,6 +672,10 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     eta1 = jnp.where(finite, x1.eta, eta)
     nu1 = jnp.where(finite, x1.nu, nu)
     clear, land_d1, land_n1, d_c1, d_p1 = _clearance_parts(ship, world, eta1)
+    if world.traffic is not None:
+        c_tr = _traffic_clearance(ship, world, eta1, t1)
+        clear = jnp.minimum(clear, c_tr)
+        ts = ts.replace(min_cpa=jnp.minimum(ts.min_cpa, c_tr))
     speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
     phase = m.phase
     phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
@@ -619,7 +705,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
         t_end=jnp.where(status != RUNNING, t1, m.t_end),
         t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
-        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32))
+        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32), traffic=ts)
     # a terminated mission is frozen (only the step counter moves)
     m_out = _where(running, new, m.replace(k=m.k + 1))
     x_out = _where(running & finite, x1, x)

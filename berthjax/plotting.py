@@ -352,6 +352,22 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
     for k in list(range(0, len(t), every)) + [len(t) - 1]:
         o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
         ax.fill(o[:, 0], o[:, 1], fc="none", ec=_PHASE_COLOURS[int(ph[k])], lw=0.6)
+    tg = getattr(prep.world, "traffic", None)
+    if tg is not None:  # other ships: their tracks, and their hulls at the own hull outlines' times (dashed)
+        lims = ax.get_xlim(), ax.get_ylim()
+        p0, v = np.asarray(tg.position, float), np.asarray(tg.velocity(), float)
+        Lt, Bt, crs = np.asarray(tg.length, float), np.asarray(tg.beam, float), np.asarray(tg.course, float)
+        for j in range(int(np.sum(np.asarray(tg.mask)))):
+            q = p0[j][None, :] + t[:, None] * v[j][None, :]
+            ax.plot(q[:, 1], q[:, 0], ":", color="C4", lw=1.0, label="traffic" if j == 0 else None)
+            d = np.hypot(q[:, 0] - eta[:, 0], q[:, 1] - eta[:, 1])
+            k = int(np.argmin(d))
+            ax.plot([eta[k, 1], q[k, 1]], [eta[k, 0], q[k, 0]], "-", color="C4", lw=1.5)
+            for kk in list(range(0, len(t), every)):
+                o = hull_outline(q[kk, 0], q[kk, 1], crs[j], Lt[j], Bt[j])
+                ax.fill(o[:, 0], o[:, 1], fc="none", ec="C4", lw=0.6, ls="--")
+        ax.set_xlim(*lims[0])
+        ax.set_ylim(*lims[1])
     bi, bf = prep.berth_initial, prep.berth_final
     ax.plot(bi[1], bi[0], "o", ms=5, mfc="none", color="C3", label="$P_b^i$")
     ax.plot(bf[1], bf[0], "s", ms=5, mfc="none", color="k", label="$P_b^f$")
@@ -362,7 +378,9 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
     ax.legend(fontsize=7, loc="best")
     r = {k: v for k, v in result.items() if k != "trajectory"}
     clr = r.get('min_clearance_m')
-    ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f", min hull clearance {clr:.1f} m" if clr is not None else "")), fontsize=9)
+    cpa_ = r.get("min_cpa_m")
+    ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f", min hull clearance {clr:.1f} m" if clr is not None else "")
+                           + (f", min CPA to traffic {cpa_:.0f} m" if cpa_ is not None else "")), fontsize=9)
     nu = np.asarray(tr.x.nu, float)
     axes = [fig.add_axes([0.63, 0.08 + 0.3 * i, 0.35, 0.24]) for i in (2, 1, 0)]
     axes[0].plot(t, nu[:, 0], lw=1, label="u")

@@ -29,6 +29,7 @@ from .planner import PlannerOptions, PlanError, approach_point, plan
 from .scenario_file import MissionSpec, ScenarioError
 from .simulate import PlantState, Ship
 from .thrusters import ThrusterState
+from .traffic import Targets
 from .uncertainty import N_GUST, Gusts, ModelError
 from .vpm import Circles, Polygons
 
@@ -228,7 +229,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     quay_side = 1.0 if (-rel[0] * math.sin(psi_b) + rel[1] * math.cos(psi_b)) >= 0 else -1.0
     world = M.MissionWorld(path=path, circles=None, polygons=None, land=land, berth_initial=jnp.asarray(b_i),
                            berth_final=jnp.asarray(b_f), env=None, perimeter=jnp.asarray(hull_perimeter_body(L, B)),
-                           model=None, gusts=None)
+                           model=None, gusts=None, traffic=Targets.from_lists(spec.traffic) if spec.traffic else None)
     world, x0 = apply_values(world, vals)
     phase = M.TRANSIT if spec.start_phase == "transit" else M.BERTH
     m0 = _init_jit(ship, world, gains, x0, phase, int(round(spec.duration / spec.dt)))
@@ -358,4 +359,6 @@ def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
         "plan_s": prep.plan_seconds,
         "environment": dict(prep.spec.environment),
         "obstacles": len(prep.spec.circles) + len(prep.spec.polygons),
+        "traffic": len(prep.spec.traffic),
+        "min_cpa_m": (float(m.traffic.min_cpa) if m.traffic is not None and float(m.traffic.min_cpa) < 1e5 else None),
     }

@@ -121,15 +121,18 @@ def hazard(p: SBMPCParams, pos, v, t, tg_pos, tg_vel, tg_mask, colregs_risk, off
 
 
 def select_behaviour(p: SBMPCParams, p0, chi0, U0, chi_ref, U_d, tg_pos, tg_vel, tg_mask, colregs_risk, last_offset, last_factor,
-                     chi_path=None):
+                     chi_path=None, extra_cost=None):
     """The behaviour of least hazard — course offset from the reference course ``chi_ref`` (rad) and
     propulsion factor: (χ_ca rad, P, H of the choice).  ``chi_path`` (rad, default ``chi_ref``) is the
-    planned course against which a candidate counts as a turn to port."""
+    planned course against which a candidate counts as a turn to port.  ``extra_cost(pos, t)`` (optional)
+    adds a cost (K,) from the predicted own positions (K, n, 2) at times t (n,) — e.g. grounding."""
     chi_path = chi_ref if chi_path is None else chi_path
     chi_cmd = chi_ref + p.offsets
     pos, v, t = predict_own(p, p0, chi0, U0, chi_cmd, p.factors, U_d)
     port = wrap_angle(chi_cmd - chi_path) < -1e-3
     H = hazard(p, pos, v, t, tg_pos, tg_vel, tg_mask, colregs_risk, p.offsets, p.factors, last_offset, last_factor, port)
+    if extra_cost is not None:
+        H = H + extra_cost(pos, t)
     k = jnp.argmin(H)
     return p.offsets[k], p.factors[k], H[k]
 
