@@ -249,7 +249,7 @@ def test_the_shipped_encounter_file_loads():
     (lambda s: s.replace("beam = 25.0", "beam = 25.0\ncolour = 1"), "unknown key 'traffic[0].colour'"),
     (lambda s: s.replace("speed = 4.0\nlength", "speed = nan\nlength"), "traffic[0].speed"),
     (lambda s: s.replace("course_deg = 0.0\n", ""), "needs 'course_deg'"),
-    (lambda s: 'map = "port"\n' + s, "not implemented yet"),
+    (lambda s: s.replace("length = 150.0", "length = -150.0"), "traffic[0].length' must be > 0"),
 ])
 def test_bad_traffic_is_a_one_line_error(tmp_path, edit, needle):
     import os
