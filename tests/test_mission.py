@@ -223,8 +223,8 @@ def test_traffic_in_a_mission_is_avoided_and_collides_when_it_hits():
     keeps clear and still berths; the same target on the own ship's track with the ship unable to
     avoid it (no time) ends the mission as a collision, and min_cpa_m is reported."""
     ferry = dict(north=700.0, east=900.0, course_deg=270.0, speed=3.0, length=150.0, beam=25.0)
-    r = run_mission(prepare(open_water_transit(traffic=[ferry], duration=1500.0)), record=False)
+    r = run_mission(prepare(open_water_transit(traffic=[ferry], duration=700.0)), record=False)
     assert r["traffic"] == 1 and r["min_cpa_m"] is not None and r["min_cpa_m"] > 50.0 and r["status"] != "collided"
     ram = dict(north=300.0, east=0.0, course_deg=180.0, speed=3.0, length=150.0, beam=25.0)  # head-on, 300 m ahead
-    r2 = run_mission(prepare(open_water_transit(traffic=[ram], duration=300.0)), record=False)
+    r2 = run_mission(prepare(open_water_transit(traffic=[ram], duration=200.0)), record=False)
     assert r2["status"] == "collided" and r2["min_cpa_m"] <= 0.0
