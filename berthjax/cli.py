@@ -326,21 +326,28 @@ def _montecarlo_encounters(args: argparse.Namespace) -> int:
             w["file"] = os.path.join(os.path.basename(f"{stem}-worst"), fname)
             files.append((fname, spec_to_toml(spec, comment=note)))
     out = _json_clean(out)
-    print(f"encounters: {args.samples} samples, success {100 * out['success_rate']:.2f} % (collision-free "
-          f"{100 * out['collision_free_rate']:.2f} %, CPA >= L {100 * out['cpa_at_least_L_rate']:.2f} %, compliant "
-          f"{100 * out['compliant_rate']:.2f} %), {out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on "
-          f"{out['device_kind']}", file=sys.stderr if args.out is None else sys.stdout)
+    line = (f"encounters: {args.samples} samples, success {100 * out['success_rate']:.2f} % (collision-free "
+            f"{100 * out['collision_free_rate']:.2f} %, CPA >= L {100 * out['cpa_at_least_L_rate']:.2f} %, compliant "
+            f"{100 * out['compliant_rate']:.2f} %), {out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on "
+            f"{out['device_kind']}")
+    from . import plotting
+
+    return _emit_montecarlo(args, out, line, lambda tmp: _write_rows_csv(tmp, per), f"{stem}-worst" if stem else None, files,
+                            lambda tmp: plotting.plot_encounter_mc(out, per, tmp, float(ship.vessel.L)))
+
+
+def _emit_montecarlo(args: argparse.Namespace, out: dict, line: str, write_csv, worst_dir, files, plot) -> int:
+    """The summary line, mc.json (or stdout), OUT_samples.csv, the worst-case files and the figure."""
+    print(line, file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
     else:
         _write_json(args.out, out)
-        _atomic_write(f"{stem}_samples.csv", lambda tmp: _write_rows_csv(tmp, per))
+        _atomic_write(f"{os.path.splitext(args.out)[0]}_samples.csv", write_csv)
         if files:
-            _write_dir(f"{stem}-worst", files)
+            _write_dir(worst_dir, files)
     if args.plot is not None:
-        from . import plotting
-
-        _atomic_write(args.plot, lambda tmp: plotting.plot_encounter_mc(out, per, tmp, float(ship.vessel.L)))
+        _atomic_write(args.plot, plot)
     return 0
 
 
@@ -794,21 +801,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         out["worst_cases"].append(entry)
     out = _json_clean(out)
     ok = out["success_rate"]
-    print(f"{spec.name}: {args.samples} samples, success {100 * ok:.2f} % ({out['status_counts']}), "
-          f"{out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on {out['device_kind']}",
-          file=sys.stderr if args.out is None else sys.stdout)
-    if args.out is None:
-        print(json.dumps(out, indent=2))
-    else:
-        _write_json(args.out, out)
-        _atomic_write(f"{stem}_samples.csv", lambda tmp: _write_samples_csv(tmp, res))
-        if files:
-            _write_dir(worst_dir, files)
-    if args.plot is not None:
-        from . import plotting
+    line = (f"{spec.name}: {args.samples} samples, success {100 * ok:.2f} % ({out['status_counts']}), "
+            f"{out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on {out['device_kind']}")
+    from . import plotting
 
-        _atomic_write(args.plot, lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
-    return 0
+    return _emit_montecarlo(args, out, line, lambda tmp: _write_samples_csv(tmp, res), worst_dir, files,
+                            lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
 
 
 def _write_samples_csv(path: str, res) -> None:

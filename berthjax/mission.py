@@ -353,11 +353,14 @@ def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m
         hit = jax.nn.sigmoid((half_l + 50.0 - d) / 20.0)
         return LAND_COST * jnp.max(hit * (sb.t_ref / tt[None, :]) ** sb.p, axis=1)
 
-    off, fac, _ = select_behaviour(sb, eta[:2], chi, U, chi_p, u_d, tg.position, tg.velocity(), tg.mask,
-                                   ((code != SAFE) | engaged) & tg.mask, ts.offset, ts.factor, chi_p, extra_cost=grounding)
+    def choose(_):
+        off, fac, _h = select_behaviour(sb, eta[:2], chi, U, chi_p, u_d, tg.position, tg.velocity(), tg.mask,
+                                        ((code != SAFE) | engaged) & tg.mask, ts.offset, ts.factor, chi_p, extra_cost=grounding)
+        return jnp.where(on, off, 0.0).astype(ts.offset.dtype), jnp.where(on, fac, 1.0).astype(ts.factor.dtype)
+
+    # the 27 predicted behaviours only at decision steps (a real branch for one mission; vmapped it evaluates both)
     decide = (m.k % TRAFFIC_DECIDE_EVERY) == 0
-    off = jnp.where(decide, jnp.where(on, off, 0.0), ts.offset)
-    fac = jnp.where(decide, jnp.where(on, fac, 1.0), ts.factor)
+    off, fac = jax.lax.cond(decide, choose, lambda _: (ts.offset, ts.factor), None)
     r_c = jnp.clip(COURSE_GAIN * wrap_angle(chi_p + off - chi), -w_max, w_max)
     r_d = jnp.where(on, r_c, r_d)
     u_d = jnp.where(on, jnp.minimum(u_d, fac * params.cruise_speed), u_d)
