@@ -73,18 +73,20 @@ def ordered_sum(a, axis: int = 0):
     return out
 
 
-def interp(x, xp, fps, method: str = "scan_unrolled"):
+def interp(x, xp, fps, method: str = "scan_unrolled", index=None):
     """Piecewise-linear interpolation like ``jnp.interp`` of one or several tables ``fps`` (a
     sequence of arrays shaped like ``xp``) at ``x``, with one search for all of them; constant
     beyond the ends.  ``xp`` must be non-decreasing (repeated values — a padded path — are fine).
 
     ``method`` is :func:`jax.numpy.searchsorted`'s: the default unrolled binary search keeps the
     mission step free of inner while-loops, whose per-iteration cost dominated small batches on
-    XLA:CPU; "compare_all" suits tables of a dozen entries."""
+    XLA:CPU; "compare_all" suits tables of a dozen entries.  ``index``: the search's result
+    clip(searchsorted(xp, x, side="right"), 1, n − 1), when the caller has it already
+    (:func:`berthjax.path.arc_interp`)."""
     import jax.numpy as jnp
 
     n = xp.shape[0]
-    i = jnp.clip(jnp.searchsorted(xp, x, side="right", method=method), 1, n - 1)
+    i = jnp.clip(jnp.searchsorted(xp, x, side="right", method=method), 1, n - 1) if index is None else index
     x0, x1 = xp[i - 1], xp[i]
     dx = x1 - x0
     pos = dx > 0
@@ -96,3 +98,15 @@ def interp(x, xp, fps, method: str = "scan_unrolled"):
         f = f0 + t * (fp[i] - f0)
         out.append(jnp.where(lo, fp[0], jnp.where(hi, fp[n - 1], f)))
     return out
+
+
+def first_argmin(a):
+    """``jnp.argmin`` of a 1-D array (the first index of the minimum) as two plain reductions
+    (min of the values, then min of the indices where the value equals it): XLA:CPU runs jnp.argmin's
+    variadic (value, index) reduction several times slower.  Same index for finite input."""
+    import jax.numpy as jnp
+
+    n = a.shape[0]
+    k = jnp.min(jnp.where(a == jnp.min(a), jnp.arange(n, dtype=jnp.int32), n))
+    return jnp.minimum(k, n - 1)
+

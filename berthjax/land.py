@@ -21,9 +21,11 @@ from __future__ import annotations
 import math
 
 import cv2
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._xp import first_argmin
 from .pytree import pytree_dataclass, static_field
 
 __all__ = ["LandField", "land_field", "open_water", "sample_sdf", "sdf_gradient", "hull_perimeter_body", "hull_land_clearance",
@@ -75,11 +77,17 @@ def sample_sdf(field: LandField, north, east):
     c0 = jnp.clip(jnp.floor(col), 0, max(W - 2, 0)).astype(jnp.int32)
     fr = row - r0
     fc = col - c0
-    r1 = jnp.minimum(r0 + 1, H - 1)
-    c1 = jnp.minimum(c0 + 1, W - 1)
     f = field.sdf
-    top = (1 - fc) * f[r0, c0] + fc * f[r0, c1]
-    bot = (1 - fc) * f[r1, c0] + fc * f[r1, c1]
+    if H < 2 or W < 2:
+        r1, c1 = jnp.minimum(r0 + 1, H - 1), jnp.minimum(c0 + 1, W - 1)
+        f00, f01, f10, f11 = f[r0, c0], f[r0, c1], f[r1, c0], f[r1, c1]
+    else:  # the 2 × 2 cell patch in one gather (four scalar gathers cost XLA:CPU ~3× more)
+        shape = r0.shape
+        q = jax.vmap(lambda r, c: jax.lax.dynamic_slice(f, (r, c), (2, 2)))(r0.reshape(-1), c0.reshape(-1))
+        q = q.reshape(shape + (2, 2))
+        f00, f01, f10, f11 = q[..., 0, 0], q[..., 0, 1], q[..., 1, 0], q[..., 1, 1]
+    top = (1 - fc) * f00 + fc * f01
+    bot = (1 - fc) * f10 + fc * f11
     return (1 - fr) * top + fr * bot
 
 
@@ -120,7 +128,7 @@ def hull_land_nearest(field: LandField, eta, perimeter_body):
     north = eta[0] + c * x - s * y
     east = eta[1] + s * x + c * y
     d = sample_sdf(field, north, east)
-    k = jnp.argmin(d)
+    k = first_argmin(d)
     return d[k], sdf_gradient(field, north[k], east[k])
 
 

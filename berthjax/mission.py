@@ -57,7 +57,7 @@ from .environment import Environment
 from .guidance import LOSParams, los_yaw_rate
 from .land import LandField, hull_land_nearest, ray_to_land, sample_sdf
 from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
-from .path import Path, project
+from .path import Path, arc_interp, project
 from .pytree import pytree_dataclass, static_field
 from .reference_model import RefModelParams, RefModelState, ref_model_matrices, ref_model_step
 from .simulate import PlantState, Ship, StepReport, step
@@ -404,10 +404,19 @@ def _clearance_parts(ship: Ship, world: MissionWorld, eta):
     L, B = ship.vessel.L, ship.vessel.B
     c_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
     d_c = hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii)
-    d_p = hull_polygon_clearance(eta, L, B, world.polygons)
     c_circ = jnp.min(jnp.where(world.circles.mask, d_c, jnp.inf))
-    c_poly = jnp.min(jnp.where(world.polygons.mask, d_p, jnp.inf))
+    if _has_polygons(world):
+        d_p = hull_polygon_clearance(eta, L, B, world.polygons)
+        c_poly = jnp.min(jnp.where(world.polygons.mask, d_p, jnp.inf))
+    else:
+        d_p, c_poly = jnp.zeros((0,), eta.dtype), jnp.asarray(jnp.inf, eta.dtype)
     return jnp.minimum(c_land, jnp.minimum(c_circ, c_poly)), c_land, n_land, d_c, d_p
+
+
+def _has_polygons(world: MissionWorld) -> bool:
+    """Whether the world has polygon slots at all (a static shape: scenarios without polygon
+    obstacles get none, and their step traces no polygon geometry)."""
+    return world.polygons is not None and world.polygons.mask.shape[-1] > 0
 
 
 def _path_end(path: Path):
@@ -434,7 +443,7 @@ def speed_setpoint(params: MissionParams, path: Path, s_arc, s_rem, u=None):
     U = params.cruise_speed
     reach = (U * U - params.min_speed**2) / (2 * params.decel)  # how far ahead a bend can matter
     ahead = jnp.linspace(0.0, 1.0, params.look_ahead) * reach
-    kap = jnp.abs(interp(jnp.minimum(s_arc + ahead, _path_end(path)), path.s, [path.kappa])[0])
+    kap = jnp.abs(arc_interp(path, jnp.minimum(s_arc + ahead, _path_end(path)), [path.kappa])[0])
     u_curve = jnp.maximum(curve_speed(params, kap), params.min_speed)
     lead = 0.0 if u is None else jnp.maximum(u, 0.0) * params.speed_lead
     u_ahead = jnp.sqrt(u_curve**2 + 2 * params.decel * jnp.maximum(ahead - lead, 0.0))
@@ -446,10 +455,12 @@ def _obstacle_brake(params: MissionParams, world: MissionWorld, eta, vis_c, vis_
     """Speed limit (m/s) from visible obstacles ahead (within ±brake_cone of the heading)."""
     x = eta[:2]
     lim = jnp.asarray(jnp.inf, eta.dtype)
-    for obs, vis in ((world.circles, vis_c), (world.polygons, vis_p)):
+    for obs, vis in ((world.circles, vis_c), (world.polygons, vis_p))[:2 if _has_polygons(world) else 1]:
         d, _, centres, _, _ = obstacle_geometry(x, obs)
-        bearing = jnp.arctan2(centres[:, 1] - x[1], centres[:, 0] - x[0] + 1e-9)
-        ahead = vis & (jnp.abs(wrap_angle(bearing - eta[2])) <= params.brake_cone)
+        # |bearing − ψ| ≤ cone as cos(bearing − ψ) ≥ cos(cone): no atan2 or angle wrapping
+        rn, re = centres[:, 0] - x[0] + 1e-9, centres[:, 1] - x[1]
+        cos_rel = (rn * jnp.cos(eta[2]) + re * jnp.sin(eta[2])) / jnp.sqrt(rn * rn + re * re)
+        ahead = vis & (cos_rel >= jnp.cos(params.brake_cone))
         u = jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d - params.brake_margin, 0.0))
         lim = jnp.minimum(lim, jnp.min(jnp.where(ahead, u, jnp.inf)))
     return lim
@@ -487,18 +498,23 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
     path sweeps water the path does not) — and within ``vpm_activation`` of the hull."""
     path = world.path
     s_q = jnp.minimum(s_arc + jnp.linspace(0.0, 1.0, 24) * vpm.sensor_range, _path_end(path))
-    q = jnp.stack(interp(s_q, path.s, [path.points[:, 0], path.points[:, 1]]), axis=-1)
+    qn, qe = arc_interp(path, s_q, [path.points[:, 0], path.points[:, 1]])
     if x is not None:
         d = jnp.linspace(0.0, 1.0, 12) * params.vpm_activation
-        q = jnp.concatenate([q, jnp.stack([x[0] + d * jnp.cos(chi), x[1] + d * jnp.sin(chi)], axis=-1)], axis=0)
+        qn, qe = jnp.concatenate([qn, x[0] + d * jnp.cos(chi)]), jnp.concatenate([qe, x[1] + d * jnp.sin(chi)])
     # minimum over squared distances, one square root per obstacle (this test ran 24 × (K + P·V)
     # square roots per step and was the mission step's most expensive part; see `berthjax bench`)
     c = world.circles
-    dn = c.centres[:, 0:1] - q[None, :, 0]
-    de = c.centres[:, 1:2] - q[None, :, 1]
-    d_c = jnp.sqrt(jnp.min(dn * dn + de * de, axis=1) + 1e-9) - c.radii
-    d_p = _polygon_path_distance(world.polygons, q)
+    cn, ce = c.centres[:, 0], c.centres[:, 1]
+    d2 = None
+    for k in range(qn.shape[0]):  # an element-wise chain of minima: XLA:CPU's reduction over the short axis was slower
+        dn, de = cn - qn[k], ce - qe[k]
+        d2 = dn * dn + de * de if d2 is None else jnp.minimum(d2, dn * dn + de * de)
+    d_c = jnp.sqrt(d2 + 1e-9) - c.radii
     rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
+    if not _has_polygons(world):
+        return rel_c, jnp.zeros((0,), bool)
+    d_p = _polygon_path_distance(world.polygons, jnp.stack([qn, qe], axis=-1))
     rel_p = (d_p <= params.vpm_trigger) & (hull_d_p <= params.vpm_activation)
     return rel_c, rel_p
 
@@ -584,7 +600,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
                       jnp.clip(nu[0] * params.los_lookahead_time, params.los_lookahead_min, gains.los.delta), gains.los.delta)
     r_los, _, _ = los_yaw_rate(gains.los.replace(delta=delta), e + jnp.where(ilos, m.e_int, 0.0), chi_p, kappa, eta[2], nu)
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
-    w = jnp.stack(interp(s_w, path.s, [path.points[:, 0], path.points[:, 1]]))
+    w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
     # ground χ = ψ + β (β the crab angle from current and wind), not the heading.
     U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
@@ -593,11 +609,11 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
     relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
     half_b = 0.5 * ship.vessel.B  # and the VPM's course test (off at Table 8.2's values)
+    polys = world.polygons if _has_polygons(world) else None
     relevant = (relevant[0] & course_relevance(vpm, eta[:2], chi, half_b, world.circles),
-                relevant[1] & course_relevance(vpm, eta[:2], chi, half_b, world.polygons))
+                relevant[1] if polys is None else relevant[1] & course_relevance(vpm, eta[:2], chi, half_b, polys))
     hull_d = (hull_d_c, hull_d_p)
-    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=world.polygons, prefer=prefer, hull_d=hull_d,
-                       relevant=relevant)
+    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=polys, prefer=prefer, hull_d=hull_d, relevant=relevant)
     # land, which the planner went round but the VPM's waypoint attraction does not know, repels
     # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
     d_land, n_land = m.land_d, m.land_n

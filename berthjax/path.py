@@ -19,16 +19,22 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .pytree import pytree_dataclass
+from ._xp import first_argmin, interp
+from .pytree import pytree_dataclass, static_field
 
-__all__ = ["Path", "make_path", "project", "straight_path", "circle_path"]
+__all__ = ["Path", "make_path", "project", "arc_interp", "straight_path", "circle_path"]
 
 
 @pytree_dataclass
 class Path:
     """points (N, 2) [north, east] m; mask (N,) bool (valid points first); s (N,) arc length (m);
     course (N,) tangent direction of segment i → i+1 (rad); kappa (N,) smoothed curvature (1/m);
-    n_valid () number of valid points."""
+    n_valid () number of valid points.
+
+    s_base (N + 4,), s_inv_h (), s_window (static): the arc-length bucket table of
+    :func:`arc_interp` (bucket j = [j·h, (j+1)·h), h the mean spacing; s_base[j] = how many
+    samples lie at or below j·h; s_window = the most samples any three adjacent buckets hold);
+    None / 0 = no table (:func:`arc_interp` falls back to a binary search)."""
 
     points: jnp.ndarray
     mask: jnp.ndarray
@@ -36,6 +42,9 @@ class Path:
     course: jnp.ndarray
     kappa: jnp.ndarray
     n_valid: jnp.ndarray
+    s_base: jnp.ndarray | None = None
+    s_inv_h: jnp.ndarray | None = None
+    s_window: int = static_field(default=0)
 
 
 def make_path(points_ne, mask=None, sigma_m: float = 50.0, n_max: int | None = None) -> Path:
@@ -84,11 +93,52 @@ def make_path(points_ne, mask=None, sigma_m: float = 50.0, n_max: int | None = N
         out[n:] = a[-1] if fill is None else fill
         return out
 
+    s32 = pad(s).astype(np.float32)
+    base, inv_h, window = _arc_buckets(s32, n)
     return Path(
-        points=jnp.asarray(pad(p), jnp.float32), mask=jnp.asarray(np.arange(N) < n), s=jnp.asarray(pad(s), jnp.float32),
+        points=jnp.asarray(pad(p), jnp.float32), mask=jnp.asarray(np.arange(N) < n), s=jnp.asarray(s32),
         course=jnp.asarray(pad(course), jnp.float32), kappa=jnp.asarray(pad(kappa, 0.0), jnp.float32),
-        n_valid=jnp.asarray(n, jnp.int32),
+        n_valid=jnp.asarray(n, jnp.int32), s_base=None if base is None else jnp.asarray(base),
+        s_inv_h=None if base is None else jnp.asarray(inv_h), s_window=window,
     )
+
+
+def _arc_buckets(s32: np.ndarray, n: int):
+    """The bucket table of :func:`arc_interp` for the float32 arc lengths ``s32`` (N,), n of them valid."""
+    N = len(s32)
+    s_end = float(s32[n - 1])
+    inv_h = np.float32(max(n - 1, 1) / max(s_end, 1e-3))
+    grid = np.arange(N + 4, dtype=np.float64) / np.float64(inv_h)  # G_j = j·h, h = 1/inv_h exactly
+    base = np.searchsorted(s32.astype(np.float64), grid, side="right").astype(np.int32)
+    # samples above G_{j-1} and below G_{j+2} (what the search below may have to count)
+    j = np.arange(N + 4)
+    lo = np.where(j >= 1, base[np.maximum(j - 1, 0)], 0)
+    hi = np.minimum(base[np.minimum(j + 2, N + 3)], n - 1)  # below s_end (x ≥ s_end is handled apart)
+    window = int(np.max(np.maximum(hi - lo, 0))) + 1
+    if window > 16:  # very uneven spacing: the binary search is cheaper
+        return None, None, 0
+    return base, inv_h, window
+
+
+def arc_interp(path: Path, x, fps):
+    """``interp(x, path.s, fps)`` — piecewise-linear lookup of path tables ``fps`` at arc lengths x
+    (m) — with the search done in O(1) through the path's bucket table: the bucket j = ⌊x/h⌋
+    gives a lower bound on the count of samples ≤ x (s_base[j − 1]), and ``s_window`` comparisons
+    finish it.  The same index, hence the same values, as the binary search, in a handful of
+    gathers instead of log₂N dependent ones (the look-ahead speed profile and the VPM's
+    blocking test query the path ~60 times per step)."""
+    if path.s_base is None or path.s_window <= 0:
+        return interp(x, path.s, fps)
+    N = path.s.shape[0]
+    nb = path.s_base.shape[0]
+    j = jnp.clip(jnp.floor(x * path.s_inv_h), 0, nb - 1).astype(jnp.int32)
+    lo = jnp.where(j >= 1, path.s_base[jnp.maximum(j - 1, 0)], 0)
+    c = lo
+    for k in range(path.s_window):
+        c = c + (path.s[jnp.minimum(lo + k, N - 1)] <= x).astype(jnp.int32)
+    c = jnp.where(x >= path.s[N - 1], N, c)
+    i = jnp.clip(c, 1, N - 1)
+    return interp(x, path.s, fps, index=i)
 
 
 def project(path: Path, north, east, idx, window: int = 32, back: int | None = None):
@@ -106,20 +156,19 @@ def project(path: Path, north, east, idx, window: int = 32, back: int | None = N
     n_seg = path.n_valid - 1
     offs = jnp.arange(-(window if back is None else back), window + 1)
     cand = jnp.clip(idx + offs, 0, n_seg - 1)
-    a = path.points[cand]
-    b = path.points[cand + 1]
-    d = b - a
-    L2 = jnp.maximum(jnp.sum(d * d, axis=-1), 1e-9)
-    p = jnp.stack([north, east])
-    t = jnp.clip(jnp.sum((p - a) * d, axis=-1) / L2, 0.0, 1.0)
-    q = a + t[:, None] * d
-    dist2 = jnp.sum((p - q) ** 2, axis=-1)
-    k = jnp.argmin(dist2)
+    # component by component: on XLA:CPU a reduction over a length-2 axis costs more than the
+    # arithmetic around it (same values: a two-term sum is the same addition either way)
+    an, ae = path.points[cand, 0], path.points[cand, 1]
+    dn, de = path.points[cand + 1, 0] - an, path.points[cand + 1, 1] - ae
+    L2 = jnp.maximum(dn * dn + de * de, 1e-9)
+    t = jnp.clip(((north - an) * dn + (east - ae) * de) / L2, 0.0, 1.0)
+    rn, re = north - (an + t * dn), east - (ae + t * de)
+    dist2 = rn * rn + re * re
+    k = first_argmin(dist2)
     i = cand[k]
     tk = t[k]
     chi_p = path.course[i]
-    rel = p - path.points[i]
-    e = -rel[0] * jnp.sin(chi_p) + rel[1] * jnp.cos(chi_p)
+    e = -(north - path.points[i, 0]) * jnp.sin(chi_p) + (east - path.points[i, 1]) * jnp.cos(chi_p)
     kap = (1.0 - tk) * path.kappa[i] + tk * path.kappa[i + 1]
     s = path.s[i] + tk * jnp.sqrt(L2[k])
     return i, e, chi_p, kap, s

@@ -85,15 +85,18 @@ def _obstacles(spec: MissionSpec) -> dict:
         cen[i], rad[i], mask[i] = (n, e), r, True
     cen[len(spec.circles):] = 1e7  # far away, masked out
     # the layout of vpm.Polygons.from_lists, built in numpy (this runs once per Monte-Carlo sample)
+    # no polygon slots at all when the scenario has none: the mission step then traces no polygon
+    # geometry (a static shape; every sample of a Monte-Carlo study shares its scenario's count)
+    n_poly = MAX_POLYGONS if spec.polygons else 0
     V = max([8] + [len(p) for p in spec.polygons])
-    verts = np.zeros((MAX_POLYGONS, V, 2), np.float32)
-    vm = np.zeros((MAX_POLYGONS, V), bool)
+    verts = np.zeros((n_poly, V, 2), np.float32)
+    vm = np.zeros((n_poly, V), bool)
     for i, poly in enumerate(spec.polygons):
         a = np.asarray(poly, np.float32)
         verts[i, : len(a)] = a
         verts[i, len(a):] = a[-1]
         vm[i, : len(a)] = True
-    pmask = np.arange(MAX_POLYGONS) < len(spec.polygons)
+    pmask = np.arange(n_poly) < len(spec.polygons)
     return {"circle_centres": cen, "circle_radii": rad, "circle_mask": mask, "poly_vertices": verts, "poly_vertex_mask": vm,
             "poly_mask": pmask}
 

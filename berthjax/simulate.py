@@ -144,7 +144,7 @@ def _split(tree):
     step (measured 1.2–1.4× faster in ``experiments/bench_plant.py``).
     """
     leaves, treedef = jax.tree_util.tree_flatten(tree)
-    parts = tuple(tuple(x[i] for i in range(x.shape[0])) if (x.ndim == 1 and x.shape[0] <= 8) else x for x in leaves)
+    parts = tuple(tuple(x[i] for i in range(x.shape[0])) if (x.ndim == 1 and 0 < x.shape[0] <= 8) else x for x in leaves)
     return parts, treedef
 
 

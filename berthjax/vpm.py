@@ -216,17 +216,22 @@ def rotor_accel(A_r, d, n, centres, w, prefer=None):
     ``prefer`` (K,) optionally forces the rotation where it is ±1 (0 = the discriminator's
     choice): direction +1 passes the obstacle on the side of ŵ_i rotated by +90° (for a waypoint
     due north, the east side), −1 on the other (see :func:`pass_side_vector`)."""
-    wv = w[None, :] - centres
-    wn = safe_norm2(wv[:, 0], wv[:, 1])
-    w_hat = wv / wn[:, None]
-    r = jnp.sum(w_hat * n, axis=-1)  # discriminator (6.17)
-    cross_z = w_hat[:, 0] * n[:, 1] - w_hat[:, 1] * n[:, 0]
+    direction = _rotation(n[:, 0], n[:, 1], centres, w, prefer)
+    a_hat = direction[:, None] * jnp.stack([-n[:, 1], n[:, 0]], axis=-1)  # ẑ × n̂ in the horizontal plane
+    return -_exp_gain(A_r, d)[:, None] * a_hat
+
+
+def _rotation(n_n, n_e, centres, w, prefer=None):
+    """(K,) rotor direction of :func:`rotor_accel` (6.15–6.18) from the normal's components."""
+    wvn, wve = w[0] - centres[:, 0], w[1] - centres[:, 1]
+    wn = safe_norm2(wvn, wve)
+    wh_n, wh_e = wvn / wn, wve / wn
+    r = wh_n * n_n + wh_e * n_e  # discriminator (6.17)
+    cross_z = wh_n * n_e - wh_e * n_n
     direction = jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
     if prefer is not None:
         direction = jnp.where(prefer != 0, prefer, direction)
-    direction = jnp.where(r > 0.0, 0.0, direction)
-    a_hat = direction[:, None] * jnp.stack([-n[:, 1], n[:, 0]], axis=-1)  # ẑ × n̂ in the horizontal plane
-    return -_exp_gain(A_r, d)[:, None] * a_hat
+    return jnp.where(r > 0.0, 0.0, direction)
 
 
 def pass_side_vector(centres, w):
@@ -243,13 +248,15 @@ def rotor_direction(x, centres, w):
     n = x[None, :] - centres
     wv = w[None, :] - centres
     cross_z = wv[:, 0] * n[:, 1] - wv[:, 1] * n[:, 0]
-    r = jnp.sum(wv * n, axis=-1) / jnp.maximum(safe_norm2(wv[:, 0], wv[:, 1]) * safe_norm2(n[:, 0], n[:, 1]), 1e-9)
+    r = (wv[:, 0] * n[:, 0] + wv[:, 1] * n[:, 1]) / jnp.maximum(safe_norm2(wv[:, 0], wv[:, 1]) * safe_norm2(n[:, 0], n[:, 1]), 1e-9)
     return jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
 
 
 def local_space(p: VPMParams, x, psi, obs):
     """Mask (K,) of obstacles in range, in the field of view and not completely shadowed
     (shadowing among obstacles of the same kind)."""
+    if isinstance(obs, Circles):
+        return _circle_local_space(p, x, psi, obs)
     d, n, centres, rho, half = obstacle_geometry(x, obs)
     bearing = safe_atan2(centres[:, 1] - x[1], centres[:, 0] - x[0])
     inside = d <= 0.0
@@ -267,11 +274,41 @@ def local_space(p: VPMParams, x, psi, obs):
     return cand & ~shadowed
 
 
+def _circle_local_space(p: VPMParams, x, psi, obs: Circles):
+    """:func:`local_space` for circles, with angles compared through their cosines.
+
+    A circle of radius r at centre distance ρ subtends the half-width h = asin(r/ρ) (π/2 from
+    inside), so sin h = r/ρ and cos h = √(1 − r²/ρ²); with ê the unit vector to the centre and
+    û the heading, the field-of-view test |∠(ê, û)| ≤ FOV + h reads ê·û ≥ cos(FOV + h), and
+    circle j lies inside circle i's angular interval (|∠(ê_i, ê_j)| + h_j ≤ h_i) iff h_i ≥ h_j
+    and ê_i·ê_j ≥ cos(h_i − h_j).  Same sets as the angle form (up to rounding at the exact
+    boundary), without the atan2, asin and angle wrapping that dominated the VPM's cost per
+    step on XLA:CPU (``berthjax bench``'s profile), and without the angle form's wrap-around
+    at ±π (an interval near the opposite bearing counted as "inside")."""
+    rn, re = obs.centres[:, 0] - x[0], obs.centres[:, 1] - x[1]
+    rho = safe_norm2(rn, re)
+    d = rho - obs.radii
+    en, ee = rn / rho, re / rho
+    sh = jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0)
+    ch = jnp.sqrt(jnp.maximum(1.0 - sh * sh, 0.0))
+    inside = d <= 0.0
+    in_range = obs.mask & (d <= p.sensor_range)
+    cos_b = en * jnp.cos(psi) + ee * jnp.sin(psi)
+    cf, sf = jnp.cos(p.fov), jnp.sin(p.fov)
+    in_fov = (cos_b >= cf * ch - sf * sh) | (ch <= -cf) | inside  # (ch ≤ −cos FOV: FOV + h ≥ π)
+    cand = in_range & in_fov
+    cos_ij = en[:, None] * en[None, :] + ee[:, None] * ee[None, :]
+    contains = (sh[:, None] >= sh[None, :]) & (cos_ij >= ch[:, None] * ch[None, :] + sh[:, None] * sh[None, :])
+    nearer = rho[:, None] < rho[None, :]
+    shadow = cand[:, None] & nearer & contains & ~inside[None, :]
+    shadowed = jnp.any(shadow & ~jnp.eye(len(rho), dtype=bool), axis=0)
+    return cand & ~shadowed
+
+
 def _point_segment_distance(p, a, b):
-    ab = b - a
-    t = jnp.clip(jnp.sum((p - a) * ab, axis=-1) / jnp.maximum(jnp.sum(ab * ab, axis=-1), 1e-9), 0.0, 1.0)
-    q = a + t[..., None] * ab - p
-    return safe_norm2(q[..., 0], q[..., 1])
+    abn, abe = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    t = jnp.clip(((p[..., 0] - a[..., 0]) * abn + (p[..., 1] - a[..., 1]) * abe) / jnp.maximum(abn * abn + abe * abe, 1e-9), 0.0, 1.0)
+    return safe_norm2(a[..., 0] + t * abn - p[..., 0], a[..., 1] + t * abe - p[..., 1])
 
 
 def course_distance(p: VPMParams, x, psi, obs):
@@ -340,8 +377,13 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
         d = jnp.where(vis, d, 1e6)  # masked obstacles: a safe distance (their terms are discarded below)
-        a_obs = obstacle_accel(p.A_o, d, n) + rotor_accel(p.A_r, d, n, centres, w, prefer if i == 0 else prefer_polygons)
-        a = a + ordered_sum(jnp.where(vis[:, None], a_obs, 0.0), axis=0)
+        # obstacle_accel + rotor_accel, component by component (as (K, 2) arrays XLA:CPU evaluated
+        # the shared exponentials once per component)
+        g_o, g_r = _exp_gain(p.A_o, d), -_exp_gain(p.A_r, d)
+        rot = _rotation(n[:, 0], n[:, 1], centres, w, prefer if i == 0 else prefer_polygons)
+        a_n = g_o * n[:, 0] + g_r * (rot * -n[:, 1])
+        a_e = g_o * n[:, 1] + g_r * (rot * n[:, 0])
+        a = a + jnp.stack([ordered_sum(jnp.where(vis, a_n, 0.0)), ordered_sum(jnp.where(vis, a_e, 0.0))])
         masks.append(vis)
     return a, jnp.concatenate(masks)
 
