@@ -257,10 +257,15 @@ def local_space(p: VPMParams, x, psi, obs):
     (shadowing among obstacles of the same kind)."""
     if isinstance(obs, Circles):
         return _circle_local_space(p, x, psi, obs)
-    d, n, centres, rho, half = obstacle_geometry(x, obs)
+    d, _, centres, rho, half = obstacle_geometry(x, obs)
+    return _angular_local_space(p, x, psi, obs.mask, d, centres, rho, half)
+
+
+def _angular_local_space(p: VPMParams, x, psi, mask, d, centres, rho, half):
+    """:func:`local_space` from bearings and angular half-widths (rad)."""
     bearing = safe_atan2(centres[:, 1] - x[1], centres[:, 0] - x[0])
     inside = d <= 0.0
-    in_range = obs.mask & (d <= p.sensor_range)
+    in_range = mask & (d <= p.sensor_range)
     in_fov = (jnp.abs(wrap_angle(bearing - psi)) <= p.fov + half) | inside
     cand = in_range & in_fov
     # j is shadowed by i if i is nearer and i's angular interval contains j's
