@@ -294,8 +294,9 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
     prep = bench_world(16)
     mission_rows = []
     # (batch, steps, block): one mission runs like `berthjax run` (one block of 8, one device);
-    # batches as montecarlo runs them (blocks of 8 or 32 spread over the devices), and one plain vmap
-    for batch, steps, block in ((1, 2000, 8), (1024, 100, 8), (1024, 100, 32), (4096, 40, 32), (4096, 40, None)):
+    # batches as montecarlo runs them (blocks of 32, or 256 from 4,096 samples on, spread over the
+    # devices; 8 for comparison), and one plain vmap
+    for batch, steps, block in ((1, 2000, 8), (1024, 100, 8), (1024, 100, 32), (4096, 40, 32), (4096, 40, 256), (4096, 40, None)):
         if quick and batch > 64:
             batch = 64
         r = bench_mission(prep, batch, max(5, int(steps * sc)), repeats, block=block, mesh=mesh if batch >= 64 else None)
@@ -313,7 +314,7 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
             f"{pr['kernel_ms']:.0f} ms (dispatch overhead {100 * pr['dispatch_overhead_share']:.0f} %); top kernels:")
         for r in pr["top"][:8]:
             log(f"    {r['ms']:8.1f} ms  {100 * r['share_of_kernel_time']:5.1f} %  {r['thunk']:28s} {r['jax_op'][-70:]}")
-    best_m = max(r["vessel_steps_per_s"] for r in mission_rows)
+    mc_rate = mission_rows[4]["vessel_steps_per_s"]  # blocks of 256: what `berthjax montecarlo` runs 10,000 samples in
     return {
         "machine": machine(),
         "dtype": "float32",
@@ -325,10 +326,11 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
         "profile": profs,
         "targets": {
             "mission_vessel_steps_per_s_at_4096": {"target": 2e6, "blocks_of_32": mission_rows[3]["vessel_steps_per_s"],
-                                                   "plain_vmap": mission_rows[4]["vessel_steps_per_s"]},
+                                                   "blocks_of_256": mission_rows[4]["vessel_steps_per_s"],
+                                                   "plain_vmap": mission_rows[5]["vessel_steps_per_s"]},
             "gradient_over_forward": {"target": 4.0, "measured": g["ratio"]},
             "mission_compile_s": {"target": 20.0, "measured": mission_rows[0]["compile_s"]},
-            "missions_10000x30min_estimate_s": {"target": 180.0, "measured": 10000 * 18000 / best_m},
+            "missions_10000x30min_estimate_s": {"target": 180.0, "measured": 10000 * 18000 / mc_rate},
         },
         "numpy_speedup_plant_best": max(r["vessel_steps_per_s"] for r in rows[:-1]) / npr["vessel_steps_per_s"],
         "wall_s": time.perf_counter() - t_all,

@@ -310,7 +310,7 @@ def _montecarlo_encounters(args: argparse.Namespace) -> int:
 
     if args.no_ta:
         raise UserError("--no-ta does not apply to 'montecarlo encounters' (they run with thrust allocation)")
-    out = run_encounter_mc(args.samples, seed=args.seed, chunk=args.chunk, mesh=device_mesh(), ship_length=float(ship.vessel.L),
+    out = run_encounter_mc(args.samples, seed=args.seed, chunk=256 if args.chunk is None else args.chunk, mesh=device_mesh(), ship_length=float(ship.vessel.L),
                            worst=args.worst, progress=progress)
     out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
     per = out.pop("per_sample")
@@ -725,10 +725,23 @@ class _MCProgress:
             print(file=sys.stderr)
 
 
+SMALL_BLOCK, LARGE_BLOCK, LARGE_BLOCK_FROM = 32, 256, 4096
+
+
+def default_block(samples: int) -> int:
+    """``montecarlo``'s default block: 32 missions side by side, 256 for studies of 4,096 samples
+    or more.  A block of 256 runs ~2× the vessel-steps per core of a block of 32 on XLA:CPU (each
+    of the step's ~400 kernels then has 256 missions to work on; ``berthjax bench``), but a study
+    pads to whole blocks per device and a worst case replays as a padded block, so small
+    studies keep the small block.  Depends on the sample count only — never on the chunk or the
+    device count, which must not change the results."""
+    return LARGE_BLOCK if samples >= LARGE_BLOCK_FROM else SMALL_BLOCK
+
+
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.samples < 1:
         raise UserError(f"--samples must be >= 1, got {args.samples}")
-    if args.chunk < 1:
+    if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk must be >= 1, got {args.chunk}")
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
@@ -775,8 +788,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     bar = _MCProgress(f"montecarlo {spec.name}")
     if args.block is not None and not 1 <= args.block <= 4096:
         raise UserError(f"--block must be from 1 to 4096, got {args.block}")
-    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=args.chunk, mesh=mesh, ideal=ideal, progress=bar,
-                         block=args.block)
+    block = args.block if args.block is not None else default_block(args.samples)
+    chunk = args.chunk if args.chunk is not None else max(256, 2 * block * int(mesh.devices.size))
+    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=chunk, mesh=mesh, ideal=ideal, progress=bar,
+                         block=block)
     bar.close()
     out = summarise(res, mc, spec, ideal)
     out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
@@ -852,8 +867,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     res = run_benchmarks(repeats=args.repeats, quick=args.quick, log=lambda line: print(line, flush=True))
     t = res["targets"]
-    print(f"targets: mission at batch 4096 {t['mission_vessel_steps_per_s_at_4096']['blocks_of_32'] / 1e6:.3f} M/s (plain vmap "
-          f"{t['mission_vessel_steps_per_s_at_4096']['plain_vmap'] / 1e6:.3f} M/s) vs 2 M/s; gradient/forward "
+    m4 = t['mission_vessel_steps_per_s_at_4096']
+    print(f"targets: mission at batch 4096 {m4['blocks_of_256'] / 1e6:.3f} M/s in blocks of 256 ({m4['blocks_of_32'] / 1e6:.3f} "
+          f"in blocks of 32, plain vmap {m4['plain_vmap'] / 1e6:.3f}) vs 2 M/s; gradient/forward "
           f"{t['gradient_over_forward']['measured']:.2f} vs 4; compile {t['mission_compile_s']['measured']:.1f} s vs 20 s; "
           f"10,000 × 30 min missions ≈ {t['missions_10000x30min_estimate_s']['measured']:.0f} s vs 180 s")
     if args.out:
@@ -911,10 +927,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      "or 'encounters': random single-ship encounters (traffic, COLREGS)")
     mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
     mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
-    mc.add_argument("--chunk", type=int, default=256, help="missions per compiled chunk (default 256)")
-    mc.add_argument("--block", type=int, default=32,
-                    help="missions computed side by side (default 32; saved in the worst-case files so that "
-                         "'berthjax run' replays them bit for bit)")
+    mc.add_argument("--chunk", type=int, help="missions per compiled chunk (default: 256, or 2 blocks per device if more)")
+    mc.add_argument("--block", type=int,
+                    help=f"missions computed side by side (default {SMALL_BLOCK}, {LARGE_BLOCK} from {LARGE_BLOCK_FROM} samples on; "
+                         "saved in the worst-case files so that 'berthjax run' replays them bit for bit)")
     mc.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
     mc.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
