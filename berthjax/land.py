@@ -136,15 +136,20 @@ def ray_to_land(field: LandField, origin, direction, length, radius=0.0, n_iter:
     """Distance (m) along the unit ``direction`` from ``origin`` to the first land within ``radius``
     of the ray (a "thick" ray), or ``length`` if none: sphere tracing on the signed-distance field
     (each step advances by the field's value less the radius, which cannot overshoot land).
-    ``n_iter`` steps of at least one cell each."""
+    ``n_iter`` steps of at least one cell each.  For ``jax.grad`` the distance is a constant (the
+    probe is a trigger for the VPM's virtual obstacle; its gradients come from the ship's course)."""
     import jax
 
     def body(_, t):
-        p = origin + t * direction
+        p = origin_c + t * direction_c
         d = sample_sdf(field, p[0], p[1]) - radius
         return jnp.where(d > 0.0, t + jnp.maximum(d, field.resolution), t)
 
-    t = jax.lax.fori_loop(0, n_iter, body, jnp.zeros_like(length))
-    p = origin + t * direction
+    # the distance is a constant for jax.grad: the iterates' derivatives describe the tracing, not
+    # the hit (and differentiating the loop stored its every iterate, 60 % of a mission gradient)
+    origin_c, direction_c = jax.lax.stop_gradient(origin), jax.lax.stop_gradient(direction)
+    length_c = jax.lax.stop_gradient(length)
+    t = jax.lax.fori_loop(0, n_iter, body, jnp.zeros_like(length_c))
+    p = origin_c + t * direction_c
     hit = sample_sdf(field, p[0], p[1]) - radius <= 0.0
-    return jnp.where(hit, jnp.minimum(t, length), length)
+    return jnp.where(hit, jnp.minimum(t, length_c), length_c)

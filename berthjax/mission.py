@@ -752,7 +752,10 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
         x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window, plant)
         return (x, m, rep), (rec if record else None)
 
-    return jax.lax.scan(body, (x0, m0, rep0), None, length=n_steps)
+    # reverse mode: each step is recomputed in the backward pass from its carry (jax.checkpoint)
+    # instead of storing its ~1,000 intermediates — a per-step residual store each, which on XLA:CPU
+    # cost more than the recomputation (`berthjax bench`), and memory stays at the carry per step
+    return jax.lax.scan(jax.checkpoint(body), (x0, m0, rep0), None, length=n_steps)
 
 
 # ---------------------------------------------------------------------------------------------- batches
