@@ -13,8 +13,9 @@ measured side by side in one process, with the machine described.
   simulated time with TA), value-and-gradient of the final pose error with respect to the DP
   gains against the forward pass alone;
 * **compile** — first-call compile time of the mission segment;
-* **profile** — where a mission segment's time goes, from XLA's profiler (per-kernel times,
-  labelled with the JAX operation they come from), for blocks of 8 and one block of 256.
+* **profile** — where the time goes, from XLA's profiler, by part of the mission step
+  (:data:`PROFILED_PARTS`): a segment in blocks of 32 and of 256, and the value and gradient of
+  the DP mission (forward and backward kernels apart).
 
 Timings are medians over ``repeats`` after compilation.  Vessel-steps/s = batch × steps / s.
 """
@@ -183,8 +184,10 @@ def bench_mission(prep, batch: int, n_steps: int, repeats: int, block: int | Non
             "vessel_steps_per_s": batch * n_steps / s}
 
 
-def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
-    """Forward vs value-and-gradient of a closed-loop DP berthing mission of ``n_steps`` steps."""
+def _gradient_problem(n_steps: int, batch: int):
+    """(loss(dp gains), dp gains, berth pose): a closed-loop DP berthing mission of ``n_steps``
+    steps from rest 100 m off the final pose, ``batch`` missions in different winds; the loss is
+    the mean squared final pose error."""
     from .mission import init_batch, simulate_batch
     from .runner import apply_values, mission_values, prepare, stack_values
     from .scenario_file import MissionSpec
@@ -204,9 +207,14 @@ def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
         err = x.eta - bf[None, :]
         return jnp.mean(err[:, 0] ** 2 + err[:, 1] ** 2 + (1e3 * err[:, 2]) ** 2)
 
+    return loss, prep.gains.dp, bf
+
+
+def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
+    """Forward vs value-and-gradient of a closed-loop DP berthing mission of ``n_steps`` steps."""
+    loss, dp, _ = _gradient_problem(n_steps, batch)
     fwd = jax.jit(loss)
     vg = jax.jit(jax.value_and_grad(loss))
-    dp = prep.gains.dp
     t0 = time.perf_counter()
     fwd.lower(dp).compile()
     vg.lower(dp).compile()
@@ -220,60 +228,122 @@ def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
 
 
 # ------------------------------------------------------------------------------------------- profile
-def profile_mission(prep, batch: int, n_steps: int, block: int, top: int = 15) -> dict:
-    """Where a mission segment's time goes, from XLA's own profiler: the compiled program runs once
-    under :func:`jax.profiler.trace`, its per-thunk times (kernels / fusions of the compiled HLO)
-    are summed over all threads, and each is labelled with the JAX operation it came from
-    (the HLO's ``op_name`` metadata)."""
+# the parts of the mission step the profile attributes time to: functions that mission.mission_step
+# calls through its module globals, each run inside a jax.named_scope of its name while profiling
+PROFILED_PARTS = ("project", "los_yaw_rate", "land_aware_rotor", "blocking_obstacles", "course_relevance", "vpm_accel",
+                  "ray_to_land", "yaw_rate_command", "speed_setpoint", "_obstacle_brake", "dp_control", "ref_model_step",
+                  "step", "_clearance_parts", "_traffic_control", "yaw_rate_capability", "wind_force", "surge_speed_pi",
+                  "yaw_rate_control", "_where", "obstacle_accel", "sample_sdf")
+
+
+class _scoped_parts:
+    """Context manager: while active, each of :data:`PROFILED_PARTS` in :mod:`berthjax.mission` runs
+    inside ``jax.named_scope("part:<name>")``, so the compiled HLO's op_name metadata says which
+    part of the step each kernel came from (names only; the computation is unchanged)."""
+
+    def __enter__(self):
+        import functools
+
+        from . import mission
+
+        self._saved = {}
+        for name in PROFILED_PARTS:
+            fn = getattr(mission, name, None)
+            if fn is None:
+                continue
+
+            def wrapped(*a, _fn=fn, _name=name, **k):
+                with jax.named_scope(f"part:{_name}"):
+                    return _fn(*a, **k)
+
+            self._saved[name] = fn
+            setattr(mission, name, functools.wraps(fn)(wrapped))
+        return self
+
+    def __exit__(self, *exc):
+        from . import mission
+
+        for name, fn in self._saved.items():
+            setattr(mission, name, fn)
+        return False
+
+
+def _profile_parts(comp, args, n_steps: int, n_blocks: int) -> dict:
+    """Run the compiled ``comp(*args)`` once under :func:`jax.profiler.trace` and sum its kernel
+    (thunk) times over all threads by mission-step part (the outermost ``part:`` scope in the
+    kernel's op_name; ``backward`` marks kernels of the transposed program)."""
     import glob
     import re
     import shutil
     import tempfile
     from collections import Counter
 
-    from .mission import simulate_batch
+    from jax.profiler import ProfileData
 
-    world, x0, m0 = _mission_inputs(prep, batch)
-    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
-                                               dt=jnp.float32(0.1), block=block)[0][0].eta)
-    comp = f.lower(world, x0, m0).compile()
-    jax.block_until_ready(comp(world, x0, m0))
     names = {}
     for line in comp.as_text().splitlines():
         mt = re.match(r"\s*(?:ROOT )?%?([\w.\-]+) = .*?op_name=\"([^\"]*)\"", line)
         if mt:
             names[mt.group(1)] = mt.group(2)
+    jax.block_until_ready(comp(*args))
     d = tempfile.mkdtemp(prefix="berthjax-prof-")
     try:
         with jax.profiler.trace(d):
             t0 = time.perf_counter()
-            jax.block_until_ready(comp(world, x0, m0))
+            jax.block_until_ready(comp(*args))
             wall = time.perf_counter() - t0
-        pb = glob.glob(os.path.join(d, "**", "*.xplane.pb"), recursive=True)
-        from jax.profiler import ProfileData
-
-        pdata = ProfileData.from_file(pb[0])
-        agg, busy = Counter(), 0.0
+        pdata = ProfileData.from_file(glob.glob(os.path.join(d, "**", "*.xplane.pb"), recursive=True)[0])
+        dur, cnt = Counter(), Counter()
         for plane in pdata.planes:
             for line in plane.lines:
                 if "XLAEigen" not in line.name:
                     continue
                 for ev in line.events:
-                    if ev.name.startswith("ThunkExecutor"):
-                        busy += ev.duration_ns
-                    elif not ev.name.startswith(("end:", "Slinky")):
-                        agg[ev.name] += ev.duration_ns
+                    if ev.name.startswith(("ThunkExecutor", "end:", "Slinky")):
+                        continue
+                    op = names.get(ev.name, "")
+                    part = next((p[5:] for p in op.split("/") if p.startswith("part:")), None)
+                    if part is None:
+                        last = op.split("/")[-1] if op else ev.name
+                        part = "(outside the parts) " + re.sub(r"\.\d+$", "", last)
+                    key = ("backward " if "transpose(" in op else "") + part
+                    dur[key] += ev.duration_ns
+                    cnt[key] += 1
     finally:
         shutil.rmtree(d, ignore_errors=True)
-    kernels = sum(agg.values())
-    rows = []
-    for name, ns in agg.most_common(top):
-        op = names.get(name, "")
-        op = op.split("/while/body/")[-1] if op else ""
-        rows.append({"thunk": name, "ms": ns / 1e6, "share_of_kernel_time": ns / kernels if kernels else None, "jax_op": op})
-    return {"batch": batch, "steps": n_steps, "block": block, "wall_s_under_profiler": wall,
-            "thread_busy_ms": busy / 1e6, "kernel_ms": kernels / 1e6,
-            "dispatch_overhead_share": 1.0 - kernels / busy if busy else None, "top": rows}
+    total = sum(dur.values())
+    rows = [{"part": k, "ms": v / 1e6, "share": v / total if total else None,
+             "kernels_per_block_step": cnt[k] / (n_steps * n_blocks)} for k, v in dur.most_common()]
+    return {"wall_s_under_profiler": wall, "kernel_ms": total / 1e6,
+            "kernels_per_block_step": sum(cnt.values()) / (n_steps * n_blocks), "parts": rows}
+
+
+def profile_mission(prep, batch: int, n_steps: int, block: int) -> dict:
+    """Where a mission segment's time goes, by part of the mission step (:data:`PROFILED_PARTS`:
+    path projection, VPM, land field, plant, DP, …), from XLA's own profiler: the compiled
+    program runs once under :func:`jax.profiler.trace` and its kernels' times are summed over all
+    threads by the part they came from."""
+    from .mission import simulate_batch
+
+    world, x0, m0 = _mission_inputs(prep, batch)
+    with _scoped_parts():
+        f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
+                                                   dt=jnp.float32(0.1), block=block)[0][0].eta)
+        comp = f.lower(world, x0, m0).compile()
+    out = _profile_parts(comp, (world, x0, m0), n_steps, -(-batch // block))
+    return {"what": "mission segment", "batch": batch, "steps": n_steps, "block": block, **out}
+
+
+def profile_gradient(n_steps: int, batch: int) -> dict:
+    """:func:`profile_mission` for the value and gradient of :func:`bench_gradient`'s DP berthing
+    mission: forward kernels, and the backward pass's (``backward`` parts) by part."""
+    from .mission import BLOCK
+
+    with _scoped_parts():
+        loss, dp, _ = _gradient_problem(n_steps, batch)
+        comp = jax.jit(jax.value_and_grad(loss)).lower(dp).compile()
+    out = _profile_parts(comp, (dp,), n_steps, -(-batch // BLOCK))
+    return {"what": "value and gradient, closed-loop DP mission", "batch": batch, "steps": n_steps, **out}
 
 
 def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], None] = print) -> dict:
@@ -307,13 +377,13 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
     log(f"gradient/forward, {g['steps']}-step closed-loop DP mission, batch {g['batch']}: {g['ratio']:.2f}x "
         f"(forward {g['forward_s']:.2f} s, value+grad {g['value_and_grad_s']:.2f} s, finite {g['gradient_finite']})")
     profs = []
-    for batch, block in ((64, 8), (256, 256)):
-        pr = profile_mission(prep, batch, 5 if quick else 100, block)
+    for pr in (profile_mission(prep, 256, 5 if quick else 50, 32), profile_mission(prep, 1024, 5 if quick else 20, 256),
+               profile_gradient(20 if quick else 300, 8)):
         profs.append(pr)
-        log(f"profile, batch {batch} in blocks of {block}: threads busy {pr['thread_busy_ms']:.0f} ms, of which kernels "
-            f"{pr['kernel_ms']:.0f} ms (dispatch overhead {100 * pr['dispatch_overhead_share']:.0f} %); top kernels:")
-        for r in pr["top"][:8]:
-            log(f"    {r['ms']:8.1f} ms  {100 * r['share_of_kernel_time']:5.1f} %  {r['thunk']:28s} {r['jax_op'][-70:]}")
+        log(f"profile: {pr['what']}, batch {pr['batch']}" + (f" in blocks of {pr['block']}" if "block" in pr else "")
+            + f": {pr['kernel_ms']:.0f} ms in kernels, {pr['kernels_per_block_step']:.0f} kernels per block and step; by part:")
+        for r in pr["parts"][:10]:
+            log(f"    {100 * r['share']:5.1f} %  {r['kernels_per_block_step']:6.1f} kernels/step  {r['part']}")
     mc_rate = mission_rows[4]["vessel_steps_per_s"]  # blocks of 256: what `berthjax montecarlo` runs 10,000 samples in
     return {
         "machine": machine(),
