@@ -33,8 +33,8 @@ class Path:
 
     s_base (N + 4,), s_inv_h (), s_window (static): the arc-length bucket table of
     :func:`arc_interp` (bucket j = [j·h, (j+1)·h), h the mean spacing; s_base[j] = how many
-    samples lie at or below j·h; s_window = the most samples any three adjacent buckets hold);
-    None / 0 = no table (:func:`arc_interp` falls back to a binary search)."""
+    samples lie at or below j·h; s_window = the compares that finish a look-up, :data:`ARC_WINDOW`
+    for every path whose three adjacent buckets never hold more samples); None / 0 = no table (:func:`arc_interp` falls back to a binary search)."""
 
     points: jnp.ndarray
     mask: jnp.ndarray
@@ -115,9 +115,14 @@ def _arc_buckets(s32: np.ndarray, n: int):
     lo = np.where(j >= 1, base[np.maximum(j - 1, 0)], 0)
     hi = np.minimum(base[np.minimum(j + 2, N + 3)], n - 1)  # below s_end (x ≥ s_end is handled apart)
     window = int(np.max(np.maximum(hi - lo, 0))) + 1
-    if window > 16:  # very uneven spacing: the binary search is cheaper
+    if window > ARC_WINDOW:  # very uneven spacing: the binary search
         return None, None, 0
-    return base, inv_h, window
+    # one fixed window for every path (a static field: a path-dependent one would recompile the
+    # mission for each path of the same size); evenly resampled paths need 4–6
+    return base, inv_h, ARC_WINDOW
+
+
+ARC_WINDOW = 8
 
 
 def arc_interp(path: Path, x, fps):
