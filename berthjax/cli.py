@@ -743,6 +743,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(f"--samples must be >= 1, got {args.samples}")
     if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.block is not None and not 1 <= args.block <= 4096:  # before planning, like the other flags
+        raise UserError(f"--block must be from 1 to 4096, got {args.block}")
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.worst < 0:
@@ -786,8 +788,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     mesh = device_mesh()
     bar = _MCProgress(f"montecarlo {spec.name}")
-    if args.block is not None and not 1 <= args.block <= 4096:
-        raise UserError(f"--block must be from 1 to 4096, got {args.block}")
     block = args.block if args.block is not None else default_block(args.samples)
     chunk = args.chunk if args.chunk is not None else max(256, 2 * block * int(mesh.devices.size))
     res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=chunk, mesh=mesh, ideal=ideal, progress=bar,
