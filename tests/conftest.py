@@ -21,3 +21,26 @@ import berthjax as bj  # noqa: E402
 def ship():
     return bj.Ship.default()
 
+
+
+@pytest.fixture
+def cli():
+    """``run(argv, cwd)``: the command line in this process, in directory ``cwd``, as the console
+    script runs it — returns (exit status, stdout, stderr); argparse's own exits count as the
+    status.  (A fresh interpreter per error case costs ~2.5 s of imports; one test in
+    ``test_cli.py`` still runs the real ``python -m berthjax.cli`` entry point.)"""
+    import contextlib
+    import io
+
+    from berthjax.cli import main
+
+    def run(argv, cwd):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.chdir(cwd), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main([str(a) for a in argv])
+            except SystemExit as e:
+                rc = e.code
+        return rc, out.getvalue(), err.getvalue()
+
+    return run

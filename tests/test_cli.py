@@ -41,12 +41,21 @@ def test_plot_is_written(tmp_path):
         (["frobnicate"], "invalid choice"),
     ],
 )
-def test_errors_are_one_line_exit_2(tmp_path, argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
-    assert proc.returncode == 2
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):
+    rc, _, err = cli(argv, tmp_path)
+    assert rc == 2
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
     assert os.listdir(tmp_path) == []  # nothing half-written
+
+
+def test_the_entry_point_exits_2_with_one_line(tmp_path):
+    """The real ``python -m berthjax.cli`` process (the other error tests call ``main`` in-process)."""
+    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "run", "no-such-scenario"], capture_output=True, text=True,
+                          cwd=tmp_path)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "unknown scenario" in lines[0], proc.stderr
+    assert os.listdir(tmp_path) == []
 
 
 def test_scenarios_lists_builtins(capsys):
@@ -84,8 +93,8 @@ def test_demo_is_the_main_job(tmp_path):
     (["montecarlo", "encounters", "--samples", "0"], "--samples must be >= 1"),
     (["montecarlo", "encounters", "--samples", "4", "--no-ta"], "--no-ta does not apply"),
 ])
-def test_encounter_montecarlo_errors(tmp_path, argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+def test_encounter_montecarlo_errors(tmp_path, cli, argv, needle):
+    rc, _, err = cli(argv, tmp_path)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0], err
     assert os.listdir(tmp_path) == []

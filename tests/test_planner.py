@@ -4,8 +4,6 @@ import heapq
 import json
 import math
 import os
-import subprocess
-import sys
 
 import cv2
 import numpy as np
@@ -226,10 +224,9 @@ def test_cli_plan(tmp_path):
         (["plan", "rijeka", "--connect", "0"], "--connect"),
     ],
 )
-def test_cli_plan_errors(tmp_path, argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", *argv, "--out", str(tmp_path / "p.json")],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert proc.returncode == 2, proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and needle in lines[0], proc.stderr
+def test_cli_plan_errors(tmp_path, cli, argv, needle):
+    rc, _, err = cli([*argv, "--out", tmp_path / "p.json"], tmp_path)
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], err
     assert not os.path.exists(tmp_path / "p.json")

@@ -2,8 +2,6 @@
 
 import json
 import os
-import subprocess
-import sys
 import textwrap
 
 import pytest
@@ -179,15 +177,14 @@ def test_cli_runs_a_scenario_file_with_all_outputs(tmp_path):
         (SHORT, ["--gains", "/no/such/gains.toml"], "gains file not found"),
     ],
 )
-def test_cli_bad_scenarios_exit_2_with_one_line_and_no_output(tmp_path, body, extra, needle):
+def test_cli_bad_scenarios_exit_2_with_one_line_and_no_output(tmp_path, cli, body, extra, needle):
     scen = write(tmp_path, body, name="bad.toml")
     outdir = tmp_path / "out"
     outdir.mkdir()
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "run", scen, "--out", str(outdir / "r.json"),
-                           "--plot", str(outdir / "p.png"), *extra], capture_output=True, text=True, cwd=tmp_path)
-    assert proc.returncode == 2, proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+    rc, _, err = cli(["run", scen, "--out", outdir / "r.json", "--plot", outdir / "p.png", *extra], tmp_path)
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
     assert os.listdir(outdir) == []
 
 

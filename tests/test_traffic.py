@@ -251,17 +251,14 @@ def test_the_shipped_encounter_file_loads():
     (lambda s: s.replace("course_deg = 0.0\n", ""), "needs 'course_deg'"),
     (lambda s: s.replace("length = 150.0", "length = -150.0"), "traffic[0].length' must be > 0"),
 ])
-def test_bad_traffic_is_a_one_line_error(tmp_path, edit, needle):
+def test_bad_traffic_is_a_one_line_error(tmp_path, cli, edit, needle):
     import os
-    import subprocess
-    import sys
 
     f = tmp_path / "bad.toml"
     f.write_text(edit(_ENCOUNTER_TOML))
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "run", str(f), "--out", str(tmp_path / "r.json")],
-                          capture_output=True, text=True)
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    rc, _, err = cli(["run", f, "--out", tmp_path / "r.json"], tmp_path)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0], err
     assert sorted(os.listdir(tmp_path)) == ["bad.toml"]
 
 
