@@ -165,30 +165,36 @@ def _mission_inputs(prep, batch: int):
     return world, x0, m0
 
 
-def bench_mission(prep, batch: int, n_steps: int, repeats: int, block: int | None = 8, mesh=None) -> dict:
+def bench_mission(prep, batch: int, n_steps: int, repeats: int, block: int | None = 8, mesh=None, guidance_every: int = 1) -> dict:
     """``block``: missions side by side per block (the bit-identical path, as run and montecarlo
-    use it); None = one plain vmap of batch / devices on each device."""
+    use it); None = one plain vmap of batch / devices on each device.  ``guidance_every``: the
+    multi-rate guidance of :class:`berthjax.mission.MissionParams` (``n_steps`` a multiple of it)."""
     from .mission import simulate_batch
 
     world, x0, m0 = _mission_inputs(prep, batch)
     nd = 1 if mesh is None else int(mesh.devices.size)
     blk = max(1, batch // nd) if block is None else block
-    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
+    params = prep.params.replace(guidance_every=guidance_every)
+    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, params, x, m, None, n_steps=n_steps,
                                                dt=jnp.float32(0.1), block=blk, mesh=mesh)[0][0].eta)
     t0 = time.perf_counter()
     g = f.lower(world, x0, m0).compile()
     comp = time.perf_counter() - t0
     s = _time(lambda: g(world, x0, m0), repeats)
     what = f"mission step, blocks of {blk}" if block is not None else "mission step, one plain vmap per device"
-    return {"what": what, "batch": batch, "steps": n_steps, "devices": nd, "block": blk, "seconds": s, "compile_s": comp,
-            "vessel_steps_per_s": batch * n_steps / s}
+    if guidance_every > 1:
+        what += f", guidance every {guidance_every} steps"
+    return {"what": what, "batch": batch, "steps": n_steps, "devices": nd, "block": blk, "guidance_every": guidance_every,
+            "seconds": s, "compile_s": comp, "vessel_steps_per_s": batch * n_steps / s}
 
 
-def _gradient_problem(n_steps: int, batch: int):
+def _gradient_problem(n_steps: int, batch: int, guidance: bool | None = None):
     """(loss(dp gains), dp gains, berth pose): a closed-loop DP berthing mission of ``n_steps``
     steps from rest 100 m off the final pose, ``batch`` missions in different winds; the loss is
-    the mean squared final pose error."""
-    from .mission import init_batch, simulate_batch
+    the mean squared final pose error.  ``guidance``: None = as the library runs a mission that
+    starts in DP (:func:`berthjax.mission.needs_guidance`: no path following); True = with the path
+    following and VPM computed anyway (their dead branch under ``vmap``)."""
+    from .mission import init_batch, needs_guidance, simulate_batch
     from .runner import apply_values, mission_values, prepare, stack_values
     from .scenario_file import MissionSpec
 
@@ -200,31 +206,74 @@ def _gradient_problem(n_steps: int, batch: int):
     world, x0 = apply_values(prep.world, stack_values(vals))
     m0 = init_batch(prep.ship, world, prep.gains, x0, n_steps, int(prep.m0.phase))
     bf = prep.world.berth_final
+    gd = needs_guidance(m0) if guidance is None else guidance
 
     def loss(dp):
         g = prep.gains.replace(dp=dp)
-        (x, _, _), _ = simulate_batch(prep.ship, world, g, prep.params, x0, m0, None, n_steps=n_steps, dt=jnp.float32(0.1))
+        (x, _, _), _ = simulate_batch(prep.ship, world, g, prep.params, x0, m0, None, n_steps=n_steps, dt=jnp.float32(0.1),
+                                      guidance=gd)
         err = x.eta - bf[None, :]
         return jnp.mean(err[:, 0] ** 2 + err[:, 1] ** 2 + (1e3 * err[:, 2]) ** 2)
 
     return loss, prep.gains.dp, bf
 
 
-def bench_gradient(n_steps: int, batch: int, repeats: int) -> dict:
-    """Forward vs value-and-gradient of a closed-loop DP berthing mission of ``n_steps`` steps."""
-    loss, dp, _ = _gradient_problem(n_steps, batch)
-    fwd = jax.jit(loss)
-    vg = jax.jit(jax.value_and_grad(loss))
-    t0 = time.perf_counter()
-    fwd.lower(dp).compile()
-    vg.lower(dp).compile()
-    comp = time.perf_counter() - t0
-    s_f = _time(lambda: fwd(dp), repeats)
-    s_g = _time(lambda: vg(dp), repeats)
-    val, grad = vg(dp)
-    finite = bool(np.isfinite(float(val)) and all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree_util.tree_leaves(grad)))
-    return {"what": "gradient / forward, closed-loop DP mission", "batch": batch, "steps": n_steps, "forward_s": s_f,
-            "value_and_grad_s": s_g, "ratio": s_g / s_f, "compile_s": comp, "gradient_finite": finite}
+def _transit_gradient_problem(prep, n_steps: int, batch: int):
+    """(loss(path-following gains), gains): ``n_steps`` of the transit of :func:`bench_world`'s
+    mission (path following, the VPM with its obstacles, land, speed profile), ``batch`` missions in
+    different weather; the loss is the mean squared cross-track error, differentiated with respect to
+    the LOS, low-level and VPM gains."""
+    from .mission import simulate_batch
+
+    world, x0, m0 = _mission_inputs(prep, batch)
+
+    def loss(theta):
+        los, low, vpm = theta
+        g = prep.gains.replace(los=los, low_level=low, vpm=vpm)
+        (_, m, _), _ = simulate_batch(prep.ship, world, g, prep.params, x0, m0, None, n_steps=n_steps, dt=jnp.float32(0.1))
+        return jnp.mean(m.sum_e2 / jnp.maximum(m.n_follow, 1))
+
+    return loss, (prep.gains.los, prep.gains.low_level, prep.gains.vpm)
+
+
+def bench_gradient(n_steps: int, batch: int, repeats: int, prep=None) -> list[dict]:
+    """Forward vs value-and-gradient of ``n_steps``-step closed-loop rollouts, timed interleaved
+    (medians): the DP berthing mission as the library runs it (no path following), the same with
+    the path following computed anyway, and — given ``prep`` (:func:`bench_world`) — the transit."""
+    problems = [("closed-loop DP berthing mission", *_gradient_problem(n_steps, batch)[:2]),
+                ("closed-loop DP berthing mission, path following computed", *_gradient_problem(n_steps, batch, guidance=True)[:2])]
+    if prep is not None:
+        problems.append(("transit: path following + VPM, 16 obstacles", *_transit_gradient_problem(prep, n_steps, batch)))
+    fns = []
+    for what, loss, theta in problems:
+        fwd = jax.jit(loss)
+        vg = jax.jit(jax.value_and_grad(loss))
+        t0 = time.perf_counter()
+        fwd.lower(theta).compile()
+        vg.lower(theta).compile()
+        fns.append((fwd, vg, time.perf_counter() - t0))
+    t_f = [[] for _ in problems]
+    t_g = [[] for _ in problems]
+    for k, (fwd, vg, _) in enumerate(fns):  # warm up
+        jax.block_until_ready(fwd(problems[k][2]))
+        jax.block_until_ready(vg(problems[k][2]))
+    for _ in range(repeats):
+        for k, (fwd, vg, _) in enumerate(fns):
+            theta = problems[k][2]
+            t0 = time.perf_counter()
+            jax.block_until_ready(fwd(theta))
+            t_f[k].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            jax.block_until_ready(vg(theta))
+            t_g[k].append(time.perf_counter() - t0)
+    rows = []
+    for k, ((what, _, theta), (_, vg, comp)) in enumerate(zip(problems, fns)):
+        val, grad = vg(theta)
+        finite = bool(np.isfinite(float(val)) and all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree_util.tree_leaves(grad)))
+        s_f, s_g = statistics.median(t_f[k]), statistics.median(t_g[k])
+        rows.append({"what": f"gradient / forward, {what}", "batch": batch, "steps": n_steps, "forward_s": s_f,
+                     "value_and_grad_s": s_g, "ratio": s_g / s_f, "compile_s": comp, "gradient_finite": finite})
+    return rows
 
 
 # ------------------------------------------------------------------------------------------- profile
@@ -318,7 +367,7 @@ def _profile_parts(comp, args, n_steps: int, n_blocks: int) -> dict:
             "kernels_per_block_step": sum(cnt.values()) / (n_steps * n_blocks), "parts": rows}
 
 
-def profile_mission(prep, batch: int, n_steps: int, block: int) -> dict:
+def profile_mission(prep, batch: int, n_steps: int, block: int, guidance_every: int = 1) -> dict:
     """Where a mission segment's time goes, by part of the mission step (:data:`PROFILED_PARTS`:
     path projection, VPM, land field, plant, DP, …), from XLA's own profiler: the compiled
     program runs once under :func:`jax.profiler.trace` and its kernels' times are summed over all
@@ -326,12 +375,14 @@ def profile_mission(prep, batch: int, n_steps: int, block: int) -> dict:
     from .mission import simulate_batch
 
     world, x0, m0 = _mission_inputs(prep, batch)
+    params = prep.params.replace(guidance_every=guidance_every)
     with _scoped_parts():
-        f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, prep.params, x, m, None, n_steps=n_steps,
+        f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, params, x, m, None, n_steps=n_steps,
                                                    dt=jnp.float32(0.1), block=block)[0][0].eta)
         comp = f.lower(world, x0, m0).compile()
     out = _profile_parts(comp, (world, x0, m0), n_steps, -(-batch // block))
-    return {"what": "mission segment", "batch": batch, "steps": n_steps, "block": block, **out}
+    what = "mission segment" + (f", guidance every {guidance_every} steps" if guidance_every > 1 else "")
+    return {"what": what, "batch": batch, "steps": n_steps, "block": block, "guidance_every": guidance_every, **out}
 
 
 def profile_gradient(n_steps: int, batch: int) -> dict:
@@ -366,19 +417,24 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
     # (batch, steps, block): one mission runs like `berthjax run` (one block of 8, one device);
     # batches as montecarlo runs them (blocks of 32, or 256 from 4,096 samples on, spread over the
     # devices; 8 for comparison), and one plain vmap
-    for batch, steps, block in ((1, 2000, 8), (1024, 100, 8), (1024, 100, 32), (4096, 40, 32), (4096, 40, 256), (4096, 40, None)):
+    # and the 4,096-mission case with the guidance at 1 Hz (MissionParams.guidance_every = 10)
+    for batch, steps, block, ge in ((1, 2000, 8, 1), (1024, 100, 8, 1), (1024, 100, 32, 1), (4096, 40, 32, 1), (4096, 40, 256, 1),
+                                    (4096, 40, None, 1), (4096, 40, 256, 10)):
         if quick and batch > 64:
             batch = 64
-        r = bench_mission(prep, batch, max(5, int(steps * sc)), repeats, block=block, mesh=mesh if batch >= 64 else None)
+        n = max(5, int(steps * sc))
+        r = bench_mission(prep, batch, -(-n // ge) * ge, repeats, block=block, mesh=mesh if batch >= 64 else None, guidance_every=ge)
         mission_rows.append(r)
         log(f"{r['what']:42s} batch {batch:5d}  devices {r['devices']}  {r['vessel_steps_per_s'] / 1e3:9.1f} k vessel-steps/s  "
             f"(compile {r['compile_s']:.1f} s)")
-    g = bench_gradient(max(20, int(6000 * sc)), 8, max(1, repeats - 1))
-    log(f"gradient/forward, {g['steps']}-step closed-loop DP mission, batch {g['batch']}: {g['ratio']:.2f}x "
-        f"(forward {g['forward_s']:.2f} s, value+grad {g['value_and_grad_s']:.2f} s, finite {g['gradient_finite']})")
+    grads = bench_gradient(max(20, int(6000 * sc)), 8, max(1, repeats - 1), prep=prep)
+    for g in grads:
+        log(f"{g['what']}, {g['steps']} steps, batch {g['batch']}: {g['ratio']:.2f}x "
+            f"(forward {g['forward_s']:.2f} s, value+grad {g['value_and_grad_s']:.2f} s, finite {g['gradient_finite']})")
+    g = grads[0]
     profs = []
     for pr in (profile_mission(prep, 256, 5 if quick else 50, 32), profile_mission(prep, 1024, 5 if quick else 20, 256),
-               profile_gradient(20 if quick else 300, 8)):
+               profile_mission(prep, 1024, 10 if quick else 20, 256, guidance_every=10), profile_gradient(20 if quick else 300, 8)):
         profs.append(pr)
         log(f"profile: {pr['what']}, batch {pr['batch']}" + (f" in blocks of {pr['block']}" if "block" in pr else "")
             + f": {pr['kernel_ms']:.0f} ms in kernels, {pr['kernels_per_block_step']:.0f} kernels per block and step; by part:")
@@ -391,16 +447,18 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
         "quick": quick,
         "plant": rows,
         "mission": mission_rows,
-        "gradient": g,
+        "gradient": grads,
         "mission_compile_s": mission_rows[0]["compile_s"],
         "profile": profs,
         "targets": {
             "mission_vessel_steps_per_s_at_4096": {"target": 2e6, "blocks_of_32": mission_rows[3]["vessel_steps_per_s"],
                                                    "blocks_of_256": mission_rows[4]["vessel_steps_per_s"],
-                                                   "plain_vmap": mission_rows[5]["vessel_steps_per_s"]},
+                                                   "plain_vmap": mission_rows[5]["vessel_steps_per_s"],
+                                                   "blocks_of_256_guidance_at_1_hz": mission_rows[6]["vessel_steps_per_s"]},
             "gradient_over_forward": {"target": 4.0, "measured": g["ratio"]},
             "mission_compile_s": {"target": 20.0, "measured": mission_rows[0]["compile_s"]},
-            "missions_10000x30min_estimate_s": {"target": 180.0, "measured": 10000 * 18000 / mc_rate},
+            "missions_10000x30min_estimate_s": {"target": 180.0, "measured": 10000 * 18000 / mc_rate,
+                                                "guidance_at_1_hz": 10000 * 18000 / mission_rows[6]["vessel_steps_per_s"]},
         },
         "numpy_speedup_plant_best": max(r["vessel_steps_per_s"] for r in rows[:-1]) / npr["vessel_steps_per_s"],
         "wall_s": time.perf_counter() - t_all,

@@ -749,6 +749,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
     if args.worst < 0:
         raise UserError(f"--worst must be >= 0, got {args.worst}")
+    if args.guidance_every is not None:
+        from .scenario_file import GUIDANCE_SEGMENT
+
+        if not (args.guidance_every >= 1 and GUIDANCE_SEGMENT % args.guidance_every == 0):
+            raise UserError(f"--guidance-every must be a whole number of steps >= 1 that divides {GUIDANCE_SEGMENT}, "
+                            f"got {args.guidance_every}")
     for opt in ("out", "plot"):
         _check_output(getattr(args, opt), opt)
     if args.scenario == "encounters":
@@ -775,6 +781,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             if not (args.duration > 0 and math.isfinite(args.duration)):
                 raise UserError(f"--duration must be a positive number of seconds, got {args.duration}")
             spec.duration = float(args.duration)
+        if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same
+            spec.mission = dict(spec.mission, guidance_every=int(args.guidance_every))
         ship = Ship.default()
         gains = MissionGains.default(ship)
         if args.gains is not None:
@@ -933,6 +941,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "saved in the worst-case files so that 'berthjax run' replays them bit for bit)")
     mc.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
     mc.add_argument("--duration", type=float, help="override the scenario's duration (s)")
+    mc.add_argument("--guidance-every", type=int,
+                    help="multi-rate guidance: path following, VPM and speed profile once every N steps, set-points held "
+                         "in between (the scenario's [mission] guidance_every; default 1 = every step, the thesis's loop)")
     mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
     mc.add_argument("--gains", help="gains TOML file")
     mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")

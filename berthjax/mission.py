@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -70,7 +71,7 @@ from .vpm import (Circles, Polygons, VPMParams, course_relevance, obstacle_accel
 __all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES",
            "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint",
            "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "yaw_rate_capability", "curve_speed",
-           "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "BLOCK", "WORLD_AXES"]
+           "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
 PHASES = ("transit", "approach", "berth", "done")
@@ -151,6 +152,14 @@ class MissionParams:
         align_position, align_heading, align_speed: P_b^i reached (APPROACH → BERTH).
         berth_position, berth_heading, berth_speed, berth_yaw_rate, berth_dwell: berthed (BERTH → DONE).
         look_ahead: number of path samples the speed profile looks at (static).
+        guidance_every: multi-rate guidance (static): the guidance layer — path projection, LOS,
+            the VPM with its local space, land probe and blocking test, the speed profile, the
+            SB-MPC — runs once every ``guidance_every`` steps and its set-points (r_d, u_d) are held
+            in between (zero-order hold), while the low-level loops, DP, reference model, plant,
+            collision check and phase logic run every step.  1 (the default) is the thesis's
+            single-rate loop at dt; 10 runs the guidance at 1 Hz, the usual rate of a ship's
+            guidance and collision avoidance, for large studies (``berthjax bench``: the step's
+            cost).  Scanned segments must be whole multiples of it.
     """
 
     cruise_speed: jnp.ndarray
@@ -187,6 +196,7 @@ class MissionParams:
     berth_yaw_rate: jnp.ndarray
     berth_dwell: jnp.ndarray
     look_ahead: int = static_field(default=32)
+    guidance_every: int = static_field(default=1)
 
     @classmethod
     def default(cls, cruise_speed: float = 4.0) -> "MissionParams":
@@ -359,7 +369,7 @@ def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m
         return jnp.where(on, off, 0.0).astype(ts.offset.dtype), jnp.where(on, fac, 1.0).astype(ts.factor.dtype)
 
     # the 27 predicted behaviours only at decision steps (a real branch for one mission; vmapped it evaluates both)
-    decide = (m.k % TRAFFIC_DECIDE_EVERY) == 0
+    decide = (m.k % TRAFFIC_DECIDE_EVERY) < params.guidance_every  # the tick whose hold spans the decision step
     off, fac = jax.lax.cond(decide, choose, lambda _: (ts.offset, ts.factor), None)
     r_c = jnp.clip(COURSE_GAIN * wrap_angle(chi_p + off - chi), -w_max, w_max)
     r_d = jnp.where(on, r_c, r_d)
@@ -576,22 +586,41 @@ def true_plant(ship: Ship, world: MissionWorld) -> Ship:
     return Ship(world.model.apply(ship.vessel), ship.thrusters)
 
 
-def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
-                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32, plant: Ship | None = None):
-    """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+class Guidance(NamedTuple):
+    """What the path-following and collision-avoidance layer hands the low-level loops (one step):
+    path segment ``idx``, cross-track error ``e`` (m), path course χ_p and curvature κ (rad, 1/m),
+    remaining path ``s_rem`` (m), the stopping-profile speed ``u_stop`` (m/s), the speed and
+    yaw-rate set-points ``u_d`` (m/s), ``r_d`` (rad/s), whether the VPM is in command, the
+    integral-LOS state ``e_int`` (m) after this step, and the traffic state."""
 
-    ``plant``: the true plant (the nominal ship with the world's model error), precomputed by
-    :func:`simulate_mission` once per scan; computed here when None.
+    idx: jnp.ndarray
+    e: jnp.ndarray
+    chi_p: jnp.ndarray
+    kappa: jnp.ndarray
+    s_rem: jnp.ndarray
+    u_stop: jnp.ndarray
+    u_d: jnp.ndarray
+    r_d: jnp.ndarray
+    active: jnp.ndarray
+    e_int: jnp.ndarray
+    traffic: "TrafficState | None"
 
-    Returns (x⁺, m⁺, rep⁺, record)."""
-    dtype = x.eta.dtype
-    t = m.k.astype(dtype) * dt
+
+def _no_guidance(m: MissionState, dtype) -> Guidance:
+    """The guidance of a mission without path following (``guidance=False``): DP in command from the
+    first step — no path, no VPM, zero set-points, the integral-LOS state kept."""
+    z = jnp.zeros((), dtype)
+    return Guidance(idx=m.idx, e=z, chi_p=z, kappa=z, s_rem=z, u_stop=z, u_d=z, r_d=z, active=jnp.zeros((), bool), e_int=m.e_int,
+                    traffic=m.traffic)
+
+
+def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, t, dt,
+              window: int) -> Guidance:
+    """Path following with the VPM (TRANSIT / APPROACH before the DP handover): projection on the
+    path, LOS (5.1–5.3) with integral action, the VPM (6.22–6.28) with land awareness, the speed
+    profile and its limits, and the SB-MPC against traffic; ``dt`` is the step of the integral-LOS state."""
     eta, nu = x.eta, x.nu
-    saturated = rep.scale < 1.0
     path, vpm = world.path, gains.vpm
-    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
-
-    # --- path following with the VPM (TRANSIT / APPROACH before the DP handover) -----------------
     idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window, back=4)
     s_end = _path_end(path)
     s_rem = jnp.maximum(s_end - s_arc, 0.0)
@@ -648,9 +677,23 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     ts = m.traffic
     if world.traffic is not None:
         r_d, u_d, ts = _traffic_control(ship, world, params, m, eta, nu, chi_p, t, following, active, r_d, u_d, w_max)
-    N = yaw_rate_control(gains.low_level, nu[2], r_d)
-    X, integ = surge_speed_pi(gains.low_level, nu[0], u_d, m.integ, saturated, dt)
-    tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
+    # conditional integration: only on straight-ish legs and near the path (no wind-up in bends)
+    integrate = following & ~active & ilos & (jnp.abs(e) < 100.0) & (jnp.abs(kappa) < 1.0 / 1500.0)
+    e_int = jnp.where(integrate,
+                      jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
+                               params.los_integral_limit), m.e_int)
+    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts)
+
+
+def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, g: Guidance,
+                          saturated, dt, tau_wind):
+    """The low-level loops under the guidance: yaw-rate control (3.7) for N, the surge-speed PI (3.9)
+    for X, the sway assist for Y, minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N, N·m;
+    the surge integrator after this step)."""
+    eta, nu = x.eta, x.nu
+    e, chi_p, active = g.e, g.chi_p, g.active
+    N = yaw_rate_control(gains.low_level, nu[2], g.r_d)
+    X, integ = surge_speed_pi(gains.low_level, nu[0], g.u_d, m.integ, saturated, dt)
     # sway assist at low speed: e (starboard of the path) seen in the body frame
     n_path = jnp.stack([-jnp.sin(chi_p), jnp.cos(chi_p)])  # unit normal to starboard of the path
     e_y = e * (-jnp.sin(eta[2]) * n_path[0] + jnp.cos(eta[2]) * n_path[1])
@@ -661,10 +704,47 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
     Y = jnp.where(active, 0.0, Y)
-    tau_pf = jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind  # measured-wind feed-forward
+    return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
+
+
+def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
+                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32, plant: Ship | None = None,
+                 guidance: bool = True, held: Guidance | None = None):
+    """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+
+    ``plant``: the true plant (the nominal ship with the world's model error), precomputed by
+    :func:`simulate_mission` once per scan; computed here when None.  ``guidance`` (static): False
+    for a mission without path following — the DP controller commands from the first step (a
+    mission not yet in DP is handed over at once, from where it is), and no path, VPM or speed
+    profile is computed.  For a mission that starts in DP (``start_phase`` BERTH) both give the same
+    motion, metrics and berth (to float rounding: XLA fuses the two programs differently), and
+    ``guidance=False`` skips the work the dead branch costs under ``vmap`` (2.5× less forward time,
+    3.7× less for a gradient; ``berthjax bench``).  ``held``: the guidance computed at the last
+    tick of multi-rate guidance (``params.guidance_every``), used instead of computing it.
+
+    Returns (x⁺, m⁺, rep⁺, record)."""
+    dtype = x.eta.dtype
+    t = m.k.astype(dtype) * dt
+    eta, nu = x.eta, x.nu
+    saturated = rep.scale < 1.0
+    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
+
+    following = ~m.dp_on if guidance else jnp.zeros((), bool)
+    if held is not None:
+        g = held
+    else:
+        g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
+    idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts = g
+    if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
+        ts = ts.replace(min_cpa=m.traffic.min_cpa)
+    tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
+    if guidance:
+        tau_pf, integ = _path_following_loops(ship, gains, params, x, m, g, saturated, dt, tau_wind)
+    else:
+        tau_pf, integ = jnp.zeros(3, dtype), m.integ
 
     # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
-    handover = following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active
+    handover = (following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
     c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
     v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
     ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
@@ -674,11 +754,6 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
     tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
 
-    # conditional integration: only on straight-ish legs and near the path (no wind-up in bends)
-    integrate = following & ~active & ilos & (jnp.abs(e) < 100.0) & (jnp.abs(kappa) < 1.0 / 1500.0)
-    e_int = jnp.where(integrate,
-                      jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
-                               params.los_integral_limit), m.e_int)
     tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
     # the true plant: the nominal ship with the world's model error, in the gusting wind
     plant = true_plant(ship, world) if plant is None else plant
@@ -734,11 +809,12 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     return x_out, m_out, rep_out, record
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window"))
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "guidance"))
 def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
                      rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = True,
-                     window: int = 32):
-    """Scan :func:`mission_step` ``n_steps`` times from (x0, m0, rep0).
+                     window: int = 32, guidance: bool = True):
+    """Scan :func:`mission_step` ``n_steps`` times from (x0, m0, rep0); ``guidance=False`` for a
+    mission in DP from the start (see :func:`mission_step`, :func:`needs_guidance`).
 
     Returns ((x, m, rep) final, MissionRecord stacked over the steps or None).  Calling it
     again with the returned final carry continues the same mission exactly (segments)."""
@@ -747,15 +823,30 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     mats = ref_model_matrices(gains.ref, dt)
     plant = true_plant(ship, world)  # once per scan, not once per step
 
-    def body(carry, _):
+    G = params.guidance_every
+
+    def body(carry, held):
         x, m, rep = carry
-        x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window, plant)
+        x, m, rep, rec = mission_step(ship, world, gains, params, x, m, rep, dt, ideal, P, mats, window, plant, guidance, held)
         return (x, m, rep), (rec if record else None)
 
     # reverse mode: each step is recomputed in the backward pass from its carry (jax.checkpoint)
     # instead of storing its ~1,000 intermediates — a per-step residual store each, which on XLA:CPU
     # cost more than the recomputation (`berthjax bench`), and memory stays at the carry per step
-    return jax.lax.scan(jax.checkpoint(body), (x0, m0, rep0), None, length=n_steps)
+    if G == 1 or not guidance:
+        return jax.lax.scan(jax.checkpoint(lambda c, _: body(c, None)), (x0, m0, rep0), None, length=n_steps)
+    if n_steps % G:
+        raise ValueError(f"n_steps = {n_steps} is not a whole number of guidance periods (guidance_every = {G})")
+
+    def tick_body(carry, _):  # multi-rate: the guidance once, then G steps under its held set-points
+        x, m, _ = carry
+        held = _guidance(ship, world, gains, params, x, m, m.k.astype(x.eta.dtype) * dt, G * dt, window)
+        return jax.lax.scan(jax.checkpoint(lambda c, _: body(c, held)), carry, None, length=G)
+
+    carry, recs = jax.lax.scan(jax.checkpoint(tick_body), (x0, m0, rep0), None, length=n_steps // G)
+    if record:
+        recs = jax.tree_util.tree_map(lambda a: a.reshape((n_steps,) + a.shape[2:]), recs)
+    return carry, recs
 
 
 # ---------------------------------------------------------------------------------------------- batches
@@ -820,10 +911,10 @@ def _in_blocks(fn, args, axes, block: int, mesh):
     return jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh"))
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh", "guidance"))
 def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
                    rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
-                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK, mesh=None):
+                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK, mesh=None, guidance: bool = True):
     """:func:`simulate_mission` for a batch of N missions (leading axis on x0, m0, rep0 and on the
     ship / world / gains / params leaves marked 0 in ``axes``), in blocks of ``block``; with a
     ``mesh`` (a 1-D :class:`jax.sharding.Mesh`) the blocks are spread over its devices.
@@ -835,9 +926,19 @@ def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params:
     rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
 
     def one(s_, w, g, p, x, m, r):
-        return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window)
+        return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window,
+                                guidance=guidance)
 
     return _in_blocks(one, (ship, world, gains, params, x0, m0, rep0), tuple(axes) + (0, 0, 0), block, mesh)
+
+
+def needs_guidance(m0: MissionState) -> bool:
+    """Whether missions starting from ``m0`` (one, or a batch; concrete values) can ever need path
+    following: False when every one is in DP already (DP never hands back), so that
+    :func:`simulate_mission` / :func:`simulate_batch` can run with ``guidance=False``."""
+    import numpy as np
+
+    return not bool(np.all(np.asarray(m0.dp_on)))
 
 
 @partial(jax.jit, static_argnames=("start_phase", "axes", "block", "mesh"))

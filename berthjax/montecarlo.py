@@ -234,6 +234,8 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
     seg = max(1, min(int(round(segment_s / dt)), n_total))  # one study, one duration: one compiled segment either way
+    G = prep.params.guidance_every
+    seg = -(-seg // G) * G  # whole guidance periods (steps past the end are frozen: k_stop)
     start_xy = np.asarray(prep.plan_points[0], float)
     berth_xy = np.asarray(prep.berth_final[:2], float)
     L = float(prep.ship.vessel.L)
@@ -248,6 +250,7 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     n_fail_tracked = 0
     t0 = time.perf_counter()
     phase0 = int(prep.m0.phase)
+    guidance = M.needs_guidance(prep.m0)  # a study that starts in DP never computes path following
     for c0 in range(0, samples, C):
         ids = list(range(c0, min(samples, c0 + C)))
         specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block, start_pose.speed) for i in ids]
@@ -263,7 +266,8 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
         done = 0
         while done < n_total:
             (x, m, rep), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, carry[0], carry[1], carry[2], n_steps=seg,
-                                              dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh)
+                                              dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh,
+                                              guidance=guidance)
             carry = (x, m, rep)
             done += seg
             st = _to_host(m.status)[: len(ids)]
@@ -329,6 +333,7 @@ def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, idea
         "percentiles": {k: _pct(v) for k, v in res.metrics.items()},
         "duration_s": float(spec.duration),
         "thrust_allocation": not ideal,
+        "guidance_every": int(spec.mission.get("guidance_every", 1)),
         "distributions": mc.as_dict(),
         "simulated_vessel_steps": live,
         "runtime_s": res.runtime_s,

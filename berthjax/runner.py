@@ -175,7 +175,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     gains = M.MissionGains.default(ship) if gains is None else gains
     p = M.MissionParams.default()
     if spec.mission:
-        p = p.replace(**{k: jnp.asarray(v, jnp.float32) for k, v in spec.mission.items()})
+        p = p.replace(**{k: (int(v) if k == "guidance_every" else jnp.asarray(v, jnp.float32)) for k, v in spec.mission.items()})
     params = p if params is None else params
     if harbour is None:
         harbour = load_map(spec.map) if spec.map is not None else None
@@ -282,17 +282,21 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
     seg = max(1, int(round(segment_s / dt)))  # fixed, not min(n_total, ·): one compiled segment for every duration
+    G = prep.params.guidance_every
+    seg = -(-seg // G) * G  # whole guidance periods (steps past the end are frozen: k_stop)
     # one mission = a batch of one, through the same blocked program as any batch (bit-identical)
     world1 = batch_world([prep.world])
     x0 = expand(prep.x0)
     m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)
     carry = (x0, m0, None)
+    guidance = M.needs_guidance(m0)  # a mission that starts in DP never computes path following
     recs = []
     t_wall = time.perf_counter()
     done_steps = 0
     while done_steps < n_total:
         (x, m, rep), rec = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, carry[0], carry[1], carry[2],
-                                            n_steps=seg, dt=jnp.float32(dt), ideal=ideal, record=record, block=spec.block)
+                                            n_steps=seg, dt=jnp.float32(dt), ideal=ideal, record=record, block=spec.block,
+                                            guidance=guidance)
         carry = (x, m, rep)
         if record:
             recs.append(jax.device_get(jax.tree_util.tree_map(lambda a: a[0], rec)))

@@ -104,6 +104,19 @@ def _num(where: str, key: str, v, positive: bool = False, nonneg: bool = False) 
     return x
 
 
+GUIDANCE_SEGMENT = 1000
+"""Steps per scanned segment of run / montecarlo (100 s at dt = 0.1 s): ``mission.guidance_every``
+must divide it."""
+
+
+def _guidance_every(where: str, v) -> int:
+    """``mission.guidance_every``: a whole number of steps ≥ 1 that divides the scanned segment."""
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1 or GUIDANCE_SEGMENT % v:
+        raise ScenarioError(f"{where}: 'mission.guidance_every' must be a whole number of steps >= 1 that divides "
+                            f"{GUIDANCE_SEGMENT}, got {v!r}")
+    return int(v)
+
+
 def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ...] = ()) -> dict:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{where}: [{key}] must be a table")
@@ -242,7 +255,9 @@ def load_scenario(path: str) -> MissionSpec:
     if "mission" in raw:
         allowed = {f.name for f in fields(MissionParams) if f.name != "look_ahead"}
         t = _table(w, "mission", raw["mission"], allowed)
-        spec.mission = {k: _num(w, f"mission.{k}", v, positive=True) for k, v in t.items()}
+        spec.mission = {k: _num(w, f"mission.{k}", v, positive=True) for k, v in t.items() if k != "guidance_every"}
+        if "guidance_every" in t:
+            spec.mission["guidance_every"] = _guidance_every(w, t["guidance_every"])
     return spec
 
 

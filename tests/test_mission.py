@@ -49,6 +49,27 @@ def test_transit_mission_berths_through_every_phase(transit_result):
     assert abs(r["path_length_m"] - 1200.0) < 1.0  # P_b^i is 100 m west of the berth, the path ends there
 
 
+def test_guidance_at_1_hz_holds_its_set_points_and_berths_like_the_single_rate_loop(transit_result):
+    """MissionParams.guidance_every = 10: the guidance runs at 1 Hz and its set-points are held for
+    10 steps (zero-order hold) while the plant, DP and phase logic run at 10 Hz; on this mission
+    it berths like the single-rate loop (same phases, time to berth within 2 %)."""
+    _, r1 = transit_result
+    prep = prepare(open_water_transit())
+    prep.params = prep.params.replace(guidance_every=10)
+    r = run_mission(prep)
+    assert r["status"] == "berthed" and r["berth_position_error_m"] <= 0.5 and r["berth_heading_error_deg"] <= 0.5
+    assert r["time_to_berth_s"] == pytest.approx(r1["time_to_berth_s"], rel=0.02)
+    assert r["cross_track_rms_m"] == pytest.approx(r1["cross_track_rms_m"], rel=0.1, abs=0.5)
+    tr = r["trajectory"]
+    following = np.asarray(tr.phase) < M.BERTH
+    n = (int(np.argmin(following)) // 10) * 10  # whole guidance periods before DP
+    u_d = np.asarray(tr.u_d)[:n].reshape(-1, 10)
+    assert n >= 1000 and np.all(u_d == u_d[:, :1]), "set-points change only at guidance ticks"
+    assert len(np.unique(u_d[:, 0])) > 10  # and they do change from tick to tick
+    with pytest.raises(ValueError, match="guidance_every"):
+        M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params, prep.x0, prep.m0, n_steps=15, dt=jnp.float32(0.1))
+
+
 def test_terminated_mission_is_frozen(transit_result):
     prep, r = transit_result
     tr = r["trajectory"]
@@ -60,10 +81,13 @@ def test_terminated_mission_is_frozen(transit_result):
     assert r2["time_to_berth_s"] == r["time_to_berth_s"]
 
 
-def _batch_of(prep, envs, n_steps, record=True):
+def _batch_of(prep, envs, n_steps, record=True, guidance=None):
+    """The missions of ``prep`` in weathers ``envs`` as one batch; ``guidance`` None = as
+    run_mission computes one (the two forms agree only to float rounding)."""
     world = batch_world([prep.world.replace(env=e) for e in envs])
+    guidance = M.needs_guidance(prep.m0) if guidance is None else guidance
     return M.simulate_batch(prep.ship, world, prep.gains, prep.params, expand(prep.x0, len(envs)), expand(prep.m0, len(envs)),
-                            n_steps=n_steps, dt=jnp.float32(0.1), record=record)
+                            n_steps=n_steps, dt=jnp.float32(0.1), record=record, guidance=guidance)
 
 
 def test_alone_equals_inside_a_batch_bit_for_bit():
@@ -81,6 +105,41 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
         _, rec = _batch_of(prep, envs, 1200)
         np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
         np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
+
+
+def test_a_mission_in_dp_needs_no_path_following():
+    """A mission that starts in DP never hands back, so run and montecarlo scan it with
+    ``guidance=False`` (no path, VPM or speed profile computed): the same motion, metrics and
+    gradients as with the dead path-following branch computed — to float rounding (XLA fuses the
+    two programs differently; each is bit-identical to itself across batches, tested above)."""
+    spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
+                                                            wind_from_deg=200.0))
+    prep = prepare(spec)
+    assert not M.needs_guidance(prep.m0) and M.needs_guidance(prepare(open_water_transit()).m0)
+    (_, ma, _), rec_a = _batch_of(prep, [prep.world.env], 1200, guidance=True)
+    (_, mb, _), rec_b = _batch_of(prep, [prep.world.env], 1200, guidance=False)
+    eta = np.asarray(rec_b.x.eta[0])
+    assert np.hypot(*(eta[-1, :2] - eta[0, :2])) > 10.0  # it has moved towards the berth 30 m away
+    np.testing.assert_allclose(np.asarray(rec_a.x.eta[0]), eta, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(rec_a.x.nu[0]), np.asarray(rec_b.x.nu[0]), rtol=0, atol=1e-6)
+    for k in ("status", "phase", "dp_on", "t_enter", "n_follow", "vpm_steps"):
+        np.testing.assert_array_equal(np.asarray(getattr(ma, k)), np.asarray(getattr(mb, k)), err_msg=k)
+    for k in ("z", "min_clearance", "max_heading_dev"):
+        np.testing.assert_allclose(np.asarray(getattr(ma, k)), np.asarray(getattr(mb, k)), rtol=1e-4, atol=1e-6, err_msg=k)
+    # one step's gradient with respect to the DP gains, from a DP state 20 m off the reference
+    x = prep.x0.replace(eta=jnp.array([0.0, 20.0, 0.05]), nu=jnp.array([0.1, 0.3, 0.001]))
+    P = M.pseudo_inverse(prep.ship.thrusters)
+
+    def f(dp, guidance):
+        g = prep.gains.replace(dp=dp)
+        x1, _, _, rec = M.mission_step(prep.ship, prep.world, g, prep.params, x, prep.m0, StepReport.idle(jnp.float32), 0.1, False, P,
+                                       guidance=guidance)
+        return jnp.sum(x1.nu * jnp.array([1.0, 1.0, 100.0])) + 1e-6 * jnp.sum(rec.tau_cmd)
+
+    ga, gb = (jax.jit(jax.grad(f), static_argnums=1)(prep.gains.dp, g) for g in (True, False))
+    for a, b in zip(jax.tree_util.tree_leaves(ga), jax.tree_util.tree_leaves(gb)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-12)
+    assert any(np.any(np.asarray(a) != 0) for a in jax.tree_util.tree_leaves(gb))
 
 
 def test_collision_with_an_obstacle_terminates_and_freezes():

@@ -129,6 +129,7 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     (["montecarlo", "demo", "--samples", "4", "--chunk", "0"], "--chunk"),
     (["montecarlo", "demo", "--samples", "4", "--out", "/no/such/dir/mc.json"], "does not exist"),
     (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
+    (["montecarlo", "demo", "--samples", "4", "--guidance-every", "7"], "--guidance-every"),
 ])
 def test_cli_errors_are_one_line_exit_2(capsys, argv, needle):
     from berthjax.cli import main

@@ -9,7 +9,7 @@ import pytest
 from berthjax.cli import main
 from berthjax.mission import MissionGains
 from berthjax.runner import prepare
-from berthjax.scenario_file import ScenarioError, gains_to_toml, load_gains, load_scenario, shipped_scenarios
+from berthjax.scenario_file import ScenarioError, gains_to_toml, load_gains, load_scenario, shipped_scenarios, spec_to_toml
 from berthjax.simulate import Ship
 
 ISSUE_EXAMPLE = """
@@ -82,6 +82,9 @@ def test_shipped_scenarios_load():
         ("[environment]\ncurrent_speed = inf\n", "environment.current_speed"),
         ("[mission]\ncruise_speed = 0.0\n", "mission.cruise_speed"),
         ("[mission]\nwarp = 1.0\n", "mission.warp"),
+        ("[mission]\nguidance_every = 3\n", "'mission.guidance_every' must be a whole number of steps >= 1 that divides 1000"),
+        ("[mission]\nguidance_every = 10.0\n", "'mission.guidance_every'"),
+        ("[mission]\nguidance_every = 0\n", "'mission.guidance_every'"),
         ("dt = 2.0\n", "'dt' must be <= 1 s"),
         ("duration = [1\n", "not valid TOML"),
     ],
@@ -91,6 +94,15 @@ def test_bad_files_name_the_key(tmp_path, text, needle):
     with pytest.raises(ScenarioError) as e:
         load_scenario(path)
     assert needle in str(e.value) and path in str(e.value)
+
+
+def test_guidance_every_reads_writes_and_reaches_the_mission(tmp_path):
+    spec = load_scenario(write(tmp_path, SHORT + "[mission]\nguidance_every = 10\ncruise_speed = 3.0\n"))
+    assert spec.mission == {"guidance_every": 10, "cruise_speed": 3.0}
+    again = load_scenario(write(tmp_path, spec_to_toml(spec), name="again.toml"))
+    assert again.mission == spec.mission and isinstance(again.mission["guidance_every"], int)
+    prep = prepare(spec)
+    assert prep.params.guidance_every == 10 and float(prep.params.cruise_speed) == 3.0
 
 
 def test_missing_file():
