@@ -81,11 +81,11 @@ def sample_sdf(field: LandField, north, east):
     if H < 2 or W < 2:
         r1, c1 = jnp.minimum(r0 + 1, H - 1), jnp.minimum(c0 + 1, W - 1)
         f00, f01, f10, f11 = f[r0, c0], f[r0, c1], f[r1, c0], f[r1, c1]
-    else:  # the 2 × 2 cell patch in one gather (four scalar gathers cost XLA:CPU ~3× more)
-        shape = r0.shape
-        q = jax.vmap(lambda r, c: jax.lax.dynamic_slice(f, (r, c), (2, 2)))(r0.reshape(-1), c0.reshape(-1))
-        q = q.reshape(shape + (2, 2))
-        f00, f01, f10, f11 = q[..., 0, 0], q[..., 0, 1], q[..., 1, 0], q[..., 1, 1]
+    else:  # four gathers from the flattened field: on XLA:CPU 1.6× cheaper than one 2 × 2 dynamic
+        # slice per point and 3× cheaper than 2-D indexing (experiments: ~14 vs 22 ns per sample)
+        ff = f.reshape(-1)
+        i = r0 * W + c0  # r0 ≤ H − 2, c0 ≤ W − 2: i + W + 1 ≤ H·W − 1
+        f00, f01, f10, f11 = ff[i], ff[i + 1], ff[i + W], ff[i + W + 1]
     top = (1 - fc) * f00 + fc * f01
     bot = (1 - fc) * f10 + fc * f11
     return (1 - fr) * top + fr * bot

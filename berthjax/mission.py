@@ -61,7 +61,7 @@ from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
 from .path import Path, arc_interp, project
 from .pytree import pytree_dataclass, static_field
 from .reference_model import RefModelParams, RefModelState, ref_model_matrices, ref_model_step
-from .simulate import PlantState, Ship, StepReport, step
+from .simulate import PlantState, Ship, StepReport, _join, _split, step
 from .traffic import Targets, cpa
 from .uncertainty import Gusts, ModelError
 from .vessel import damping_force, wind_force
@@ -809,6 +809,25 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     return x_out, m_out, rep_out, record
 
 
+SPLIT_CARRY = True
+
+
+def _scan(f, carry, length: int):
+    """``lax.scan(f, carry, None, length)`` with the carry's small vectors (η, ν, τ, …) split into
+    scalar components (:func:`berthjax.simulate._split`): vmapped, each component is then its own
+    contiguous (batch,) array and XLA:CPU fuses the step into element-wise loops."""
+    if not SPLIT_CARRY:
+        return jax.lax.scan(f, carry, None, length=length)
+    parts0, treedef = _split(carry)
+
+    def g(parts, _):
+        c, y = f(_join(parts, treedef), None)
+        return _split(c)[0], y
+
+    parts, ys = jax.lax.scan(g, parts0, None, length=length)
+    return _join(parts, treedef), ys
+
+
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "guidance"))
 def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
                      rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = True,
@@ -834,16 +853,16 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     # instead of storing its ~1,000 intermediates — a per-step residual store each, which on XLA:CPU
     # cost more than the recomputation (`berthjax bench`), and memory stays at the carry per step
     if G == 1 or not guidance:
-        return jax.lax.scan(jax.checkpoint(lambda c, _: body(c, None)), (x0, m0, rep0), None, length=n_steps)
+        return _scan(jax.checkpoint(lambda c, _: body(c, None)), (x0, m0, rep0), n_steps)
     if n_steps % G:
         raise ValueError(f"n_steps = {n_steps} is not a whole number of guidance periods (guidance_every = {G})")
 
     def tick_body(carry, _):  # multi-rate: the guidance once, then G steps under its held set-points
         x, m, _ = carry
         held = _guidance(ship, world, gains, params, x, m, m.k.astype(x.eta.dtype) * dt, G * dt, window)
-        return jax.lax.scan(jax.checkpoint(lambda c, _: body(c, held)), carry, None, length=G)
+        return _scan(jax.checkpoint(lambda c, _: body(c, held)), carry, G)
 
-    carry, recs = jax.lax.scan(jax.checkpoint(tick_body), (x0, m0, rep0), None, length=n_steps // G)
+    carry, recs = _scan(jax.checkpoint(tick_body), (x0, m0, rep0), n_steps // G)
     if record:
         recs = jax.tree_util.tree_map(lambda a: a.reshape((n_steps,) + a.shape[2:]), recs)
     return carry, recs

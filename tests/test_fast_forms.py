@@ -1,6 +1,6 @@
 """The mission step's fast forms give the same answers as the plain ones they replaced
 (``berthjax bench``'s profile is why they exist): the O(1) arc-length lookup, the
-argmin as two reductions, the one-gather bilinear SDF sample, the cosine form of the
+argmin as two reductions, the flat-gather bilinear SDF sample, the cosine form of the
 VPM's local space, and a world without polygon slots."""
 
 import math
@@ -57,7 +57,7 @@ def test_first_argmin_matches_argmin_with_ties():
         assert int(first_argmin(a)) == int(jnp.argmin(a))
 
 
-def test_one_gather_sdf_sample_is_the_bilinear_formula():
+def test_flat_gather_sdf_sample_is_the_bilinear_formula():
     rng = np.random.default_rng(4)
     free = rng.uniform(size=(40, 50)) > 0.3
     f = land_field(free, 10.0, origin=(-50.0, 20.0))
