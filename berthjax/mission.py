@@ -33,6 +33,13 @@ Phases and their transitions (``phase`` is recorded each step):
     Berthed: within ``berth_position`` m, ``berth_heading``, ``berth_speed``
     m/s and ``berth_yaw_rate`` of P_b^f continuously for ``berth_dwell`` s.
 
+Rates: by default every part runs every step (dt = 0.1 s, the thesis's single-rate loop).  With
+``MissionParams.guidance_every`` = G > 1 the guidance layer (:func:`_guidance`: projection, LOS, VPM,
+speed profile, SB-MPC) runs once per G steps and its set-points are held in between — a scan of
+guidance ticks over a scan of G steps — while the low-level loops, DP, plant, collision check and
+phase logic run every step.  A mission in DP from the start needs no guidance at all
+(``guidance=False``, :func:`needs_guidance`).
+
 Termination (``status``): ``BERTHED``; ``COLLIDED`` when the hull rectangle
 touches land (signed-distance field, :mod:`berthjax.land`) or an obstacle;
 ``DIVERGED`` when the state turns non-finite.  A terminated mission is frozen

@@ -100,7 +100,7 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
     alone = run_mission(prep)  # 120 s: two segments of 1000 steps
     others = [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(12)]
     target = prep.world.env
-    for pos, n_others in ((0, 3), (5, 7), (9, 12)):  # one block of 8, and two blocks
+    for pos, n_others in ((0, 3), (5, 12), (12, 12)):  # one block of 8; two blocks, in the first and in the second
         envs = others[:pos] + [target] + others[pos:n_others]
         _, rec = _batch_of(prep, envs, 1200)
         np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
@@ -116,8 +116,9 @@ def test_a_mission_in_dp_needs_no_path_following():
                                                             wind_from_deg=200.0))
     prep = prepare(spec)
     assert not M.needs_guidance(prep.m0) and M.needs_guidance(prepare(open_water_transit()).m0)
-    (_, ma, _), rec_a = _batch_of(prep, [prep.world.env], 1200, guidance=True)
-    (_, mb, _), rec_b = _batch_of(prep, [prep.world.env], 1200, guidance=False)
+    envs = [prep.world.env] + [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(3)]
+    (_, ma, _), rec_a = _batch_of(prep, envs, 1200, guidance=True)
+    (_, mb, _), rec_b = _batch_of(prep, envs, 1200, guidance=False)  # the program of the test above (same shapes)
     eta = np.asarray(rec_b.x.eta[0])
     assert np.hypot(*(eta[-1, :2] - eta[0, :2])) > 10.0  # it has moved towards the berth 30 m away
     np.testing.assert_allclose(np.asarray(rec_a.x.eta[0]), eta, rtol=0, atol=1e-4)
