@@ -427,7 +427,7 @@ def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], N
         mission_rows.append(r)
         log(f"{r['what']:42s} batch {batch:5d}  devices {r['devices']}  {r['vessel_steps_per_s'] / 1e3:9.1f} k vessel-steps/s  "
             f"(compile {r['compile_s']:.1f} s)")
-    grads = bench_gradient(max(20, int(6000 * sc)), 8, max(1, repeats - 1), prep=prep)
+    grads = bench_gradient(max(20, int(6000 * sc)), 8, 1 if quick else max(5, repeats), prep=prep)  # a ratio: 5 repeats at least
     for g in grads:
         log(f"{g['what']}, {g['steps']} steps, batch {g['batch']}: {g['ratio']:.2f}x "
             f"(forward {g['forward_s']:.2f} s, value+grad {g['value_and_grad_s']:.2f} s, finite {g['gradient_finite']})")

@@ -498,8 +498,9 @@ def land_aware_rotor(world: MissionWorld, vpm: VPMParams, x, w):
     s_plus = pass_side_vector(c.centres, w)
     p_plus = c.centres + c.radii[:, None] * s_plus
     p_minus = c.centres - c.radii[:, None] * s_plus
-    g_plus = sample_sdf(world.land, p_plus[:, 0], p_plus[:, 1])
-    g_minus = sample_sdf(world.land, p_minus[:, 0], p_minus[:, 1])
+    K = c.radii.shape[0]
+    g = sample_sdf(world.land, jnp.concatenate([p_plus[:, 0], p_minus[:, 0]]), jnp.concatenate([p_plus[:, 1], p_minus[:, 1]]))
+    g_plus, g_minus = g[:K], g[K:]  # both sides in one call (one set of gathers)
     d0 = rotor_direction(x, c.centres, w)
     g_chosen = jnp.where(d0 > 0, g_plus, g_minus)
     g_other = jnp.where(d0 > 0, g_minus, g_plus)
@@ -660,8 +661,8 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     t_hit = ray_to_land(world.land, bow, c_dir, params.probe_distance, 0.5 * ship.vessel.B)
     p_hit = bow + t_hit * c_dir
     perp = jnp.stack([-c_dir[1], c_dir[0]])  # to starboard of the course
-    room_s = sample_sdf(world.land, p_hit[0] + 200.0 * perp[0], p_hit[1] + 200.0 * perp[1])
-    room_p = sample_sdf(world.land, p_hit[0] - 200.0 * perp[0], p_hit[1] - 200.0 * perp[1])
+    room_s, room_p = sample_sdf(world.land, jnp.stack([p_hit[0] + 200.0 * perp[0], p_hit[0] - 200.0 * perp[0]]),
+                                jnp.stack([p_hit[1] + 200.0 * perp[1], p_hit[1] - 200.0 * perp[1]]))
     side = jnp.where(room_s >= room_p, 1.0, -1.0)
     ahead = t_hit < params.probe_distance
     d_hit = jnp.maximum(t_hit, 1.0)
