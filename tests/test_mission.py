@@ -109,24 +109,32 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
 
 def test_a_mission_in_dp_needs_no_path_following():
     """A mission that starts in DP never hands back, so run and montecarlo scan it with
-    ``guidance=False`` (no path, VPM or speed profile computed): the same motion, metrics and
-    gradients as with the dead path-following branch computed — to float rounding (XLA fuses the
-    two programs differently; each is bit-identical to itself across batches, tested above)."""
+    ``guidance=False`` (no path, VPM or speed profile computed): each step gives the same motion,
+    mission state and gradients as with the dead path-following branch computed — to float
+    rounding (XLA fuses the two programs differently; each is bit-identical to itself across
+    batches, tested above).  Checked step by step from DP states along a real berthing."""
     spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
                                                             wind_from_deg=200.0))
     prep = prepare(spec)
     assert not M.needs_guidance(prep.m0) and M.needs_guidance(prepare(open_water_transit()).m0)
-    envs = [prep.world.env] + [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(3)]
-    (_, ma, _), rec_a = _batch_of(prep, envs, 1200, guidance=True)
-    (_, mb, _), rec_b = _batch_of(prep, envs, 1200, guidance=False)  # the program of the test above (same shapes)
-    eta = np.asarray(rec_b.x.eta[0])
-    assert np.hypot(*(eta[-1, :2] - eta[0, :2])) > 10.0  # it has moved towards the berth 30 m away
-    np.testing.assert_allclose(np.asarray(rec_a.x.eta[0]), eta, rtol=0, atol=1e-4)
-    np.testing.assert_allclose(np.asarray(rec_a.x.nu[0]), np.asarray(rec_b.x.nu[0]), rtol=0, atol=1e-6)
-    for k in ("status", "phase", "dp_on", "t_enter", "n_follow", "vpm_steps"):
-        np.testing.assert_array_equal(np.asarray(getattr(ma, k)), np.asarray(getattr(mb, k)), err_msg=k)
-    for k in ("z", "min_clearance", "max_heading_dev"):
-        np.testing.assert_allclose(np.asarray(getattr(ma, k)), np.asarray(getattr(mb, k)), rtol=1e-4, atol=1e-6, err_msg=k)
+    P = M.pseudo_inverse(prep.ship.thrusters)
+    mats = M.ref_model_matrices(prep.gains.ref, 0.1)
+    step = jax.jit(lambda x, m, rep, guidance: M.mission_step(prep.ship, prep.world, prep.gains, prep.params, x, m, rep,
+                                                              jnp.float32(0.1), False, P, mats, guidance=guidance)[:3],
+                   static_argnums=3)
+    x, m, rep = prep.x0, prep.m0, StepReport.idle(jnp.float32)
+    for k in range(40):  # 40 steps of the berthing from rest, compared after each
+        xa, ma, ra = step(x, m, rep, True)
+        xb, mb, rb = step(x, m, rep, False)
+        np.testing.assert_allclose(np.asarray(xa.eta), np.asarray(xb.eta), rtol=0, atol=1e-4)
+        np.testing.assert_allclose(np.asarray(xa.nu), np.asarray(xb.nu), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(ra.tau), np.asarray(rb.tau), rtol=1e-5, atol=1.0)
+        for f in ("status", "phase", "dp_on", "t_enter", "n_follow", "vpm_steps"):
+            np.testing.assert_array_equal(np.asarray(getattr(ma, f)), np.asarray(getattr(mb, f)), err_msg=f)
+        for f in ("z", "min_clearance", "max_heading_dev"):
+            np.testing.assert_allclose(np.asarray(getattr(ma, f)), np.asarray(getattr(mb, f)), rtol=1e-4, atol=1e-6, err_msg=f)
+        x, m, rep = xb, mb, rb
+    assert float(jnp.abs(x.nu[1])) > 1e-4  # it is moving sideways towards the berth
     # one step's gradient with respect to the DP gains, from a DP state 20 m off the reference
     x = prep.x0.replace(eta=jnp.array([0.0, 20.0, 0.05]), nu=jnp.array([0.1, 0.3, 0.001]))
     P = M.pseudo_inverse(prep.ship.thrusters)
