@@ -860,6 +860,8 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     # reverse mode: each step is recomputed in the backward pass from its carry (jax.checkpoint)
     # instead of storing its ~1,000 intermediates — a per-step residual store each, which on XLA:CPU
     # cost more than the recomputation (`berthjax bench`), and memory stays at the carry per step
+    if not (isinstance(G, int) and G >= 1):
+        raise ValueError(f"guidance_every must be a whole number of steps >= 1, got {G!r}")
     if G == 1 or not guidance:
         return _scan(jax.checkpoint(lambda c, _: body(c, None)), (x0, m0, rep0), n_steps)
     if n_steps % G:

@@ -68,6 +68,9 @@ def test_guidance_at_1_hz_holds_its_set_points_and_berths_like_the_single_rate_l
     assert len(np.unique(u_d[:, 0])) > 10  # and they do change from tick to tick
     with pytest.raises(ValueError, match="guidance_every"):
         M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params, prep.x0, prep.m0, n_steps=15, dt=jnp.float32(0.1))
+    with pytest.raises(ValueError, match="guidance_every must be a whole number"):
+        M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params.replace(guidance_every=0), prep.x0, prep.m0, n_steps=10,
+                           dt=jnp.float32(0.1))
 
 
 def test_terminated_mission_is_frozen(transit_result):
