@@ -817,15 +817,10 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     return x_out, m_out, rep_out, record
 
 
-SPLIT_CARRY = True
-
-
 def _scan(f, carry, length: int):
     """``lax.scan(f, carry, None, length)`` with the carry's small vectors (η, ν, τ, …) split into
     scalar components (:func:`berthjax.simulate._split`): vmapped, each component is then its own
     contiguous (batch,) array and XLA:CPU fuses the step into element-wise loops."""
-    if not SPLIT_CARRY:
-        return jax.lax.scan(f, carry, None, length=length)
     parts0, treedef = _split(carry)
 
     def g(parts, _):
@@ -851,6 +846,10 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     plant = true_plant(ship, world)  # once per scan, not once per step
 
     G = params.guidance_every
+    if not (isinstance(G, int) and G >= 1):
+        raise ValueError(f"guidance_every must be a whole number of steps >= 1, got {G!r}")
+    if guidance and G > 1 and n_steps % G:
+        raise ValueError(f"n_steps = {n_steps} is not a whole number of guidance periods (guidance_every = {G})")
 
     def body(carry, held):
         x, m, rep = carry
@@ -860,12 +859,8 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
     # reverse mode: each step is recomputed in the backward pass from its carry (jax.checkpoint)
     # instead of storing its ~1,000 intermediates — a per-step residual store each, which on XLA:CPU
     # cost more than the recomputation (`berthjax bench`), and memory stays at the carry per step
-    if not (isinstance(G, int) and G >= 1):
-        raise ValueError(f"guidance_every must be a whole number of steps >= 1, got {G!r}")
     if G == 1 or not guidance:
         return _scan(jax.checkpoint(lambda c, _: body(c, None)), (x0, m0, rep0), n_steps)
-    if n_steps % G:
-        raise ValueError(f"n_steps = {n_steps} is not a whole number of guidance periods (guidance_every = {G})")
 
     def tick_body(carry, _):  # multi-rate: the guidance once, then G steps under its held set-points
         x, m, _ = carry
