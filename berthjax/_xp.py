@@ -22,11 +22,28 @@ import numpy as np
 TWO_PI = 2.0 * math.pi
 
 
+class _JaxNumpy:
+    """``jax.numpy`` with the vectorised float32 trigonometry of :mod:`berthjax.trig`
+    (``sin``, ``cos``, ``arctan2``) in place of its own (scalar on XLA:CPU)."""
+
+    def __init__(self):
+        from . import trig
+
+        self.sin, self.cos, self.arctan2 = trig.sin, trig.cos, trig.atan2
+
+    def __getattr__(self, name):
+        return getattr(jnp, name)
+
+
+JNP = _JaxNumpy()
+
+
 def xp_of(*xs):
-    """``jax.numpy`` if any argument is a JAX array or tracer, else ``numpy``."""
+    """The array namespace of the arguments: ``jax.numpy`` (with :mod:`berthjax.trig`'s sin, cos
+    and arctan2) if any is a JAX array or tracer, else ``numpy``."""
     for x in xs:
         if isinstance(x, jax.Array):
-            return jnp
+            return JNP
     return np
 
 

@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
+
 __all__ = ["run_benchmarks", "machine"]
 
 
@@ -73,8 +75,8 @@ def _shard(tree, n):
 
 # --------------------------------------------------------------------------------------------- plant
 def _plant_command(t, x):
-    return jnp.stack([1.5e5 + 2e4 * jnp.sin(0.01 * t + x.eta[2]), 5e4 * jnp.sin(0.013 * t),
-                      1.5e7 * jnp.sin(0.005 * t + x.eta[2])])
+    return jnp.stack([1.5e5 + 2e4 * trig.sin(0.01 * t + x.eta[2]), 5e4 * trig.sin(0.013 * t),
+                      1.5e7 * trig.sin(0.005 * t + x.eta[2])])
 
 
 def bench_plant(batch: int, n_steps: int, repeats: int) -> dict:

@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from . import trig
+
 __all__ = ["hull_circle_clearance", "hull_polygon_clearance"]
 
 
 def hull_circle_clearance(eta, L, B, centres, radii):
     """(K,) clearance (m) between the hull rectangle at pose η = [N, E, ψ] and circles."""
-    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
     rel = centres - eta[None, :2]
     xb = c * rel[:, 0] + s * rel[:, 1]  # centre in the body frame
     yb = -s * rel[:, 0] + c * rel[:, 1]
@@ -39,7 +41,7 @@ def hull_polygon_clearance(eta, L, B, polys):
     flat = polys.vertices.reshape(P * V, 2)
     d_v = hull_circle_clearance(eta, L, B, flat, jnp.zeros(P * V)).reshape(P, V)
     d_v = jnp.min(jnp.where(polys.vmask, d_v, jnp.inf), axis=1)
-    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
     hx, hy = 0.5 * L, 0.5 * B
     pts_b = jnp.array([[hx, hy], [hx, -hy], [-hx, hy], [-hx, -hy], [hx, 0.0], [-hx, 0.0], [0.0, hy], [0.0, -hy]])
     pts = eta[None, :2] + jnp.stack([c * pts_b[:, 0] - s * pts_b[:, 1], s * pts_b[:, 0] + c * pts_b[:, 1]], axis=1)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from . import trig
 from ._xp import wrap_angle
 from .pytree import pytree_dataclass
 from .reference_model import RefModelState
@@ -86,7 +87,7 @@ def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_
         tau_wind_hat: (3,) estimated wind load to cancel, or None.
     """
     psi = eta[2]
-    c, s = jnp.cos(psi), jnp.sin(psi)
+    c, s = trig.cos(psi), trig.sin(psi)
 
     def to_body(v):  # Rᵀ(ψ) v for v = [N, E, ψ]-like
         return jnp.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
 from ._xp import safe_atan2, wrap_angle
 from .avoidance import AvoidanceState, avoidance_control, avoidance_init
 from .collision import hull_polygon_clearance
@@ -137,7 +138,7 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
 
     def kinematics(x, tg):
         psi = x.eta[2]
-        v_own = jnp.stack([jnp.cos(psi) * x.nu[0] - jnp.sin(psi) * x.nu[1], jnp.sin(psi) * x.nu[0] + jnp.cos(psi) * x.nu[1]])
+        v_own = jnp.stack([trig.cos(psi) * x.nu[0] - trig.sin(psi) * x.nu[1], trig.sin(psi) * x.nu[0] + trig.cos(psi) * x.nu[1]])
         chi = safe_atan2(v_own[1], v_own[0])
         U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
         t_cpa, d_cpa, rng = cpa(tg, x.eta[:2], v_own)
@@ -181,7 +182,7 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
             _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
             engaged = jnp.any(beh.engaged)
             returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
-            chi_ref = jnp.where(returning, chi_p + jnp.arctan(-e / los.delta), chi_p)
+            chi_ref = jnp.where(returning, chi_p + trig.atan(-e / los.delta), chi_p)
             off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
                                            _port_barred(code, st, beh, beta),
                                            beh.offset, beh.factor, chi_p)
@@ -239,7 +240,7 @@ def _sbmpc_control(path, los, ll, vpm, x, av, rep, u_d, dt, chi, beh):
     r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
     engaged = jnp.any(beh.engaged)
     on = engaged | (beh.returning & (jnp.abs(e) > BACK_ON_TRACK_M))
-    chi_ref = jnp.where(engaged, chi_p, chi_p + jnp.arctan(-e / los.delta))
+    chi_ref = jnp.where(engaged, chi_p, chi_p + trig.atan(-e / los.delta))
     r_course = COURSE_GAIN * wrap_angle(chi_ref + beh.offset - chi)
     r_d = jnp.clip(jnp.where(on, r_course, r_los), -vpm.omega_max, vpm.omega_max)
     N = yaw_rate_control(ll, x.nu[2], r_d)

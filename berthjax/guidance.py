@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from . import trig
 from ._xp import safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
@@ -51,11 +52,11 @@ def _sf_errors(p: LOSParams, e, chi_p, kappa, psi, nu):
     U = safe_norm2(u, v)
     beta = safe_atan2(v, u)
     chi_sf = wrap_angle(psi + beta - chi_p)
-    chi_d = jnp.arctan(-e / p.delta)
+    chi_d = trig.atan(-e / p.delta)
     chi_tilde = wrap_angle(chi_sf - chi_d)
-    e_dot = U * jnp.sin(chi_sf)
+    e_dot = U * trig.sin(chi_sf)
     chi_d_dot = -p.delta * e_dot / (p.delta**2 + e * e)
-    U_d = U * jnp.cos(chi_sf)
+    U_d = U * trig.cos(chi_sf)
     fade = jnp.clip(u / p.u_low, 0.0, 1.0)
     return U, beta, chi_d, chi_tilde, chi_d_dot + p.k_kappa * kappa * U_d - p.K1 * chi_tilde, fade
 
@@ -64,7 +65,7 @@ def los_yaw_rate(p: LOSParams, e, chi_p, kappa, psi, nu, v_c=0.0):
     """Desired yaw rate r_d (rad/s) from eq. 5.2, and (χ_d, χ̃) for logging."""
     U, beta, chi_d, chi_tilde, chi_dot_des, fade = _sf_errors(p, e, chi_p, kappa, psi, nu)
     Yv = p.Yv_U * U
-    side = -(Yv / p.M22) * (jnp.tan(beta) - v_c / (U * jnp.cos(beta))) * fade
+    side = -(Yv / p.M22) * (trig.tan(beta) - v_c / (U * trig.cos(beta))) * fade
     gain = 1.0 / (1.0 - p.M11 / p.M22)
     r_d = gain * (chi_dot_des + side)
     return r_d, chi_d, chi_tilde

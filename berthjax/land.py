@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
 from ._xp import first_argmin
 from .pytree import pytree_dataclass, static_field
 
@@ -104,7 +105,7 @@ def hull_perimeter_body(L: float, B: float, spacing: float = 10.0) -> np.ndarray
 
 def hull_land_clearance(field: LandField, eta, perimeter_body):
     """Clearance (m) between the hull rectangle at pose η = [N, E, ψ] and land (negative = aground/overlap)."""
-    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
     x, y = perimeter_body[:, 0], perimeter_body[:, 1]
     north = eta[0] + c * x - s * y
     east = eta[1] + s * x + c * y
@@ -126,7 +127,7 @@ def sdf_gradient(field: LandField, north, east):
 
 def hull_land_nearest(field: LandField, eta, perimeter_body):
     """(clearance (m), outward unit normal (2,) at the hull point nearest to land)."""
-    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
     x, y = perimeter_body[:, 0], perimeter_body[:, 1]
     north = eta[0] + c * x - s * y
     east = eta[1] + s * x + c * y

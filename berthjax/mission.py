@@ -57,6 +57,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import trig
 from ._xp import interp, wrap_angle
 from .allocation import pseudo_inverse
 from .collision import hull_circle_clearance, hull_polygon_clearance
@@ -354,8 +355,8 @@ def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m
     L = ship.vessel.L
     cp = ColregsParams.default(L)
     sb = SBMPCParams.default(L)
-    v_own = jnp.stack([jnp.cos(eta[2]) * nu[0] - jnp.sin(eta[2]) * nu[1], jnp.sin(eta[2]) * nu[0] + jnp.cos(eta[2]) * nu[1]])
-    chi = jnp.arctan2(v_own[1], v_own[0] + 1e-9)
+    v_own = jnp.stack([trig.cos(eta[2]) * nu[0] - trig.sin(eta[2]) * nu[1], trig.sin(eta[2]) * nu[0] + trig.cos(eta[2]) * nu[1]])
+    chi = trig.atan2(v_own[1], v_own[0] + 1e-9)
     U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
     t_cpa, d_cpa, rng = cpa(tg, eta[:2], v_own)
     code = classify(cp, eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
@@ -476,8 +477,8 @@ def _obstacle_brake(params: MissionParams, world: MissionWorld, eta, vis_c, vis_
         d, _, centres, _, _ = obstacle_geometry(x, obs)
         # |bearing − ψ| ≤ cone as cos(bearing − ψ) ≥ cos(cone): no atan2 or angle wrapping
         rn, re = centres[:, 0] - x[0] + 1e-9, centres[:, 1] - x[1]
-        cos_rel = (rn * jnp.cos(eta[2]) + re * jnp.sin(eta[2])) / jnp.sqrt(rn * rn + re * re)
-        ahead = vis & (cos_rel >= jnp.cos(params.brake_cone))
+        cos_rel = (rn * trig.cos(eta[2]) + re * trig.sin(eta[2])) / jnp.sqrt(rn * rn + re * re)
+        ahead = vis & (cos_rel >= trig.cos(params.brake_cone))
         u = jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d - params.brake_margin, 0.0))
         lim = jnp.minimum(lim, jnp.min(jnp.where(ahead, u, jnp.inf)))
     return lim
@@ -519,7 +520,7 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
     qn, qe = arc_interp(path, s_q, [path.points[:, 0], path.points[:, 1]])
     if x is not None:
         d = jnp.linspace(0.0, 1.0, 12) * params.vpm_activation
-        qn, qe = jnp.concatenate([qn, x[0] + d * jnp.cos(chi)]), jnp.concatenate([qe, x[1] + d * jnp.sin(chi)])
+        qn, qe = jnp.concatenate([qn, x[0] + d * trig.cos(chi)]), jnp.concatenate([qe, x[1] + d * trig.sin(chi)])
     # minimum over squared distances, one square root per obstacle (this test ran 24 × (K + P·V)
     # square roots per step and was the mission step's most expensive part; see `berthjax bench`)
     c = world.circles
@@ -571,7 +572,7 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
     u0 = x0.nu[0]
     ll = gains.low_level
     integ0 = damping_force(ship.vessel, jnp.stack([u0, 0.0 * u0, 0.0 * u0]))[0] / (ll.Kp_s * ll.Ki_s)
-    c, s = jnp.cos(x0.eta[2]), jnp.sin(x0.eta[2])
+    c, s = trig.cos(x0.eta[2]), trig.sin(x0.eta[2])
     v_ned = jnp.stack([c * x0.nu[0] - s * x0.nu[1], s * x0.nu[0] + c * x0.nu[1], x0.nu[2]])
     berth = start_phase == BERTH
     t_enter = jnp.full(4, -1.0, dt).at[start_phase].set(0.0)
@@ -641,7 +642,7 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
     # ground χ = ψ + β (β the crab angle from current and wind), not the heading.
     U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
-    chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    chi = eta[2] + trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
     relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
@@ -656,8 +657,8 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     d_land, n_land = m.land_d, m.land_n
     a = a + obstacle_accel(vpm.A_o, jnp.maximum(d_land, 1e-3)[None], n_land[None, :])[0]
     # land straight ahead on the course: a virtual obstacle with a rotor towards the open side
-    c_dir = jnp.stack([jnp.cos(chi), jnp.sin(chi)])
-    bow = eta[:2] + 0.5 * ship.vessel.L * jnp.stack([jnp.cos(eta[2]), jnp.sin(eta[2])])
+    c_dir = jnp.stack([trig.cos(chi), trig.sin(chi)])
+    bow = eta[:2] + 0.5 * ship.vessel.L * jnp.stack([trig.cos(eta[2]), trig.sin(eta[2])])
     t_hit = ray_to_land(world.land, bow, c_dir, params.probe_distance, 0.5 * ship.vessel.B)
     p_hit = bow + t_hit * c_dir
     perp = jnp.stack([-c_dir[1], c_dir[0]])  # to starboard of the course
@@ -703,11 +704,11 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     N = yaw_rate_control(gains.low_level, nu[2], g.r_d)
     X, integ = surge_speed_pi(gains.low_level, nu[0], g.u_d, m.integ, saturated, dt)
     # sway assist at low speed: e (starboard of the path) seen in the body frame
-    n_path = jnp.stack([-jnp.sin(chi_p), jnp.cos(chi_p)])  # unit normal to starboard of the path
-    e_y = e * (-jnp.sin(eta[2]) * n_path[0] + jnp.cos(eta[2]) * n_path[1])
-    v_ned = jnp.stack([jnp.cos(eta[2]) * nu[0] - jnp.sin(eta[2]) * nu[1], jnp.sin(eta[2]) * nu[0] + jnp.cos(eta[2]) * nu[1]])
+    n_path = jnp.stack([-trig.sin(chi_p), trig.cos(chi_p)])  # unit normal to starboard of the path
+    e_y = e * (-trig.sin(eta[2]) * n_path[0] + trig.cos(eta[2]) * n_path[1])
+    v_ned = jnp.stack([trig.cos(eta[2]) * nu[0] - trig.sin(eta[2]) * nu[1], trig.sin(eta[2]) * nu[0] + trig.cos(eta[2]) * nu[1]])
     e_dot = jnp.sum(v_ned * n_path)
-    e_dot_y = e_dot * (-jnp.sin(eta[2]) * n_path[0] + jnp.cos(eta[2]) * n_path[1])
+    e_dot_y = e_dot * (-trig.sin(eta[2]) * n_path[0] + trig.cos(eta[2]) * n_path[1])
     fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
@@ -753,7 +754,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
 
     # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
     handover = (following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
-    c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
     v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
     ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
     z0 = jnp.where(handover, 0.0, m.z)

@@ -19,6 +19,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
 from ._xp import first_argmin, interp
 from .pytree import pytree_dataclass, static_field
 
@@ -173,7 +174,7 @@ def project(path: Path, north, east, idx, window: int = 32, back: int | None = N
     i = cand[k]
     tk = t[k]
     chi_p = path.course[i]
-    e = -(north - path.points[i, 0]) * jnp.sin(chi_p) + (east - path.points[i, 1]) * jnp.cos(chi_p)
+    e = -(north - path.points[i, 0]) * trig.sin(chi_p) + (east - path.points[i, 1]) * trig.cos(chi_p)
     kap = (1.0 - tk) * path.kappa[i] + tk * path.kappa[i + 1]
     s = path.s[i] + tk * jnp.sqrt(L2[k])
     return i, e, chi_p, kap, s

@@ -37,6 +37,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
 from ._xp import safe_norm2, wrap_angle
 from .pytree import pytree_dataclass, static_field
 
@@ -94,7 +95,7 @@ def predict_own(p: SBMPCParams, p0, chi0, U0, chi_cmd, P, U_d):
     chi = chi0 + jnp.sign(d) * jnp.minimum(p.omega_max * t[None, :], jnp.abs(d))
     U_end = (P * U_d)[:, None]
     U = U_end + (U0 - U_end) * jnp.exp(-t[None, :] / p.T_u)
-    v = U[..., None] * jnp.stack([jnp.cos(chi), jnp.sin(chi)], axis=-1)
+    v = U[..., None] * jnp.stack([trig.cos(chi), trig.sin(chi)], axis=-1)
     pos = p0 + jnp.cumsum(v * p.dt_pred, axis=1)
     return pos, v, t
 

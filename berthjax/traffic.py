@@ -18,6 +18,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from . import trig
 from ._xp import safe_norm2
 from .pytree import pytree_dataclass
 from .vpm import Polygons
@@ -54,7 +55,7 @@ class Targets:
 
     def velocity(self):
         """(M, 2) NED velocity (m/s)."""
-        return self.speed[:, None] * jnp.stack([jnp.cos(self.course), jnp.sin(self.course)], axis=-1)
+        return self.speed[:, None] * jnp.stack([trig.cos(self.course), trig.sin(self.course)], axis=-1)
 
 
 def propagate(t: Targets, dt) -> Targets:
@@ -77,7 +78,7 @@ def poa_polygons(t: Targets, t_cpa, horizon_max, margin) -> Polygons:
     """Each target's projected obstacle area as a polygon: its L × B rectangle (widened by
     ``margin`` m on every side) swept forward along its course for h = min(t_CPA, horizon_max) s."""
     h = jnp.clip(t_cpa, 0.0, horizon_max)
-    u = jnp.stack([jnp.cos(t.course), jnp.sin(t.course)], axis=-1)  # along the target's course
+    u = jnp.stack([trig.cos(t.course), trig.sin(t.course)], axis=-1)  # along the target's course
     n = jnp.stack([-u[:, 1], u[:, 0]], axis=-1)  # to its starboard
     aft = t.position - (0.5 * t.length + margin)[:, None] * u
     fwd = t.position + (0.5 * t.length + margin + t.speed * h)[:, None] * u

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 import jax.numpy as jnp
 
+from . import trig
 from .pytree import pytree_dataclass
 from .vessel import VesselParams
 
@@ -93,5 +94,5 @@ class Gusts:
         # differently by XLA for different batch shapes
         s = jnp.zeros_like(jnp.asarray(t, jnp.float32))
         for k in range(N_GUST):
-            s = s + jnp.cos(float(GUST_FREQUENCIES[k]) * t + self.phase[k])
+            s = s + trig.cos(float(GUST_FREQUENCIES[k]) * t + self.phase[k])
         return self.std * float(np.sqrt(2.0 / N_GUST)) * s

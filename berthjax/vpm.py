@@ -57,6 +57,7 @@ import math
 
 import jax.numpy as jnp
 
+from . import trig
 from ._xp import ordered_sum, safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
 
@@ -298,8 +299,8 @@ def _circle_local_space(p: VPMParams, x, psi, obs: Circles):
     ch = jnp.sqrt(jnp.maximum(1.0 - sh * sh, 0.0))
     inside = d <= 0.0
     in_range = obs.mask & (d <= p.sensor_range)
-    cos_b = en * jnp.cos(psi) + ee * jnp.sin(psi)
-    cf, sf = jnp.cos(p.fov), jnp.sin(p.fov)
+    cos_b = en * trig.cos(psi) + ee * trig.sin(psi)
+    cf, sf = trig.cos(p.fov), trig.sin(p.fov)
     in_fov = (cos_b >= cf * ch - sf * sh) | (ch <= -cf) | inside  # (ch ≤ −cos FOV: FOV + h ≥ π)
     cand = in_range & in_fov
     cos_ij = en[:, None] * en[None, :] + ee[:, None] * ee[None, :]
@@ -320,7 +321,7 @@ def course_distance(p: VPMParams, x, psi, obs):
     """(K,) distance (m) from the course line — the segment from x along ψ, one sensor range
     long — to each obstacle's boundary (exact; 0 when the segment enters it or the ship is
     inside)."""
-    u = jnp.stack([jnp.cos(psi), jnp.sin(psi)])
+    u = jnp.stack([trig.cos(psi), trig.sin(psi)])
     end = x + p.sensor_range * u
     if isinstance(obs, Polygons):
         a, b = polygon_edges(obs)
@@ -396,7 +397,7 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
 def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, dt):
     """r_c from eqs. 6.22–6.24 with the limits 6.27–6.28 (rad/s): the Euler step of 6.23 over
     ``p.horizon`` T (s), the rate limit 6.28 against the previous command over the step ``dt`` (s)."""
-    c, s = jnp.cos(psi), jnp.sin(psi)
+    c, s = trig.cos(psi), trig.sin(psi)
     f_u = c * a[0] + s * a[1]
     f_v = -s * a[0] + c * a[1]
     T = p.horizon

@@ -13,6 +13,7 @@ Vessel-steps/s are medians over the repeats; the ratio is new / old per configur
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import statistics
@@ -48,20 +49,23 @@ def main() -> None:
 
     mesh = device_mesh()
     versions = (("base", old_bench, old_bench.bench_world(16)), ("new", new_bench, new_bench.bench_world(16)))
-    configs = ((1, 2000, 8, None), (1024, 100, 32, mesh), (4096, 40, 32, mesh), (4096, 40, 256, mesh))
+    configs = [(1, 2000, 8, None, 1), (1024, 100, 32, mesh, 1), (4096, 40, 32, mesh, 1), (4096, 40, 256, mesh, 1)]
+    if "guidance_every" in inspect.signature(old_bench.bench_mission).parameters:  # multi-rate guidance in both
+        configs.append((4096, 40, 256, mesh, 10))
     rows = []
-    for batch, steps, block, m in configs:
+    for batch, steps, block, m, ge in configs:
         rates = {name: [] for name, _, _ in versions}
+        kw = {} if ge == 1 else {"guidance_every": ge}
         for _ in range(2):  # two rounds of (base, new): each call compiles once and times `repeats` runs
             for name, mod, prep in versions:
-                r = mod.bench_mission(prep, batch, steps, args.repeats, block=block, mesh=m)
+                r = mod.bench_mission(prep, batch, steps, args.repeats, block=block, mesh=m, **kw)
                 rates[name].append(r["vessel_steps_per_s"])
-        row = {"batch": batch, "steps": steps, "block": block, "devices": 1 if m is None else int(m.devices.size),
+        row = {"batch": batch, "steps": steps, "block": block, "guidance_every": ge, "devices": 1 if m is None else int(m.devices.size),
                **{f"{k}_vessel_steps_per_s": statistics.median(v) for k, v in rates.items()},
                **{f"{k}_runs": v for k, v in rates.items()}}
         row["speedup"] = row["new_vessel_steps_per_s"] / row["base_vessel_steps_per_s"]
         rows.append(row)
-        print(f"batch {batch:5d} block {block:4d} devices {row['devices']}: base {row['base_vessel_steps_per_s'] / 1e3:7.1f} k/s, "
+        print(f"batch {batch:5d} block {block:4d} guidance every {ge:2d} devices {row['devices']}: base {row['base_vessel_steps_per_s'] / 1e3:7.1f} k/s, "
               f"new {row['new_vessel_steps_per_s'] / 1e3:7.1f} k/s, x{row['speedup']:.2f}", flush=True)
     mach = new_bench.machine()
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
