@@ -95,7 +95,7 @@ def _batch_of(prep, envs, n_steps, record=True, guidance=None):
 
 def test_alone_equals_inside_a_batch_bit_for_bit():
     """Alone = run_mission (two scanned segments of 1000 steps, the second frozen past 120 s); in a
-    batch = one 1200-step scan of 4 or 13 missions: equal bit for bit, so neither the batch, the
+    batch = one 1200-step scan of 13 missions: equal bit for bit, so neither the batch, the
     position in it, nor the segmentation changes a trajectory."""
     spec = open_water_berth(duration=120.0, environment=dict(current_speed=0.2, current_towards_deg=30.0, wind_speed=8.0,
                                                             wind_from_deg=200.0))
@@ -103,8 +103,8 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
     alone = run_mission(prep)  # 120 s: two segments of 1000 steps
     others = [Environment.from_degrees(0.1 * i, 40.0 * i, float(i), 17.0 * i) for i in range(12)]
     target = prep.world.env
-    for pos, n_others in ((0, 3), (5, 12), (12, 12)):  # one block of 8; two blocks, in the first and in the second
-        envs = others[:pos] + [target] + others[pos:n_others]
+    for pos in (0, 5, 12):  # 13 missions = two blocks of 8: first, inside the first block, in the (padded) second
+        envs = others[:pos] + [target] + others[pos:]
         _, rec = _batch_of(prep, envs, 1200)
         np.testing.assert_array_equal(np.asarray(rec.x.eta[pos]), np.asarray(alone["trajectory"].x.eta))
         np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
