@@ -50,3 +50,10 @@ def cli():
         return rc, out.getvalue(), err.getvalue()
 
     return run
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (each compiles a mission-sized program or runs a long mission) run
+    first: the two xdist workers then end on short tests instead of one waiting on the other's
+    last long one.  ``pytest -m "not slow"`` leaves them out for a quick check."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -73,6 +73,7 @@ def test_run_dp_step(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_demo_is_the_main_job(tmp_path):
     """`berthjax demo`: plan on the shipped port, the whole mission with TA, outputs in the directory."""
     out_dir = tmp_path / "berthjax-out"

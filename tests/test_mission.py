@@ -36,6 +36,7 @@ def transit_result():
     return prep, run_mission(prep)
 
 
+@pytest.mark.slow
 def test_transit_mission_berths_through_every_phase(transit_result):
     prep, r = transit_result
     assert r["status"] == "berthed" and not r["collided"]
@@ -49,6 +50,7 @@ def test_transit_mission_berths_through_every_phase(transit_result):
     assert abs(r["path_length_m"] - 1200.0) < 1.0  # P_b^i is 100 m west of the berth, the path ends there
 
 
+@pytest.mark.slow
 def test_guidance_at_1_hz_holds_its_set_points_and_berths_like_the_single_rate_loop(transit_result):
     """MissionParams.guidance_every = 10: the guidance runs at 1 Hz and its set-points are held for
     10 steps (zero-order hold) while the plant, DP and phase logic run at 10 Hz; on this mission
@@ -93,6 +95,7 @@ def _batch_of(prep, envs, n_steps, record=True, guidance=None):
                             n_steps=n_steps, dt=jnp.float32(0.1), record=record, guidance=guidance)
 
 
+@pytest.mark.slow
 def test_alone_equals_inside_a_batch_bit_for_bit():
     """Alone = run_mission (two scanned segments of 1000 steps, the second frozen past 120 s); in a
     batch = one 1200-step scan of 13 missions: equal bit for bit, so neither the batch, the
@@ -110,6 +113,7 @@ def test_alone_equals_inside_a_batch_bit_for_bit():
         np.testing.assert_array_equal(np.asarray(rec.x.nu[pos]), np.asarray(alone["trajectory"].x.nu))
 
 
+@pytest.mark.slow
 def test_a_mission_in_dp_needs_no_path_following():
     """A mission that starts in DP never hands back, so run and montecarlo scan it with
     ``guidance=False`` (no path, VPM or speed profile computed): each step gives the same motion,
@@ -208,6 +212,7 @@ def step_grad():
     return prep, jax.jit(jax.grad(f)), jax.jit(f)
 
 
+@pytest.mark.slow
 def test_mission_step_gradient_matches_finite_differences(step_grad):
     """d(next ν, commanded τ, clearance)/d(pose, velocity) of one mission step against central
     differences (float32: steps of 0.5 m and 1 mrad, 5 % tolerance).  Gradients through whole
@@ -289,6 +294,7 @@ def test_an_obstacle_on_the_ships_own_course_engages_the_vpm_even_off_the_path()
     assert not bool(M.blocking_obstacles(*args, x, towards - 1.0)[0][0])  # and not when it heads elsewhere
 
 
+@pytest.mark.slow
 def test_traffic_in_a_mission_is_avoided_and_collides_when_it_hits():
     """A target crossing the open-water transit from starboard (give way): the mission's SB-MPC
     keeps clear and still berths; the same target on the own ship's track with the ship unable to

@@ -93,6 +93,7 @@ def test_bad_tables_are_one_line_errors(tmp_path, table, needle):
     assert "\n" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_replays(scenario, tmp_path):
     """One CPU device with chunks of 8 in this process, two host devices with chunks of 4 in a
     subprocess (the CLI): every field of mc.json but the timings is equal; the worst case written

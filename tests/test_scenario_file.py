@@ -164,6 +164,7 @@ radius = 30.0
 """
 
 
+@pytest.mark.slow
 def test_cli_runs_a_scenario_file_with_all_outputs(tmp_path):
     scen = write(tmp_path, SHORT)
     out, png, gif = tmp_path / "r.json", tmp_path / "m.png", tmp_path / "a.gif"

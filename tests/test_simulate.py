@@ -90,6 +90,7 @@ def _edge_value_and_grad(x0, ship, env, taus, ideal):
     "case",
     ["zero_speed_zero_thrust", "heading_plus_pi", "heading_minus_pi", "zero_relative_wind", "pure_sway"],
 )
+@pytest.mark.slow
 def test_no_nan_in_gradients_at_edge_cases(ship, case):
     taus = jnp.zeros((50, 3))
     x0 = bj.PlantState.initial()

@@ -91,6 +91,7 @@ def test_actions_follow_the_rules():
     assert list(np.asarray(close)) == [0.0, 1.0, 1.0, 1.0, 1.0, 1.0]  # Rule 17: the stand-on ship acts, to starboard
 
 
+@pytest.mark.slow
 def test_encounter_give_way_alters_to_starboard_and_stand_on_keeps_course():
     from berthjax.encounter import crossing, encounter
 
@@ -184,6 +185,7 @@ def test_sbmpc_hazard_is_finite_with_a_target_on_top_of_the_ship():
     assert np.all(np.isfinite(np.asarray(jax.grad(h)(jnp.zeros(2)))))
 
 
+@pytest.mark.slow
 def test_imazu_fine_crossing_and_the_batch_agrees_with_the_single_run():
     from berthjax.encounter import encounter, encounter_batch
     from berthjax.imazu import imazu_case
@@ -262,6 +264,7 @@ def test_bad_traffic_is_a_one_line_error(tmp_path, cli, edit, needle):
     assert sorted(os.listdir(tmp_path)) == ["bad.toml"]
 
 
+@pytest.mark.slow
 def test_encounter_montecarlo_is_reproducible_and_chunk_independent():
     from berthjax.traffic_mc import EncounterMCSpec, run_encounter_mc, sample_encounter
 

@@ -27,6 +27,7 @@ def test_parameters_are_constrained_by_construction():
     assert np.allclose(np.asarray(r0.omega), 1.0 / 60.0, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_loss_gradient_is_finite_and_matches_finite_differences():
     targets, envs = sample_batch(jax.random.PRNGKey(0), 2)
     f = jax.jit(lambda th: dp_loss(th, SHIP, targets, envs, 400)[0])
@@ -39,6 +40,7 @@ def test_loss_gradient_is_finite_and_matches_finite_differences():
     assert float(g.log_kd[1]) == pytest.approx(fd, rel=0.1, abs=1e-4)
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_to_the_same_result(tmp_path):
     ckpt = str(tmp_path / "ck.json")
     cfg = DPTuneConfig(steps=4, batch=2, duration=30.0, checkpoint_path=ckpt, checkpoint_every=1)
@@ -60,6 +62,7 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_cli_tune_writes_a_gains_file_that_run_accepts(tmp_path):
     from berthjax.cli import main
 

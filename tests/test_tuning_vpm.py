@@ -57,6 +57,7 @@ def _near_field():
     return Circles(jnp.array([[[1700.0, -60.0], [0.0, 0.0]]]), jnp.array([[120.0, 1.0]]), jnp.array([[True, False]]))
 
 
+@pytest.mark.slow
 def test_gradient_is_finite_and_matches_finite_differences():
     ship = Ship.default()
     los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
@@ -74,6 +75,7 @@ def test_gradient_is_finite_and_matches_finite_differences():
         assert float(getattr(g, name)) == pytest.approx(fd, rel=0.05)
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_ends_at_the_same_result(tmp_path):
     ckpt = str(tmp_path / "vpm.ckpt.json")
     cfg = VPMTuneConfig(steps=2, batch=1, duration=20.0, lr=0.3, checkpoint_path=ckpt)

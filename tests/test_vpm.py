@@ -118,6 +118,7 @@ def test_vpm_scenarios_with_ta_end_without_collision(name):
     assert res["status"] == "arrived" and res["collided"] is False and res["min_clearance_m"] > 20.0
 
 
+@pytest.mark.slow
 def test_cluster_without_clustering_collides_like_the_thesis():
     """Fig. 8.13: the rotor fields of close obstacles steer the ship between them."""
     from berthjax.scenarios import _vpm_cluster
