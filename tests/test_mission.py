@@ -37,6 +37,7 @@ def transit_result():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("transit_result")  # one worker computes the module fixture once
 def test_transit_mission_berths_through_every_phase(transit_result):
     prep, r = transit_result
     assert r["status"] == "berthed" and not r["collided"]
@@ -51,6 +52,7 @@ def test_transit_mission_berths_through_every_phase(transit_result):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("transit_result")  # one worker computes the module fixture once
 def test_guidance_at_1_hz_holds_its_set_points_and_berths_like_the_single_rate_loop(transit_result):
     """MissionParams.guidance_every = 10: the guidance runs at 1 Hz and its set-points are held for
     10 steps (zero-order hold) while the plant, DP and phase logic run at 10 Hz; on this mission
@@ -75,6 +77,7 @@ def test_guidance_at_1_hz_holds_its_set_points_and_berths_like_the_single_rate_l
                            dt=jnp.float32(0.1))
 
 
+@pytest.mark.xdist_group("transit_result")  # one worker computes the module fixture once
 def test_terminated_mission_is_frozen(transit_result):
     prep, r = transit_result
     tr = r["trajectory"]
@@ -213,6 +216,7 @@ def step_grad():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("step_grad")  # one worker computes the module fixture once
 def test_mission_step_gradient_matches_finite_differences(step_grad):
     """d(next ν, commanded τ, clearance)/d(pose, velocity) of one mission step against central
     differences (float32: steps of 0.5 m and 1 mrad, 5 % tolerance).  Gradients through whole
@@ -230,6 +234,7 @@ def test_mission_step_gradient_matches_finite_differences(step_grad):
 
 
 @pytest.mark.parametrize("case", ["zero-speed", "heading-pi", "at-obstacle", "zero-thrust"])
+@pytest.mark.xdist_group("step_grad")  # one worker computes the module fixture once
 def test_mission_step_gradients_are_finite_at_edge_cases(step_grad, case):
     prep, grad, _ = step_grad
     x = prep.x0
