@@ -8,6 +8,7 @@ pure, jittable, differentiable step and ``lax.scan`` rollout.
 """
 
 from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
+from .compilation_cache import enable_compilation_cache
 from .environment import Environment
 from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step, to_numpy
 from .thrusters import ThrusterParams, ThrusterState
@@ -26,6 +27,7 @@ __all__ = [
     "VesselParams",
     "allocate",
     "astype",
+    "enable_compilation_cache",
     "max_yaw_moment",
     "pseudo_inverse",
     "rollout",

@@ -6,9 +6,12 @@ The physics in :mod:`berthjax.vessel`, :mod:`berthjax.thrusters` and
 differentiable; with numpy arrays the very same code runs as a plain numpy
 model, which is what the numpy baseline in ``experiments/`` measures.
 
-The ``safe_*`` helpers avoid the NaN gradients listed in
-``notes/jax-cpu-facts.md``: ``sqrt``/``norm`` at zero, ``atan2(0, 0)`` and
-division by zero.
+The ``safe_*`` helpers avoid the NaN gradients that plain ``jax.numpy`` gives at
+the edge cases a ship meets (zero speed, zero thrust, a ship exactly at an
+obstacle): ``sqrt``/``norm`` at zero (infinite derivative), ``atan2(0, 0)`` and
+division by zero — by an ε under the root, or by the double-``where`` form (the
+singular argument replaced before the function sees it, so neither branch's
+gradient is evaluated there).
 """
 
 from __future__ import annotations

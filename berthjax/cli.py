@@ -123,17 +123,20 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None):
-    """Load, prepare and run a mission scenario file; user errors become UserError."""
+def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None):
+    """Load, prepare and run a mission scenario file (``duration`` overrides its own, s); user errors
+    become UserError."""
     from .maps import MapError
     from .mission import MissionGains
     from .planner import PlanError
     from .runner import prepare, run_mission
-    from .scenario_file import ScenarioError, load_gains, load_scenario
+    from .scenario_file import ScenarioError, check_duration, load_gains, load_scenario
     from .simulate import Ship
 
     try:
         spec = load_scenario(path)
+        if duration is not None:
+            spec.duration = check_duration("--duration", "duration", duration, spec.dt)
         ship = Ship.default()
         gains = MissionGains.default(ship)
         if gains_file is not None:
@@ -372,7 +375,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     shipped = shipped_scenarios()
     if DEMO_SCENARIO not in shipped:
-        raise UserError(f"the demo scenario file is missing: scenarios/{DEMO_SCENARIO}.toml (is berthjax installed with -e?)")
+        raise UserError(f"the demo scenario '{DEMO_SCENARIO}' is not among the shipped scenarios (berthjax.shipped): "
+                        "a broken install? reinstall berthjax")
     out_dir = args.out_dir
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out-dir {out_dir} exists and is not a directory")
@@ -382,7 +386,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     print("berthjax demo: planning on the shipped port, then the whole mission (transit with unforeseen obstacles, "
           "approach, DP berthing) with thrust allocation", file=sys.stderr)
-    prep, res = _mission(shipped[DEMO_SCENARIO], False, None, _Progress("  mission", enabled=True))
+    prep, res = _mission(shipped[DEMO_SCENARIO], False, None, _Progress("  mission", enabled=True), args.duration)
     sim_wall = time.perf_counter() - t0
     os.makedirs(out_dir, exist_ok=True)
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
@@ -513,7 +517,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from .simulate import Ship
 
     try:
-        from tuning.dp import DPTuneConfig, evaluate_steps, theta_from, to_gains, tune_dp
+        from berthjax.tuning.dp import DPTuneConfig, evaluate_steps, theta_from, to_gains, tune_dp
     except ImportError:
         raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
     import jax
@@ -561,7 +565,7 @@ def _tune_pathfollow(args: argparse.Namespace) -> int:
     if steps < 1:
         raise UserError("--steps must be >= 1")
     try:
-        from tuning.pathfollow import evaluate, thesis_cases, tune_pathfollow
+        from berthjax.tuning.pathfollow import evaluate, thesis_cases, tune_pathfollow
     except ImportError:
         raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
     from .low_level import LowLevelGains
@@ -601,7 +605,7 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     if steps < 1 or batch < 1:
         raise UserError("--steps and --batch must be >= 1")
     try:
-        from tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, sample_fields, tune_vpm
+        from berthjax.tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, sample_fields, tune_vpm
     except ImportError:
         raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
     import jax
@@ -655,7 +659,7 @@ def _tune_vpm_random(args, cfg, ship, t0, tty) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from tuning.vpm import BOUNDS, evaluate_fields, random_search, sample_fields
+    from berthjax.tuning.vpm import BOUNDS, evaluate_fields, random_search, sample_fields
 
     from .mission import MissionGains
     from .scenario_file import gains_to_toml
@@ -772,15 +776,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .montecarlo import MonteCarloSpec, device_mesh, run_montecarlo, sample_spec, summarise, worst_samples
     from .planner import PlanError
     from .runner import prepare
-    from .scenario_file import ScenarioError, load_gains, load_scenario, spec_to_toml
+    from .scenario_file import ScenarioError, check_duration, load_gains, load_scenario, spec_to_toml
     from .simulate import Ship
 
     try:
         spec = load_scenario(target)
         if args.duration is not None:
-            if not (args.duration > 0 and math.isfinite(args.duration)):
-                raise UserError(f"--duration must be a positive number of seconds, got {args.duration}")
-            spec.duration = float(args.duration)
+            spec.duration = check_duration("--duration", "duration", args.duration, spec.dt)
         if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same
             spec.mission = dict(spec.mission, guidance_every=int(args.guidance_every))
         ship = Ship.default()
@@ -891,7 +893,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
+    p.add_argument("--version", action="version", version=f"berthjax {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="run a built-in scenario or a mission scenario file")
     r.add_argument("scenario", help="scenario name (see 'berthjax scenarios') or a scenario .toml file")
@@ -904,6 +909,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the main job: plan and run the whole berthing mission on the shipped port")
     d.add_argument("--out-dir", default="berthjax-out", help="output directory (default ./berthjax-out)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    d.add_argument("--duration", type=float, help="stop the mission after this many simulated seconds (default: the "
+                   "scenario's 5400 s; a shorter one ends 'timeout', exit status 1)")
     d.set_defaults(func=cmd_demo)
     pl = sub.add_parser("plan", help="plan a path on a harbour map (A* with the thesis's augmentations)")
     pl.add_argument("map", help="map TOML file or a shipped map name (rijeka, port)")
@@ -961,29 +968,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _enable_compilation_cache() -> None:
-    """Persist XLA compilations between CLI runs (~/.cache/berthjax/jax, or $BERTHJAX_CACHE_DIR;
-    "none" disables it): a second `berthjax demo` then skips most of its compile time."""
-    path = os.environ.get("BERTHJAX_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "berthjax", "jax"))
-    if path.lower() == "none":
-        return
-    try:
-        os.makedirs(path, exist_ok=True)
-        import jax
-
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    except (OSError, AttributeError, ValueError):
-        pass  # an unwritable home or an older jax: run without the cache
-
-
 def main(argv: list[str] | None = None) -> int:
-    _enable_compilation_cache()
+    from .compilation_cache import enable_compilation_cache
+
+    # persist XLA compilations between runs (~/.cache/berthjax/jax, or $BERTHJAX_CACHE_DIR; "none"
+    # disables it): a second `berthjax demo` then skips most of its compile time
+    enable_compilation_cache()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
-            parser.print_help()
+            commands = ", ".join(parser._subparsers._group_actions[0].choices)  # noqa: SLF001 (argparse has no public accessor)
+            print(parser.format_usage().strip(), file=sys.stderr)
+            print(f"berthjax: error: a command is required ({commands}; 'berthjax COMMAND -h' for its flags)",
+                  file=sys.stderr)
             return 2
         return args.func(args)
     except UserError as e:

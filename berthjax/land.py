@@ -142,8 +142,6 @@ def ray_to_land(field: LandField, origin, direction, length, radius=0.0, n_iter:
     (each step advances by the field's value less the radius, which cannot overshoot land).
     ``n_iter`` steps of at least one cell each.  For ``jax.grad`` the distance is a constant (the
     probe is a trigger for the VPM's virtual obstacle; its gradients come from the ship's course)."""
-    import jax
-
     def body(_, t):
         p = origin_c + t * direction_c
         d = sample_sdf(field, p[0], p[1]) - radius

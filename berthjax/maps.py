@@ -33,10 +33,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["MapError", "Pose", "HarbourMap", "load_map", "shipped_map_path", "SHIPPED_MAPS"]
+from . import shipped as _shipped
 
-MAPS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "maps")
-SHIPPED_MAPS = ("rijeka", "port")
+__all__ = ["MapError", "Pose", "HarbourMap", "load_map", "shipped_map_path"]
 
 
 class MapError(ValueError):
@@ -133,8 +132,8 @@ _PLANNER_KEYS = {"safety_margin", "connect", "proximity", "turn_penalty", "headi
 
 
 def shipped_map_path(name: str) -> str | None:
-    p = os.path.join(MAPS_DIR, f"{name}.toml")
-    return p if os.path.isfile(p) else None
+    """The TOML file of the shipped map ``name`` (package data, :mod:`berthjax.shipped`), or None."""
+    return _shipped.map_path(name)
 
 
 def _number(path: str, key: str, value, positive: bool = False) -> float:
@@ -164,7 +163,7 @@ def _pose(path: str, table: str, raw) -> Pose:
 
 
 def load_map(path_or_name: str) -> HarbourMap:
-    """Load a map from a TOML file, or a shipped map by name ('rijeka', 'port').
+    """Load a map from a TOML file, or a shipped map by name ('rijeka', 'rijeka-x10', 'port').
 
     Raises :class:`MapError` with a one-line message naming the file and key for a
     missing or corrupt file, an unknown key, a wrong type, or a map with no water.
@@ -173,7 +172,8 @@ def load_map(path_or_name: str) -> HarbourMap:
     if not os.path.exists(path) and not path.endswith(".toml"):
         shipped = shipped_map_path(path)
         if shipped is None:
-            raise MapError(f"no map file '{path}' and no shipped map of that name (shipped: {', '.join(SHIPPED_MAPS)})")
+            raise MapError(f"no map file '{path}' and no shipped map of that name "
+                           f"(shipped: {', '.join(_shipped.map_names()) or 'none found: is berthjax installed?'})")
         path = shipped
     if not os.path.isfile(path):
         raise MapError(f"map file not found: {path}")

@@ -87,7 +87,8 @@ RUNNING, BERTHED, COLLIDED, DIVERGED = 0, 1, 2, 3
 STATUSES = ("running", "berthed", "collided", "diverged")
 
 
-# steady turning radius of the default ship at full yaw moment, with TA (experiments/turning_capability.py)
+# steady turning radius of the default ship at full yaw moment, with TA (measured with
+# berthjax.manoeuvres.turning_circle; `python experiments/turning_capability.py` reproduces the table)
 TURN_SPEEDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
 TURN_RADII = (0.0, 43.5, 84.2, 129.1, 198.9, 328.2, 562.8, 948.9, 1515.3, 2295.8, 3332.9)
 

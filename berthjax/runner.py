@@ -23,7 +23,7 @@ import numpy as np
 from . import mission as M
 from .environment import Environment
 from .land import hull_perimeter_body, land_field, open_water
-from .maps import HarbourMap, MapError, Pose, load_map
+from .maps import HarbourMap, Pose, load_map
 from .path import make_path
 from .planner import PlannerOptions, PlanError, approach_point, plan
 from .scenario_file import MissionSpec, ScenarioError

@@ -27,7 +27,7 @@ A scenario file (every key optional except where a pose is needed)::
                                  # 200, 30) — constant course and speed.  A file with traffic and no map is an
                                  # open-water encounter (berthjax.encounter): the own ship sails from [start]
                                  # (default the origin, heading north, 4 m/s) along its heading for `duration`;
-                                 # traffic in harbour missions (with a map) is not supported yet
+                                 # with a map, the mission's transit and approach give way to it (SB-MPC)
 
 Every error — missing or unreadable file, bad TOML, unknown key, wrong type,
 non-finite number — raises :class:`ScenarioError` with one line naming the
@@ -44,14 +44,13 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml", "SCENARIO_DIR",
-           "shipped_scenarios"]
+from . import shipped
+from .errors import ScenarioError
+from .montecarlo_spec import MonteCarloSpec
 
-SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenarios")
+__all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
+           "shipped_scenarios", "check_duration", "MAX_STEPS"]
 
-
-class ScenarioError(ValueError):
-    """A scenario or gains file is missing, corrupt or inconsistent (one-line message)."""
 
 
 @dataclass
@@ -141,11 +140,25 @@ def _read_toml(path: str, what: str) -> dict:
         raise ScenarioError(f"{path}: cannot be read ({e})") from None
 
 
+MAX_STEPS = 2_000_000
+"""The most time steps a mission may have (duration / dt): 55 simulated hours at dt = 0.1 s."""
+
+
+def check_duration(where: str, name: str, duration: float, dt: float) -> float:
+    """``duration`` (s) as a float if it is finite and gives 1 … :data:`MAX_STEPS` steps of ``dt``;
+    otherwise a :class:`ScenarioError` naming ``where``, ``name``, the value and the bound."""
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not math.isfinite(duration) or duration <= 0:
+        raise ScenarioError(f"{where}: '{name}' must be a positive number of seconds, got {duration!r}")
+    if duration < dt:
+        raise ScenarioError(f"{where}: '{name}' = {duration} s is shorter than one time step (dt = {dt} s)")
+    if duration / dt > MAX_STEPS:
+        raise ScenarioError(f"{where}: '{name}' = {duration} s is more than {MAX_STEPS:,} steps of dt = {dt} s")
+    return float(duration)
+
+
 def shipped_scenarios() -> dict[str, str]:
-    """Shipped mission scenario files, name → path (``scenarios/*.toml``)."""
-    if not os.path.isdir(SCENARIO_DIR):
-        return {}
-    return {os.path.splitext(f)[0]: os.path.join(SCENARIO_DIR, f) for f in sorted(os.listdir(SCENARIO_DIR)) if f.endswith(".toml")}
+    """Shipped mission scenario files, name → path (package data: :func:`berthjax.shipped.scenario_paths`)."""
+    return shipped.scenario_paths()
 
 
 def load_scenario(path: str) -> MissionSpec:
@@ -177,8 +190,7 @@ def load_scenario(path: str) -> MissionSpec:
     spec.dt = _num(w, "dt", raw.get("dt", spec.dt), positive=True)
     if spec.dt > 1.0:
         raise ScenarioError(f"{w}: 'dt' must be <= 1 s for the integrator to be accurate, got {spec.dt}")
-    if spec.duration / spec.dt > 2e6:
-        raise ScenarioError(f"{w}: 'duration'/'dt' is more than 2,000,000 steps")
+    check_duration(w, "duration", spec.duration, spec.dt)
     ta = raw.get("thrust_allocation", True)
     if not isinstance(ta, bool):
         raise ScenarioError(f"{w}: 'thrust_allocation' must be true or false, got {ta!r}")
@@ -247,7 +259,6 @@ def load_scenario(path: str) -> MissionSpec:
         t = _table(w, "model", raw["model"], _MODEL)
         spec.model = {k: _num(w, f"model.{k}", v, positive=True) for k, v in t.items()}
     if "montecarlo" in raw:
-        from .montecarlo import MonteCarloSpec
         spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
     if "planner" in raw:
         allowed = {f.name for f in fields(PlannerOptions)}
@@ -273,11 +284,17 @@ _GAIN_KEYS = {
 
 
 def load_gains(path: str, gains):
-    """Apply a gains file (TOML tables dp, ref, los, low_level, vpm and a top-level wind_ff) to a
+    """Apply a gains file (TOML tables dp, ref, los, low_level, vpm and a top-level wind_ff; a path, or
+    the name of a shipped one such as ``vpm_tuned``, :func:`berthjax.shipped.gains_names`) to a
     :class:`berthjax.mission.MissionGains`; returns the new gains.  Unknown tables/keys, wrong
     lengths and non-finite or negative values are errors naming the file and key."""
     import jax.numpy as jnp
 
+    if not os.path.exists(path) and shipped.gains_path(path) is not None:
+        path = shipped.gains_path(path)  # a shipped gains file by name (``vpm_tuned``, …)
+    elif not os.path.isfile(path):
+        names = ", ".join(shipped.gains_names()) or "none"
+        raise ScenarioError(f"gains file not found: {path} (or the name of a shipped one: {names})")
     raw = _read_toml(path, "gains file")
     unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta"})
     if unknown:

@@ -31,8 +31,6 @@ speed and gives the seed's 1500 m turning circle.
 
 from __future__ import annotations
 
-import math
-
 import jax.numpy as jnp
 import numpy as np
 

@@ -54,7 +54,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._xp import safe_atan2, smooth_abs, xp_of
-from .environment import Environment, current_body
+from .environment import Environment
 from .pytree import pytree_dataclass
 
 __all__ = [

@@ -28,7 +28,7 @@ from berthjax.plotting import _plt
 from berthjax.reference_model import RefModelParams
 from berthjax.scenario_file import gains_to_toml
 from berthjax.simulate import Ship
-from tuning.dp import (DPTuneConfig, dp_loss, dp_rollout, evaluate_steps, grid_search, random_search, sample_batch,
+from berthjax.tuning.dp import (DPTuneConfig, dp_loss, dp_rollout, evaluate_steps, grid_search, random_search, sample_batch,
                        theta_from, to_gains, tune_dp)
 
 OUT = os.path.join(os.path.dirname(__file__), "out")

@@ -2,7 +2,7 @@
 
 Side by side in one run: the thesis's gains (Table 8.1), the thesis's method (a grid over
 (Δ, K1), best pair by the mean-log loss and per path), and Adam through the rollouts
-(tuning/pathfollow.py) — best loss against rollouts and seconds.  Then the tuned gains on the
+(berthjax.tuning.pathfollow) — best loss against rollouts and seconds.  Then the tuned gains on the
 built-in scenarios (``berthjax run pf-… --gains``) with and without TA.
 
     python experiments/tune_pathfollow.py [--steps 6] [--grid 8]
@@ -27,7 +27,7 @@ from berthjax.plotting import _plt  # noqa: E402
 from berthjax.scenario_file import gains_to_toml  # noqa: E402
 from berthjax.scenarios import run_scenario  # noqa: E402
 from berthjax.simulate import Ship  # noqa: E402
-from tuning.pathfollow import evaluate, grid_search, thesis_cases, tune_pathfollow  # noqa: E402
+from berthjax.tuning.pathfollow import evaluate, grid_search, thesis_cases, tune_pathfollow  # noqa: E402
 
 
 def main():

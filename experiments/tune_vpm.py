@@ -1,13 +1,13 @@
 """VPM tuning over random obstacle fields, with TA: Adam vs grid search vs random search.
 
-Side by side in one run: Table 8.2's parameters, Adam through the rollouts (tuning/vpm.py) on a
+Side by side in one run: Table 8.2's parameters, Adam through the rollouts (berthjax.tuning.vpm) on a
 fixed training set of fields, and the thesis's method (a grid over A_o, A_r, A_w0) and random
 search on the same loss and fields for the same wall time.  Then every candidate on held-out
 fields (other PRNG keys) and the tuned parameters on the four thesis scenarios
 (``berthjax run vpm-… --gains``), with TA.
 
     python experiments/tune_vpm.py [--steps 12] [--batch 16] [--heldout 1000] [--report-only]
-writes experiments/out/tune_vpm.json, docs/vpm_tuned.toml, docs/tune_vpm.png (``--report-only``
+writes experiments/out/tune_vpm.json, scenarios/gains/vpm_tuned.toml, docs/tune_vpm.png (``--report-only``
 reuses the JSON's searches and held-out numbers and redoes the scenarios, gains file and figure).
 """
 
@@ -31,7 +31,7 @@ from berthjax.scenario_file import gains_to_toml  # noqa: E402
 from berthjax.scenarios import run_scenario  # noqa: E402
 from berthjax.simulate import Ship  # noqa: E402
 from berthjax.vpm import VPMParams  # noqa: E402
-from tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, grid_search, random_search, sample_fields, tune_vpm  # noqa: E402
+from berthjax.tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, grid_search, random_search, sample_fields, tune_vpm  # noqa: E402
 
 KINDS = ("single", "cluster", "narrow", "on path")
 
@@ -143,7 +143,7 @@ def main():
     ap.add_argument("--heldout", type=int, default=1000, help="held-out fields per candidate")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="experiments/out/tune_vpm.json")
-    ap.add_argument("--gains", default="docs/vpm_tuned.toml")
+    ap.add_argument("--gains", default="scenarios/gains/vpm_tuned.toml")
     ap.add_argument("--fig", default="docs/tune_vpm.png")
     ap.add_argument("--report-only", action="store_true", help="reuse OUT's searches and held-out numbers; redo scenarios and figure")
     args = ap.parse_args()

@@ -1,12 +1,12 @@
 """Refine the shipped VPM set for the vpm-single deviation target (issue 6): a local random
-search around docs/vpm_tuned.toml, with the course-test margin as a fifth parameter, filtered by
+search around scenarios/gains/vpm_tuned.toml, with the course-test margin as a fifth parameter, filtered by
 the three targets in order of cost — vpm-single max deviation ≤ 300 m with TA (one rollout),
 no collision in the four thesis scenarios with TA, then ≥ 99 % of the same 1,000 held-out fields
 as experiments/tune_vpm.py.
 
     python experiments/vpm_refine.py [--draws 40] [--heldout 1000] [--keep 3]
 
-writes experiments/out/vpm_refine.json and, if a set meets all three, docs/vpm_tuned_refined.toml.
+writes experiments/out/vpm_refine.json and, if a set meets all three, scenarios/gains/vpm_tuned_refined.toml.
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from berthjax.mission import MissionGains  # noqa: E402
 from berthjax.scenario_file import gains_to_toml, load_gains  # noqa: E402
 from berthjax.scenarios import run_scenario  # noqa: E402
 from berthjax.simulate import Ship  # noqa: E402
-from tuning.vpm import evaluate_fields, sample_fields  # noqa: E402
+from berthjax.tuning.vpm import evaluate_fields, sample_fields  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DOCS = os.path.join(HERE, "..", "docs")
+GAINS = os.path.join(HERE, "..", "scenarios", "gains")
 KEYS = ("A_o", "A_r", "A_w0", "horizon", "pass_margin")
 
 
@@ -45,7 +45,7 @@ def main() -> None:
                          "candidates used the held-out set, so its success rate there is optimistic")
     args = ap.parse_args()
     ship = Ship.default()
-    g = load_gains(os.path.join(DOCS, "vpm_tuned.toml"), MissionGains.default(ship))
+    g = load_gains(os.path.join(GAINS, "vpm_tuned.toml"), MissionGains.default(ship))
     if args.validate_only:
         return validate(args, ship, g)
     base = g.vpm
@@ -97,7 +97,7 @@ def main() -> None:
         v = base.replace(**{k: jnp.float32(x) for k, x in best["params"].items()})
         note = (f"VPM refined for vpm-single (experiments/vpm_refine.py): vpm-single max deviation {best['single_dev_m']:.0f} m with TA, "
                 f"the four thesis scenarios without collision, {100 * best['heldout_success']:.1f} % of {args.heldout} held-out fields")
-        with open(os.path.join(DOCS, "vpm_tuned_refined.toml"), "w") as f:
+        with open(os.path.join(GAINS, "vpm_tuned_refined.toml"), "w") as f:
             f.write(gains_to_toml(g.replace(vpm=v), comment=note))
         print("best", best, flush=True)
     else:

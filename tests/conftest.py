@@ -15,12 +15,12 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import berthjax as bj  # noqa: E402
-from berthjax.cli import _enable_compilation_cache  # noqa: E402
+from berthjax.compilation_cache import enable_compilation_cache  # noqa: E402
 
 # The suite is compile-bound: share the CLI's persistent XLA cache ($BERTHJAX_CACHE_DIR, "none" to
 # disable) from the first test on, so a program compiled once — here, in a CLI subprocess, or in
 # the other xdist worker — is not compiled again.
-_enable_compilation_cache()
+enable_compilation_cache()
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,7 @@ import pytest
 from berthjax.dp import DPGains
 from berthjax.reference_model import RefModelParams
 from berthjax.simulate import Ship
-from tuning.dp import DPTuneConfig, dp_loss, sample_batch, theta_from, to_gains, tune_dp
+from berthjax.tuning.dp import DPTuneConfig, dp_loss, sample_batch, theta_from, to_gains, tune_dp
 
 SHIP = Ship.default()
 THETA0 = theta_from(DPGains.pole_placement(SHIP.vessel, 0.05), RefModelParams.thesis())

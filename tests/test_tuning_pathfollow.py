@@ -10,7 +10,7 @@ from berthjax.guidance import LOSParams
 from berthjax.low_level import LowLevelGains
 from berthjax.path import make_path, straight_path
 from berthjax.simulate import PlantState, Ship
-from tuning.pathfollow import DELTA_MAX, DELTA_MIN, PFCase, pf_loss, theta_from, to_los
+from berthjax.tuning.pathfollow import DELTA_MAX, DELTA_MIN, PFCase, pf_loss, theta_from, to_los
 
 SHIP = Ship.default()
 LL = LowLevelGains.thesis(SHIP)

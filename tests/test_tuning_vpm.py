@@ -11,7 +11,7 @@ from berthjax.guidance import LOSParams
 from berthjax.low_level import LowLevelGains
 from berthjax.simulate import Ship
 from berthjax.vpm import Circles, VPMParams, cluster
-from tuning.vpm import (BOUNDS, VPMTheta, VPMTuneConfig, evaluate_fields, field_path, sample_fields, theta_from, to_vpm,
+from berthjax.tuning.vpm import (BOUNDS, VPMTheta, VPMTuneConfig, evaluate_fields, field_path, sample_fields, theta_from, to_vpm,
                         tune_vpm, vpm_loss)
 
 

@@ -1,6 +1,6 @@
 """Draw the shipped harbour maps with OpenCV polygons (run from the repository root):
 
-    python maps/make_maps.py
+    python experiments/make_maps.py
 
 * ``rijeka`` — a hand-drawn approximation of Rijeka harbour at the thesis's
   planning size (236 × 526 px, 1.5 m/px): the city front along the north,
@@ -23,7 +23,7 @@ import os
 import cv2
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+HERE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "maps")  # the repository's maps/
 
 
 def _poly(img, pts):
@@ -67,7 +67,7 @@ def port() -> np.ndarray:
     return img
 
 
-RIJEKA_TOML = """# Rijeka harbour, hand-drawn approximation at the thesis's planning size (maps/make_maps.py)
+RIJEKA_TOML = """# Rijeka harbour, hand-drawn approximation at the thesis's planning size (experiments/make_maps.py)
 name = "Rijeka (approximation)"
 image = "rijeka.png"
 resolution = 1.5
@@ -91,7 +91,7 @@ turn_penalty = 30.0
 approach_distance = 60.0
 """
 
-PORT_TOML = """# A port for the 294 m ship: basin, 500 m entrance, islet in the approach, 1.8 km quay (maps/make_maps.py)
+PORT_TOML = """# A port for the 294 m ship: basin, 500 m entrance, islet in the approach, 1.8 km quay (experiments/make_maps.py)
 name = "Port"
 image = "port.png"
 resolution = 5.0

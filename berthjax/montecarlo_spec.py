@@ -1,0 +1,79 @@
+"""The distributions of a Monte-Carlo study: the ``[montecarlo]`` table of a scenario file.
+
+Plain Python (no JAX), so that reading a scenario file does not load the study machinery;
+:mod:`berthjax.montecarlo` draws the samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from .errors import ScenarioError
+
+__all__ = ["MonteCarloSpec"]
+
+_RANGE_KEYS = ("current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std")
+_REL_KEYS = ("mass", "added_mass", "damping", "thrust")
+_STD_KEYS = ("start_position_std", "start_heading_std_deg", "start_speed_std", "obstacle_jitter_std")
+
+
+@dataclass(frozen=True)
+class MonteCarloSpec:
+    """Distributions of a Monte-Carlo study (the ``[montecarlo]`` table; every key optional).
+
+    Ranges ``[lo, hi]`` are uniform (a single number = fixed): ``current_speed`` (m/s),
+    ``current_towards_deg``, ``wind_speed`` (m/s, 10 m height), ``wind_from_deg``, ``gust_std``
+    (m/s; gust phases are uniform on [0°, 360°)).  Relative half-widths are uniform on
+    [1 − x, 1 + x] (``mass``, ``added_mass``, ``damping``, ``thrust``).  Standard deviations of
+    normal jitter: ``start_position_std`` (m, per axis), ``start_heading_std_deg``,
+    ``start_speed_std`` (m/s, transit starts only), ``obstacle_jitter_std`` (m, per axis, per
+    obstacle)."""
+
+    current_speed: tuple = (0.0, 0.3)
+    current_towards_deg: tuple = (0.0, 360.0)
+    wind_speed: tuple = (0.0, 10.0)
+    wind_from_deg: tuple = (0.0, 360.0)
+    gust_std: tuple = (0.0, 1.5)
+    mass: float = 0.05
+    added_mass: float = 0.10
+    damping: float = 0.20
+    thrust: float = 0.10
+    start_position_std: float = 10.0
+    start_heading_std_deg: float = 2.0
+    start_speed_std: float = 0.1
+    obstacle_jitter_std: float = 25.0
+
+    @staticmethod
+    def keys() -> set[str]:
+        return {f.name for f in fields(MonteCarloSpec)}
+
+    @staticmethod
+    def validate_table(where: str, t: dict) -> dict:
+        """Check a ``[montecarlo]`` table (keys already checked); returns plain values."""
+        out = {}
+        for k, v in t.items():
+            if k in _RANGE_KEYS:
+                vs = v if isinstance(v, list) else [v, v]
+                if len(vs) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in vs):
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a number or a [lo, hi] pair of finite numbers")
+                lo, hi = float(vs[0]), float(vs[1])
+                if hi < lo:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' has hi < lo ({lo}, {hi})")
+                if (k.endswith("speed") or k == "gust_std") and lo < 0:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be >= 0")
+                out[k] = [lo, hi]
+            else:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a finite number >= 0, got {v!r}")
+                if k in _REL_KEYS and v >= 1:
+                    raise ScenarioError(f"{where}: 'montecarlo.{k}' is a relative half-width and must be < 1, got {v!r}")
+                out[k] = float(v)
+        return out
+
+    @classmethod
+    def from_table(cls, t: dict) -> "MonteCarloSpec":
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()})
+
+    def as_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}

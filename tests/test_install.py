@@ -1,0 +1,54 @@
+"""A normal (non-editable) install runs the main job: build the wheel, install it into a fresh
+virtual environment, and run ``berthjax demo`` (shortened) and ``berthjax plan`` from an empty
+directory — the maps, scenarios and gains files must come from the wheel's package data."""
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.mark.slow
+def test_wheel_installs_and_runs_the_demo(tmp_path):
+    dist = tmp_path / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(dist), ROOT], check=True,
+                   capture_output=True, cwd=tmp_path)
+    (wheel,) = dist.glob("berthjax-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert tops == {"berthjax", next(t for t in tops if t.endswith(".dist-info"))}, tops  # no top-level 'tuning'
+    for data in ("berthjax/shipped/maps/port.toml", "berthjax/shipped/maps/port.png", "berthjax/shipped/scenarios/demo.toml",
+                 "berthjax/shipped/gains/vpm_tuned.toml", "berthjax/tuning/dp.py"):
+        assert data in names, data
+
+    env = tmp_path / "env"
+    subprocess.run([sys.executable, "-m", "venv", str(env)], check=True)
+    py, exe = env / "bin" / "python", env / "bin" / "berthjax"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", str(wheel)], check=True, capture_output=True, cwd=tmp_path)
+
+    work = tmp_path / "empty"
+    work.mkdir()
+    environ = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    run = lambda *argv: subprocess.run([str(exe), *argv], capture_output=True, text=True, cwd=work, env=environ)  # noqa: E731
+
+    v = run("--version")
+    assert v.returncode == 0 and v.stdout.startswith("berthjax "), v.stderr
+    where = subprocess.run([str(py), "-c", "import berthjax, berthjax.tuning.dp; print(berthjax.__file__)"],
+                           capture_output=True, text=True, cwd=work, env=environ)
+    assert where.returncode == 0 and str(env) in where.stdout, where.stderr  # the installed copy, not the checkout
+
+    p = run("plan", "port", "--out", "plan.json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads((work / "plan.json").read_text())["length_m"] > 0
+
+    d = run("demo", "--duration", "30", "--no-animation", "--out-dir", "out")
+    assert d.returncode == 1, d.stderr  # 30 s of the mission: not berthed yet, by design
+    res = json.loads((work / "out" / "result.json").read_text())
+    assert res["status"] == "timeout" and res["collided"] is False
+    for f in ("mission.png", "berthing.png"):
+        assert (work / "out" / f).read_bytes()[:4] == b"\x89PNG"
