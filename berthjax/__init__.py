@@ -4,11 +4,16 @@ berthing of a large, fully actuated ship.
 The plant (hull, thrusters, allocation) lives in small modules:
 :mod:`berthjax.vessel`, :mod:`berthjax.thrusters`, :mod:`berthjax.allocation`,
 :mod:`berthjax.environment`, and :mod:`berthjax.simulate` ties them into a
-pure, jittable, differentiable step and ``lax.scan`` rollout.
+pure, jittable, differentiable step and ``lax.scan`` rollout.  Controllers follow one protocol,
+:mod:`berthjax.control` (``init``/``step`` over pytrees), and close the loop through
+:func:`berthjax.control.run`.
 """
 
+from . import control
 from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
 from .compilation_cache import enable_compilation_cache
+from .control import Controller, Observation
+from .dp import DPGains
 from .environment import Environment
 from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step, to_numpy
 from .thrusters import ThrusterParams, ThrusterState
@@ -18,6 +23,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Allocation",
+    "Controller",
+    "DPGains",
+    "Observation",
+    "control",
     "Environment",
     "PlantState",
     "Ship",

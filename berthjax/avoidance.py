@@ -1,7 +1,9 @@
 """Path following with the VPM taking over (thesis §8.3): one guidance-and-control step.
 
-The thesis's collision-avoidance loop, as one pure function shared by the chapter-8 scenarios
-(:mod:`berthjax.scenarios`) and the VPM tuner (:mod:`tuning.vpm`):
+The thesis's collision-avoidance loop, one law (:func:`avoidance_control`) and its controller of the
+:mod:`berthjax.control` protocol (:func:`vpm_avoidance`), shared by the chapter-8 scenarios
+(:mod:`berthjax.scenarios`), the encounter simulator's VPM method and the VPM tuner
+(:mod:`berthjax.tuning.vpm`):
 
 * the Serret–Frenet projection on the path (window search around the last index) gives the
   cross-track error e (m), the path course and curvature, and the arc length s (m);
@@ -22,15 +24,18 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .collision import hull_circle_clearance, hull_polygon_clearance
-from .guidance import LOSParams, los_yaw_rate
-from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
-from .path import Path, project
+from .control import Controller, Observation
+from .guidance import LOSParams
+from .low_level import LowLevelGains, low_level_tau
+from .path import Path
+from .path_following import cruise_integrator, los_command
 from .pytree import pytree_dataclass
 from .simulate import PlantState, Ship, StepReport
-from .vessel import damping_force
-from .vpm import Circles, Polygons, VPMParams, course_relevance, vpm_accel, yaw_rate_command
+from .vessel import VesselParams
+from .vpm import Circles, Polygons, VPMParams, cluster, course_relevance, vpm_accel, yaw_rate_command
 
-__all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "hull_clearance"]
+__all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "hull_clearance", "AvoidanceParams", "VPMAvoidanceState",
+           "vpm_avoidance"]
 
 
 @pytree_dataclass
@@ -45,9 +50,7 @@ class AvoidanceState:
 
 def avoidance_init(ship: Ship, ll: LowLevelGains, u_d) -> AvoidanceState:
     """Start on the path's first point with the surge integral at the cruise-speed thrust."""
-    u_d = jnp.asarray(u_d, jnp.float32)
-    integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
-    return AvoidanceState(jnp.asarray(0, jnp.int32), integ0.astype(jnp.float32), jnp.float32(0.0))
+    return AvoidanceState(jnp.asarray(0, jnp.int32), cruise_integrator(ship.vessel, ll, u_d), jnp.float32(0.0))
 
 
 def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMParams, circles: Circles, polygons: Polygons,
@@ -59,8 +62,8 @@ def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMPar
     if clustering is used); ``half_beam`` (m) widens the course test of
     :func:`berthjax.vpm.course_relevance`; ``prefer_polygons`` (P,) optional forced rotor directions
     for the polygons (COLREGS, :mod:`berthjax.encounter`)."""
-    idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], c.idx, 32)
-    r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+    lc = los_command(los, path, x.eta, x.nu, c.idx, 32)
+    idx, e, s_arc, r_los = lc.idx, lc.e, lc.s, lc.r_d
     s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[path.n_valid - 1])  # waypoint one sensor range ahead (§6.6)
     w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
     relevant = (course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, circles),
@@ -69,10 +72,51 @@ def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMPar
     active = jnp.any(vis)
     r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, c.r_prev, x.nu[2]), dt)
     r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way
-    N = yaw_rate_control(ll, x.nu[2], r_d)
-    X, integ = surge_speed_pi(ll, x.nu[0], u_d, c.integ, rep.scale < 1.0, dt)
-    tau = jnp.stack([X, jnp.zeros_like(X), N])
+    tau, integ = low_level_tau(ll, x.nu, r_d, u_d, c.integ, rep.scale < 1.0, dt)
     return tau, AvoidanceState(idx, integ, r_d), e, active, s_arc
+
+
+@pytree_dataclass
+class AvoidanceParams:
+    """The avoidance loop's gains: LOS and low level (Table 8.1), VPM (Table 8.2)."""
+
+    los: LOSParams
+    low_level: LowLevelGains
+    vpm: VPMParams
+
+    @classmethod
+    def thesis(cls, ship) -> "AvoidanceParams":
+        return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis())
+
+
+@pytree_dataclass
+class VPMAvoidanceState:
+    """The law's state (:class:`AvoidanceState`) and the obstacles as the VPM sees them (merged by
+    :func:`berthjax.vpm.cluster` with the params' ``min_gap`` when clustering is on)."""
+
+    law: AvoidanceState
+    circles: Circles
+
+
+def vpm_avoidance(path: Path, u_d, vessel: VesselParams, dt, circles: Circles, polygons: Polygons, clustering: bool = True,
+                  half_beam=None, prefer_polygons=None) -> Controller:
+    """The thesis's path following with the VPM taking over (§8.3) as a :mod:`berthjax.control`
+    controller: along ``path`` at ``u_d`` (m/s) past the unforeseen ``circles`` (merged when
+    ``clustering``) and ``polygons``; ``half_beam`` (m, default B/2 of ``vessel``) widens the course
+    test.  Params: :class:`AvoidanceParams`.  Info: e (m), active (the VPM steers), s (m)."""
+    half_beam = 0.5 * vessel.B if half_beam is None else half_beam
+
+    def init(params: AvoidanceParams, x0) -> VPMAvoidanceState:
+        seen = cluster(params.vpm, circles) if clustering else circles
+        law = AvoidanceState(jnp.asarray(0, jnp.int32), cruise_integrator(vessel, params.low_level, u_d), jnp.float32(0.0))
+        return VPMAvoidanceState(law, seen)
+
+    def step(params: AvoidanceParams, state: VPMAvoidanceState, obs: Observation):
+        tau, law, e, active, s_arc = avoidance_control(path, params.los, params.low_level, params.vpm, state.circles, polygons,
+                                                       obs.x, state.law, obs.report, u_d, dt, half_beam, prefer_polygons)
+        return tau, VPMAvoidanceState(law, state.circles), {"e": e, "active": active, "s": s_arc}
+
+    return Controller(init, step)
 
 
 def hull_clearance(ship: Ship, eta, circles: Circles, polygons: Polygons):

@@ -12,6 +12,9 @@ is frozen in every step whose previous allocation report was saturated
 (``scale < 1``), the standard anti-windup for a clamped actuator.  The wind
 feed-forward τ̂_wind and the reference-acceleration feed-forward M Rᵀ η̈_d are
 optional (off in the thesis).
+
+:func:`dp_tracking` is the DP controller of the :mod:`berthjax.control` protocol: the third-order
+reference model (7.1, :mod:`berthjax.reference_model`) driven to a set-point, followed by this law.
 """
 
 from __future__ import annotations
@@ -20,10 +23,12 @@ import jax.numpy as jnp
 
 from . import trig
 from ._xp import wrap_angle
+from .control import Controller
 from .pytree import pytree_dataclass
-from .reference_model import RefModelState
+from .reference_model import RefModelParams, RefModelState, ref_model_init, ref_model_matrices, ref_model_step
+from .vessel import wind_force
 
-__all__ = ["DPGains", "dp_control"]
+__all__ = ["DPGains", "dp_control", "DPTrackingParams", "DPTrackingState", "dp_tracking"]
 
 
 @pytree_dataclass
@@ -101,3 +106,39 @@ def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_
         tau = tau - tau_wind_hat
     z_next = jnp.where(saturated, z, z + e * dt)
     return tau, z_next
+
+
+@pytree_dataclass
+class DPTrackingParams:
+    """The DP controller's gains (7.5) and its reference model's ω_n, ζ (7.1)."""
+
+    dp: DPGains
+    ref: RefModelParams
+
+
+@pytree_dataclass
+class DPTrackingState:
+    """The reference model's state, the integrator ∫η̃ dt (NED), and the reference model's exact
+    zero-order-hold matrices (Φ, Γ) for the step dt (computed once, by ``init``)."""
+
+    ref: RefModelState
+    z: jnp.ndarray
+    mats: tuple
+
+
+def dp_tracking(target, dt, vessel=None, env=None, wind_ff=None):
+    """DP to the set-point ``target`` = [N, E, ψ] (m, m, rad) through the reference model, as a
+    :mod:`berthjax.control` controller (thesis §7, §8.4).  With ``wind_ff`` (0…1), the wind load the
+    controller measures in ``env`` on ``vessel`` is fed forward, scaled by it (as the mission's
+    BERTH phase does).  Params: :class:`DPTrackingParams`.  Info: ``eta_d``, the reference pose."""
+    def init(params: DPTrackingParams, x0) -> DPTrackingState:
+        return DPTrackingState(ref_model_init(x0.eta), jnp.zeros(3), ref_model_matrices(params.ref, dt))
+
+    def step(params: DPTrackingParams, state: DPTrackingState, obs):
+        x = obs.x
+        ref = ref_model_step(params.ref, state.ref, target, dt, state.mats)
+        w = None if wind_ff is None else wind_ff * wind_force(vessel, env, x.eta[2], x.nu)
+        tau, z = dp_control(params.dp, x.eta, x.nu, ref, state.z, obs.report.scale < 1.0, dt, tau_wind_hat=w)
+        return tau, DPTrackingState(ref, z, state.mats), {"ref": ref}
+
+    return Controller(init, step)

@@ -31,9 +31,10 @@ from .collision import hull_polygon_clearance
 from .colregs import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, ENCOUNTERS, HEAD_ON, OVERTAKEN, OVERTAKING, SAFE, ColregsParams, classify,
                       give_way, rotor_preference)
 from .environment import Environment
-from .guidance import LOSParams, los_yaw_rate
-from .low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
+from .guidance import LOSParams
+from .low_level import LowLevelGains, low_level_tau
 from .path import make_path, project, straight_path
+from .path_following import los_command
 from .pytree import pytree_dataclass
 from .sbmpc import SBMPCParams, select_behaviour
 from .simulate import PlantState, Ship, rollout
@@ -236,16 +237,14 @@ def _sbmpc_control(path, los, ll, vpm, x, av, rep, u_d, dt, chi, beh):
     and the speed set-point P·u_d; plain LOS path following (5.1–5.3) otherwise — which brings the
     ship back to the path once every target is past and clear; the return itself is the SB-MPC's
     too (offsets from the LOS course), so that it does not cut across a target just passed."""
-    idx, e, chi_p, kappa, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
-    r_los, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
+    lc = los_command(los, path, x.eta, x.nu, av.idx, 32)
+    idx, e, chi_p, r_los = lc.idx, lc.e, lc.chi_p, lc.r_d
     engaged = jnp.any(beh.engaged)
     on = engaged | (beh.returning & (jnp.abs(e) > BACK_ON_TRACK_M))
     chi_ref = jnp.where(engaged, chi_p, chi_p + trig.atan(-e / los.delta))
     r_course = COURSE_GAIN * wrap_angle(chi_ref + beh.offset - chi)
     r_d = jnp.clip(jnp.where(on, r_course, r_los), -vpm.omega_max, vpm.omega_max)
-    N = yaw_rate_control(ll, x.nu[2], r_d)
-    X, integ = surge_speed_pi(ll, x.nu[0], jnp.where(on, beh.factor, 1.0) * u_d, av.integ, rep.scale < 1.0, dt)
-    tau = jnp.stack([X, jnp.zeros_like(X), N])
+    tau, integ = low_level_tau(ll, x.nu, r_d, jnp.where(on, beh.factor, 1.0) * u_d, av.integ, rep.scale < 1.0, dt)
     return tau, AvoidanceState(idx, integ, r_d), e, on
 
 

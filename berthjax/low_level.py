@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from .pytree import pytree_dataclass
 
-__all__ = ["LowLevelGains", "yaw_rate_control", "surge_speed_pi"]
+__all__ = ["LowLevelGains", "yaw_rate_control", "surge_speed_pi", "low_level_tau"]
 
 
 @pytree_dataclass
@@ -43,3 +43,12 @@ def surge_speed_pi(g: LowLevelGains, u, u_d, integ, saturated, dt):
     e = u_d - u
     X = g.Kp_s * (e + g.Ki_s * integ)
     return X, jnp.where(saturated, integ, integ + e * dt)
+
+
+def low_level_tau(g: LowLevelGains, nu, r_d, u_d, integ, saturated, dt):
+    """Both loops under a guidance law: τ = [X, 0, N] (N, N, N·m) with N from the yaw-rate
+    controller (3.7) tracking r_d (rad/s) and X from the surge PI (3.9) tracking u_d (m/s);
+    returns (τ, the surge integrator after this step)."""
+    N = yaw_rate_control(g, nu[2], r_d)
+    X, integ = surge_speed_pi(g, nu[0], u_d, integ, saturated, dt)
+    return jnp.stack([X, jnp.zeros_like(X), N]), integ

@@ -21,10 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dp import DPGains, dp_control
+from .control import run
+from .dp import DPGains, DPTrackingParams, dp_tracking
 from .environment import Environment
-from .reference_model import RefModelParams, ref_model_init, ref_model_matrices, ref_model_step
-from .simulate import PlantState, Ship, rollout
+from .reference_model import RefModelParams
+from .simulate import PlantState, Ship
 
 __all__ = ["SCENARIOS", "run_scenario", "dp_step", "BERTH_TOLERANCE"]
 
@@ -34,18 +35,9 @@ BERTH_TOLERANCE = {"position_m": 0.5, "heading_deg": 0.5, "speed_m_s": 0.05, "ya
 
 @partial(jax.jit, static_argnames=("n_steps", "ideal"))
 def _dp_rollout(ship: Ship, gains: DPGains, refp: RefModelParams, target, env: Environment, n_steps: int, dt, ideal: bool):
-    mats = ref_model_matrices(refp, dt)
-    x0 = PlantState.initial()
-
-    def controller(t, x, c, rep):
-        ref, z = c
-        ref = ref_model_step(refp, ref, target, dt, mats)
-        tau, z = dp_control(gains, x.eta, x.nu, ref, z, rep.scale < 1.0, dt)
-        return tau, (ref, z)
-
-    c0 = (ref_model_init(x0.eta), jnp.zeros(3))
-    _, _, (t, xs, reps, (refs, _)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal, record=True, record_controller=True)
-    return t, xs, reps, refs
+    res = run(ship, dp_tracking(target, dt), DPTrackingParams(gains, refp), PlantState.initial(), n_steps, env, dt, ideal)
+    t, xs, reps, info = res.trajectory
+    return t, xs, reps, info["ref"]
 
 
 def dp_step(ship: Ship | None = None, ideal: bool = False, sway: float = 100.0, heading_step_deg: float = 10.0,
@@ -97,28 +89,12 @@ def dp_step(ship: Ship | None = None, ideal: bool = False, sway: float = 100.0, 
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "window", "law"))
 def _pf_rollout(ship: Ship, path, los, ll, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool, window: int = 32,
                 law: str = "thesis"):
-    from .guidance import los_yaw_rate, los_yaw_rate_model
-    from .low_level import surge_speed_pi, yaw_rate_control
-    from .path import project
+    from .path_following import PathFollowingParams, path_following
 
-    def controller(t, x, c, rep):
-        idx, integ, _, _ = c
-        idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, window)
-        if law == "model":
-            r_d, _, _ = los_yaw_rate_model(los, ship.vessel, e, chi_p, kappa, x.eta[2], x.nu)
-        else:
-            r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
-        N = yaw_rate_control(ll, x.nu[2], r_d)
-        X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
-        return jnp.stack([X, jnp.zeros_like(X), N]), (idx, integ, e, s_arc)
-
-    from .vessel import damping_force
-
-    integ0 = damping_force(ship.vessel, jnp.stack([u_d, 0.0 * u_d, 0.0 * u_d]))[0] / (ll.Kp_s * ll.Ki_s)
-    c0 = (jnp.asarray(0, jnp.int32), integ0, jnp.float32(0.0), jnp.float32(0.0))
-    _, _, (t, xs, reps, (_, _, es, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal, record=True,
-                                                 record_controller=True)
-    return t, xs, reps, es, ss
+    res = run(ship, path_following(path, u_d, ship.vessel, dt, window, law), PathFollowingParams(los, ll), x0, n_steps, env, dt,
+              ideal)
+    t, xs, reps, info = res.trajectory
+    return t, xs, reps, info["e"], info["s"]
 
 
 def path_following(points_ne, start: tuple[float, float, float], duration: float, ideal: bool = False, ship: Ship | None = None,
@@ -203,21 +179,15 @@ def _pf_planned(ideal: bool, los=None) -> dict:
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "clustering"))
 def _vpm_rollout(ship: Ship, path, los, ll, vpm, obs, polys, x0: PlantState, u_d, env: Environment, n_steps: int, dt, ideal: bool,
                  clustering: bool):
-    from .avoidance import avoidance_control, avoidance_init, hull_clearance
-    from .vpm import cluster
+    from .avoidance import AvoidanceParams, hull_clearance, vpm_avoidance
+    from .control import with_info
 
-    obs_used = cluster(vpm, obs) if clustering else obs
-
-    def controller(t, x, c, rep):
-        tau, c1, e, active, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c[0], rep, u_d, dt,
-                                                   0.5 * ship.vessel.B)
-        return tau, (c1, e, hull_clearance(ship, x.eta, obs, polys), active, s_arc)
-
-    z = jnp.float32(0.0)
-    c0 = (avoidance_init(ship, ll, u_d), z, jnp.float32(jnp.inf), jnp.asarray(False), z)
-    _, _, (t, xs, reps, (_, es, clears, actives, ss)) = rollout(ship, x0, controller, c0, n_steps, env, dt, ideal,
-                                                               record=True, record_controller=True)
-    return t, xs, reps, es, clears, actives, ss, obs_used
+    ctrl = with_info(vpm_avoidance(path, u_d, ship.vessel, dt, obs, polys, clustering),
+                     lambda o: {"clearance": hull_clearance(ship, o.x.eta, obs, polys)})  # against the unmerged obstacles
+    params = AvoidanceParams(los, ll, vpm)
+    res = run(ship, ctrl, params, x0, n_steps, env, dt, ideal)
+    t, xs, reps, info = res.trajectory
+    return t, xs, reps, info["e"], info["clearance"], info["active"], info["s"], res.state.circles
 
 
 def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clustering=True, ship: Ship | None = None,

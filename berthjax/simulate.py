@@ -38,7 +38,7 @@ from .pytree import pytree_dataclass
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
 from .vessel import VesselParams, current_ned, hull_derivative, wind_force
 
-__all__ = ["Ship", "PlantState", "StepReport", "step", "rollout", "rollout_open_loop", "astype", "to_numpy"]
+__all__ = ["Ship", "PlantState", "StepReport", "step", "closed_loop", "rollout", "rollout_open_loop", "astype", "to_numpy"]
 
 
 @pytree_dataclass
@@ -56,8 +56,11 @@ class Ship:
     @classmethod
     def from_particulars(cls, L: float, B: float, T: float, Cb: float | None = None, m: float | None = None, **hull_kwargs) -> "Ship":
         """Another ship: hull from its particulars (see :meth:`VesselParams.from_particulars`),
-        thrusters from the default layout scaled to L and B."""
-        return cls(VesselParams.from_particulars(L, B, T, Cb=Cb, m=m, **hull_kwargs), ThrusterParams.default(L, B))
+        thrusters from the seed's layout scaled to its length, beam and displacement
+        (:meth:`ThrusterParams.scaled`: thrust ∝ mass, times ∝ √L).  A scenario file's ``[ship]``
+        table builds one the same way (:mod:`berthjax.ship_spec`)."""
+        hull = VesselParams.from_particulars(L, B, T, Cb=Cb, m=m, **hull_kwargs)
+        return cls(hull, ThrusterParams.scaled(L, B, float(hull.m)))
 
     def validate(self) -> "Ship":
         self.vessel.validate()
@@ -156,6 +159,61 @@ def _join(parts, treedef):
 Controller = Callable[[Any, PlantState, Any, StepReport], tuple[Any, Any]]
 
 
+def closed_loop(
+    ship: Ship,
+    state0: PlantState,
+    law: Callable,
+    ctrl_state0: Any,
+    n_steps: int,
+    env: Environment | None = None,
+    dt: float = 0.1,
+    ideal: bool = False,
+    record: bool = True,
+    checkpoint: bool = False,
+    fold: Callable | None = None,
+    acc0: Any = None,
+):
+    """The one closed-loop scan of berthjax: controller → allocation → actuators → hull, ``n_steps``
+    times, as one ``jax.lax.scan``.
+
+    ``law(t, plant_state, ctrl_state, last_report) -> (tau_cmd, ctrl_state, info)`` (t in s;
+    ``last_report`` is the previous step's :class:`StepReport`, for anti-windup); ``info`` is any
+    pytree the law reports about this step.  Options:
+
+    * ``record``: stack ``(t, PlantState, StepReport, info)`` over the steps (state *after* each
+      step, t at its end); else the trajectory is None;
+    * ``checkpoint``: ``jax.checkpoint`` the scanned step, so ``jax.grad`` recomputes each step's
+      internals instead of storing them (memory per step: the carry, not the step's residuals);
+    * ``fold(acc, k, t, plant_state, report, info) -> acc``: a running reduction over the steps
+      (the metrics and losses of tuners), evaluated after the law at step k (plant state and report
+      *before* the step's plant update), carried from ``acc0``.
+
+    Returns ``(final_plant_state, final_ctrl_state, final_acc, trajectory)``.
+    """
+    env = Environment.calm() if env is None else env
+    dtype = state0.eta.dtype
+    folding = fold is not None
+    if folding:  # Python numbers become arrays of the state's float type (a scan carry has fixed types)
+        acc0 = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype) if isinstance(a, float) else jnp.asarray(a), acc0)
+    carry0, treedef = _split((state0, ctrl_state0, StepReport.idle(dtype)) + ((acc0,) if folding else ()))
+    P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
+
+    def body(parts, k):
+        carry = _join(parts, treedef)
+        x, c, rep = carry[:3]
+        t = k.astype(dtype) * dt
+        tau_cmd, c, info = law(t, x, c, rep)
+        acc = (fold(carry[3], k, t, x, rep, info),) if folding else ()
+        x, rep = step(ship, x, tau_cmd, env, dt, ideal, P)
+        return _split((x, c, rep) + acc)[0], ((t + dt, x, rep, info) if record else None)
+
+    if checkpoint:
+        body = jax.checkpoint(body)
+    parts, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
+    carry = _join(parts, treedef)
+    return carry[0], carry[1], (carry[3] if folding else None), traj
+
+
 def rollout(
     ship: Ship,
     state0: PlantState,
@@ -168,7 +226,7 @@ def rollout(
     record: bool = True,
     record_controller: bool = False,
 ):
-    """Closed-loop rollout over ``jax.lax.scan``.
+    """Closed-loop rollout of a plain control function (:func:`closed_loop`).
 
     ``controller(t, plant_state, ctrl_state, last_report) -> (tau_cmd, ctrl_state)``
     is any pure function (t in s; ``last_report`` is the previous step's
@@ -177,25 +235,16 @@ def rollout(
     is ``(t, PlantState, StepReport)`` stacked over the steps (state *after*
     each step) if ``record`` else ``None``; with ``record_controller`` the
     controller state after each step is appended: ``(t, PlantState, StepReport, ctrl)``.
+    Controllers written to the :mod:`berthjax.control` protocol run through :func:`berthjax.control.run`.
     """
-    env = Environment.calm() if env is None else env
-    dtype = state0.eta.dtype
 
-    carry0, treedef = _split((state0, ctrl_state0, StepReport.idle(dtype)))
-    P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
+    def law(t, x, c, rep):
+        tau, c = controller(t, x, c, rep)
+        return tau, c, (c if record_controller else ())
 
-    def body(parts, k):
-        x, c, rep = _join(parts, treedef)
-        t = k.astype(dtype) * dt
-        tau_cmd, c = controller(t, x, c, rep)
-        x, rep = step(ship, x, tau_cmd, env, dt, ideal, P)
-        out = None
-        if record:
-            out = (t + dt, x, rep, c) if record_controller else (t + dt, x, rep)
-        return _split((x, c, rep))[0], out
-
-    parts, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-    x, c, _ = _join(parts, treedef)
+    x, c, _, traj = closed_loop(ship, state0, law, ctrl_state0, n_steps, env, dt, ideal, record)
+    if record and not record_controller:
+        traj = traj[:3]
     return x, c, traj
 
 

@@ -31,6 +31,8 @@ speed and gives the seed's 1500 m turning circle.
 
 from __future__ import annotations
 
+import math
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -45,6 +47,10 @@ __all__ = [
     "thrust_force",
     "actuate",
 ]
+
+
+REFERENCE_LENGTH = 294.0  # m, the seed's ship that the default thrusters are sized for
+REFERENCE_MASS = 44.0e6   # kg
 
 
 @pytree_dataclass
@@ -90,6 +96,28 @@ class ThrusterParams:
             tun_max=1.0e6,
             tun_lag=3.0,
             tun_u_half=2.0,
+        )
+
+    @classmethod
+    def scaled(cls, L: float, B: float, m: float, *, azimuth_x=None, azimuth_y=None, azimuth_ahead_thrust=None,
+               azimuth_astern_thrust=None, azimuth_lag=None, azimuth_slew_deg_s=None, tunnel_x=None, tunnel_thrust=None,
+               tunnel_lag=None, tunnel_half_speed=None) -> "ThrusterParams":
+        """The seed's layout (:meth:`default`) for a ship of length L (m), beam B (m) and mass m (kg),
+        with every figure not given scaled from the seed's 294 m, 44,000 t ship: thrusts with the
+        displacement, k_F = m / 44·10⁶ kg (the same accelerations, so the same manoeuvres per
+        ship length); time constants with √(L / 294 m) and speeds likewise, the azimuths' turning
+        rate with √(294 m / L) (Froude scaling of a geometrically similar ship).  The seed's ship
+        comes out exactly as :meth:`default`."""
+        k_f = m / REFERENCE_MASS
+        k_t = math.sqrt(L / REFERENCE_LENGTH)
+        pick = lambda v, d: d if v is None else v  # noqa: E731
+        ax, ay = pick(azimuth_x, -0.459 * L), pick(azimuth_y, B / 4.0)
+        f_ahead, f_astern = pick(azimuth_ahead_thrust, 2.0e6 * k_f), pick(azimuth_astern_thrust, 1.2e6 * k_f)
+        lag, slew = pick(azimuth_lag, 8.0 * k_t), pick(azimuth_slew_deg_s, 5.0 / k_t)
+        return cls.create(
+            az_x=(ax, ax), az_y=(-ay, ay), az_max=(f_ahead, f_ahead), az_rev=(f_astern, f_astern), az_lag=(lag, lag),
+            az_slew_deg=(slew, slew), tun_x=pick(tunnel_x, 0.425 * L), tun_max=pick(tunnel_thrust, 1.0e6 * k_f),
+            tun_lag=pick(tunnel_lag, 3.0 * k_t), tun_u_half=pick(tunnel_half_speed, 2.0 * k_t),
         )
 
     @classmethod

@@ -18,3 +18,23 @@ def test_readme_example_runs(capsys):
     import numpy as np
 
     assert np.isfinite(float(namespace["east_after"](namespace["ship"].thrusters.tun_u_half)))
+
+
+@pytest.mark.slow
+def test_readme_user_controller_runs(capsys):
+    """The README's second block: a user's own controller through berthjax.control.run, its
+    gradient in a gain (finite, and of the sign the physics gives: a stiffer sway loop is closer)."""
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    namespace: dict = {}
+    exec(compile(blocks[1], "README.md", "exec"), namespace)
+    out = capsys.readouterr().out
+    import numpy as np
+
+    off = float(out.split("off the set-point after 10 min [m]:")[1].split()[0])
+    assert 0.0 <= off < 2.0, out  # 20 m step, settled
+    f, kp = namespace["mean_offset"], float(namespace["params"]["kp"][1])
+    grad = float(namespace["jax"].grad(f)(kp))
+    fd = (float(f(kp * 1.02)) - float(f(kp * 0.98))) / (0.04 * kp)  # central difference, ±2 %
+    assert np.isfinite(grad) and grad < 0.0
+    assert abs(grad - fd) <= 0.1 * abs(fd), (grad, fd)

@@ -32,13 +32,12 @@ import numpy as np
 import optax
 
 from berthjax._xp import wrap_angle
-from berthjax.allocation import pseudo_inverse
-from berthjax.dp import DPGains, dp_control
+from berthjax.control import run
+from berthjax.dp import DPGains, DPTrackingParams, dp_tracking
 from berthjax.environment import Environment
 from berthjax.pytree import pytree_dataclass
-from berthjax.reference_model import RefModelParams, ref_model_init, ref_model_matrices, ref_model_step
-from berthjax.simulate import PlantState, Ship, StepReport, step
-from berthjax.vessel import wind_force
+from berthjax.reference_model import RefModelParams
+from berthjax.simulate import PlantState, Ship
 
 from .checkpoint import load_checkpoint, save_checkpoint
 
@@ -91,23 +90,13 @@ def sample_batch(key, n: int, sway=(50.0, 150.0), heading_deg=(-10.0, 10.0), cur
 def dp_rollout(ship: Ship, gains: DPGains, refp: RefModelParams, target, env: Environment, n_steps: int, dt: float = 0.1,
                ideal: bool = False, wind_ff: float = 1.0, checkpoint: bool = True):
     """DP from rest at the origin towards ``target`` through the reference model; returns per-step
-    (eta, nu, eta_d) (n_steps, 3) each.  The same law and feed-forward as the mission's BERTH phase."""
-    P = None if ideal else pseudo_inverse(ship.thrusters)
-    mats = ref_model_matrices(refp, dt)
-    x0 = PlantState.initial()
-
-    def body(carry, _):
-        x, ref, z, rep = carry
-        ref = ref_model_step(refp, ref, target, dt, mats)
-        tau_w = wind_force(ship.vessel, env, x.eta[2], x.nu)
-        tau, z = dp_control(gains, x.eta, x.nu, ref, z, rep.scale < 1.0, dt, tau_wind_hat=wind_ff * tau_w)
-        x, rep = step(ship, x, tau, env, dt, ideal, P)
-        return (x, ref, z, rep), (x.eta, x.nu, ref.eta_d)
-
-    body = jax.checkpoint(body) if checkpoint else body
-    carry0 = (x0, ref_model_init(x0.eta), jnp.zeros(3), StepReport.idle())
-    _, out = jax.lax.scan(body, carry0, None, length=n_steps)
-    return out
+    (eta, nu, eta_d) (n_steps, 3) each.  The controller is :func:`berthjax.dp.dp_tracking` with the
+    measured-wind feed-forward (the same law as the mission's BERTH phase and ``berthjax run
+    dp-step-*``), through the one closed loop (:func:`berthjax.control.run`)."""
+    ctrl = dp_tracking(target, dt, ship.vessel, env, wind_ff)
+    res = run(ship, ctrl, DPTrackingParams(gains, refp), PlantState.initial(), n_steps, env, dt, ideal, checkpoint=checkpoint)
+    _, xs, _, info = res.trajectory
+    return xs.eta, xs.nu, info["ref"].eta_d
 
 
 def _metrics(eta, nu, eta_d, target, dt):

@@ -30,14 +30,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from berthjax.control import run
 from berthjax.environment import Environment
-from berthjax.guidance import LOSParams, los_yaw_rate
-from berthjax.low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
-from berthjax.path import Path, make_path, project
+from berthjax.guidance import LOSParams
+from berthjax.low_level import LowLevelGains
+from berthjax.path import Path, make_path
+from berthjax.path_following import PathFollowingParams, path_following
 from berthjax.pytree import pytree_dataclass
-from berthjax.simulate import PlantState, Ship, StepReport, step
-from berthjax.vessel import damping_force
-from berthjax.allocation import pseudo_inverse
+from berthjax.simulate import PlantState, Ship
 
 __all__ = ["PFTheta", "theta_from", "to_los", "PFCase", "thesis_cases", "pf_sum_e2", "pf_loss", "tune_pathfollow", "grid_search",
            "evaluate"]
@@ -101,30 +101,24 @@ def thesis_cases() -> list[PFCase]:
 def pf_sum_e2(los: LOSParams, ship: Ship, ll: LowLevelGains, path: Path, x0: PlantState, n_steps: int, ideal: bool = False,
               u_d=4.0, dt=0.1):
     """(Σ e² over the samples until the path's end (m²), steady mean |e| over the last 40 % (m)) of one
-    rollout of the thesis's path-following loop (LOS 5.1–5.3, yaw-rate 3.7, surge PI 3.9)."""
-    env = Environment.calm()
-    P = None if ideal else pseudo_inverse(ship.thrusters)
+    rollout of the thesis's path-following loop (LOS 5.1–5.3, yaw-rate 3.7, surge PI 3.9) — the
+    controller :func:`berthjax.path_following.path_following` that ``berthjax run pf-*`` flies, through
+    the same closed loop (:func:`berthjax.control.run`), checkpointed per step."""
     s_end = path.s[path.n_valid - 1]
-    integ0 = damping_force(ship.vessel, jnp.stack([jnp.asarray(u_d, jnp.float32), 0.0, 0.0]))[0] / (ll.Kp_s * ll.Ki_s)
     k_steady = int(0.6 * n_steps)
 
-    @jax.checkpoint
-    def body(carry, k):
-        x, rep, idx, integ, acc, acc_s, n_s = carry
-        idx, e, chi_p, kappa, s_arc = project(path, x.eta[0], x.eta[1], idx, 32)
-        r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, x.eta[2], x.nu)
-        N = yaw_rate_control(ll, x.nu[2], r_d)
-        X, integ = surge_speed_pi(ll, x.nu[0], u_d, integ, rep.scale < 1.0, dt)
-        x1, rep1 = step(ship, x, jnp.stack([X, jnp.zeros_like(X), N]), env, dt, ideal, P)
-        live = s_arc < s_end - 1.0
-        acc = acc + jnp.where(live, e * e, 0.0)
+    def fold(acc, k, obs, info):
+        e2, steady, n_s = acc
+        live = info["s"] < s_end - 1.0
         st = live & (k >= k_steady)
-        acc_s = acc_s + jnp.where(st, jnp.abs(e), 0.0)
-        return (x1, rep1, idx, integ, acc, acc_s, n_s + st.astype(jnp.float32)), None
+        return e2 + jnp.where(live, info["e"] * info["e"], 0.0), steady + jnp.where(st, jnp.abs(info["e"]), 0.0), \
+            n_s + st.astype(jnp.float32)
 
     z = jnp.float32(0.0)
-    c0 = (x0, StepReport.idle(), jnp.asarray(0, jnp.int32), integ0.astype(jnp.float32), z, z, z)
-    (x, _, _, _, acc, acc_s, n_s), _ = jax.lax.scan(body, c0, jnp.arange(n_steps))
+    ctrl = path_following(path, jnp.asarray(u_d, jnp.float32), ship.vessel, dt)
+    res = run(ship, ctrl, PathFollowingParams(los, ll), x0, n_steps, Environment.calm(), dt, ideal, record=False,
+              checkpoint=True, fold=fold, acc0=(z, z, z))
+    acc, acc_s, n_s = res.acc
     return acc, acc_s / jnp.maximum(n_s, 1.0)
 
 

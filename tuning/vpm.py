@@ -45,15 +45,15 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from berthjax.allocation import pseudo_inverse
-from berthjax.avoidance import avoidance_control, avoidance_init, hull_clearance
+from berthjax.avoidance import AvoidanceParams, hull_clearance, vpm_avoidance
+from berthjax.control import run
 from berthjax.environment import Environment
 from berthjax.guidance import LOSParams
 from berthjax.low_level import LowLevelGains
 from berthjax.path import Path, make_path, straight_path
 from berthjax.pytree import pytree_dataclass
-from berthjax.simulate import PlantState, Ship, StepReport, step
-from berthjax.vpm import Circles, Polygons, VPMParams, cluster
+from berthjax.simulate import PlantState, Ship
+from berthjax.vpm import Circles, Polygons, VPMParams
 
 from .checkpoint import load_checkpoint, save_checkpoint
 
@@ -145,29 +145,27 @@ def sample_fields(key, n: int, kinds=None):
 
 def vpm_rollout(vpm: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, path: Path, circles: Circles, n_steps: int,
                 ideal: bool = False, dt: float = 0.1, u_d: float = 4.0, checkpoint: bool = True):
-    """One field's rollout.  Returns a dict of scalars: soft-min and min hull clearance (m),
+    """One field's rollout of the controller ``berthjax run vpm-*`` flies
+    (:func:`berthjax.avoidance.vpm_avoidance`, clustering on) through the same closed loop
+    (:func:`berthjax.control.run`).  Returns a dict of scalars: soft-min and min hull clearance (m),
     soft-max and max |e| (m), arc length reached (m)."""
     polys = Polygons.from_lists([])
-    obs_used = cluster(vpm, circles)
-    P = None if ideal else pseudo_inverse(ship.thrusters)
-    env = Environment.calm()
     x0 = PlantState.initial(0.0, 0.0, 0.0, u_d)
     u_d = jnp.float32(u_d)
 
-    def body(carry, _):
-        x, c, rep, lse_c, lse_e, cmin, emax, s_max = carry
-        tau, c1, e, _, s_arc = avoidance_control(path, los, ll, vpm, obs_used, polys, x, c, rep, u_d, dt, 0.5 * ship.vessel.B)
-        clear = hull_clearance(ship, x.eta, circles, polys)
-        x1, rep1 = step(ship, x, tau, env, dt, ideal, P)
-        ae = jnp.abs(e)
-        return (x1, c1, rep1, jnp.logaddexp(lse_c, -clear / 2.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
-                jnp.maximum(emax, ae), jnp.maximum(s_max, s_arc)), None
+    def fold(acc, k, obs, info):
+        lse_c, lse_e, cmin, emax, s_max = acc
+        clear = hull_clearance(ship, obs.x.eta, circles, polys)  # against the unmerged obstacles
+        ae = jnp.abs(info["e"])
+        return (jnp.logaddexp(lse_c, -clear / 2.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
+                jnp.maximum(emax, ae), jnp.maximum(s_max, info["s"]))
 
-    if checkpoint:
-        body = jax.checkpoint(body)
     z = jnp.float32(0.0)
-    c0 = (x0, avoidance_init(ship, ll, u_d), StepReport.idle(), jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z, z)
-    (_, _, _, lse_c, lse_e, cmin, emax, s_end), _ = jax.lax.scan(body, c0, None, length=n_steps)
+    acc0 = (jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z, z)
+    ctrl = vpm_avoidance(path, u_d, ship.vessel, dt, circles, polys, clustering=True)
+    res = run(ship, ctrl, AvoidanceParams(los, ll, vpm), x0, n_steps, Environment.calm(), dt, ideal, record=False,
+              checkpoint=checkpoint, fold=fold, acc0=acc0)
+    lse_c, lse_e, cmin, emax, s_end = res.acc
     return {"soft_clearance_m": -2.0 * lse_c, "min_clearance_m": cmin, "soft_dev_m": 10.0 * lse_e, "max_dev_m": emax,
             "s_end_m": s_end}
 
