@@ -131,13 +131,12 @@ def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress
     from .planner import PlanError
     from .runner import prepare, run_mission
     from .scenario_file import ScenarioError, check_duration, load_gains, load_scenario
-    from .simulate import Ship
 
     try:
         spec = load_scenario(path)
         if duration is not None:
             spec.duration = check_duration("--duration", "duration", duration, spec.dt)
-        ship = Ship.default()
+        ship = spec.build_ship()
         gains = MissionGains.default(ship)
         if gains_file is not None:
             gains = load_gains(gains_file, gains)
@@ -257,7 +256,6 @@ def _encounter_file(path: str):
 
 def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     from .encounter import encounter
-    from .simulate import Ship
 
     for opt, what in (("gains", "--gains"), ("animate", "--animate")):
         if getattr(args, opt) is not None:
@@ -269,7 +267,8 @@ def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     ideal = args.no_ta or not spec.thrust_allocation
     mode = "ideal actuators" if ideal else "with thrust allocation"
     t0 = time.perf_counter()
-    res = encounter(spec.traffic, duration=spec.duration, ideal=ideal, speed=speed, dt=spec.dt,
+    ship = spec.build_ship()
+    res = encounter(spec.traffic, duration=spec.duration, ideal=ideal, ship=ship, speed=speed, dt=spec.dt,
                     start=(float(st.get("north", 0.0)), float(st.get("east", 0.0)), float(st.get("heading_deg", 0.0))))
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
     metrics.update(scenario=spec.name, wall_time_s=time.perf_counter() - t0)
@@ -284,7 +283,6 @@ def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     if args.plot is not None:
         from . import plotting
 
-        ship = Ship.default()
         _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, float(ship.vessel.L), float(ship.vessel.B),
                                                                      title=f"{spec.name}, {mode}"))
     return 0 if out["status"] != "diverged" else 1
@@ -777,7 +775,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .planner import PlanError
     from .runner import prepare
     from .scenario_file import ScenarioError, check_duration, load_gains, load_scenario, spec_to_toml
-    from .simulate import Ship
 
     try:
         spec = load_scenario(target)
@@ -785,7 +782,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             spec.duration = check_duration("--duration", "duration", args.duration, spec.dt)
         if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same
             spec.mission = dict(spec.mission, guidance_every=int(args.guidance_every))
-        ship = Ship.default()
+        ship = spec.build_ship()
         gains = MissionGains.default(ship)
         if args.gains is not None:
             gains = load_gains(args.gains, gains)

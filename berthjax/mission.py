@@ -60,6 +60,8 @@ import jax.numpy as jnp
 from . import trig
 from ._xp import interp, wrap_angle
 from .allocation import pseudo_inverse
+from .capability import REFERENCE_TURN_RADII as TURN_RADII  # the default ship's R(u) (berthjax.capability)
+from .capability import TURN_SPEEDS, capability, gain_scales, is_reference_ship
 from .collision import hull_circle_clearance, hull_polygon_clearance
 from .dp import DPGains, dp_control
 from .environment import Environment
@@ -87,10 +89,6 @@ RUNNING, BERTHED, COLLIDED, DIVERGED = 0, 1, 2, 3
 STATUSES = ("running", "berthed", "collided", "diverged")
 
 
-# steady turning radius of the default ship at full yaw moment, with TA (measured with
-# berthjax.manoeuvres.turning_circle; `python experiments/turning_capability.py` reproduces the table)
-TURN_SPEEDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
-TURN_RADII = (0.0, 43.5, 84.2, 129.1, 198.9, 328.2, 562.8, 948.9, 1515.3, 2295.8, 3332.9)
 
 
 def _f(v):
@@ -110,8 +108,9 @@ class MissionParams:
             u·speed_lead further along the path.
         turn_speeds, turn_radii: the ship's steady turning radius R(u) (m) at full yaw moment against
             surge speed u (m/s), measured with :func:`berthjax.manoeuvres.turning_circle` (default:
-            this ship, with TA: 43 m at 0.5 m/s, 199 m at 2 m/s, 1515 m at 4 m/s —
-            ``experiments/turning_capability.py``).  The yaw rate the ship can sustain is
+            the seed's ship, with TA: 43 m at 0.5 m/s, 199 m at 2 m/s, 1515 m at 4 m/s —
+            ``experiments/turning_capability.py``; :meth:`for_ship` measures another ship's,
+            :mod:`berthjax.capability`).  The yaw rate the ship can sustain is
             u/R(u), divided by ``turn_margin``; it limits the LOS and VPM yaw-rate commands (and the
             VPM's ω_max and α_max scale with it), and a bend of curvature κ ahead limits the speed
             to the u with turn_margin·R(u) = 1/|κ|.
@@ -222,6 +221,16 @@ class MissionParams:
             berth_position=_f(0.5), berth_heading=_f(d(0.5)), berth_speed=_f(0.05), berth_yaw_rate=_f(d(0.05)),
             berth_dwell=_f(30.0))
 
+    @classmethod
+    def for_ship(cls, ship: Ship, cruise_speed: float = 4.0) -> "MissionParams":
+        """:meth:`default` with the ship's own turning capability R(u) and its beam in the blocking
+        test (:mod:`berthjax.capability`); for the seed's ship exactly :meth:`default`."""
+        p = cls.default(cruise_speed)
+        if is_reference_ship(ship):
+            return p
+        cap = capability(ship, cruise_speed)
+        return p.replace(turn_radii=_f(cap.turn_radii), vpm_trigger=_f(cap.blocking_margin))
+
 
 @pytree_dataclass
 class MissionGains:
@@ -248,9 +257,20 @@ class MissionGains:
         critical damping for this ship's M66 = 4·10¹¹ kg·m²) let the heading lag 15° behind the
         45° turn at P_b^i and put the stern on the quay; the pole-placed starting point of the
         tuning (:meth:`DPGains.pole_placement`) berths but lets the heading deviate 1.7°."""
-        return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis(), DPGains.tuned_with_ta(),
-                   RefModelParams.tuned(),
-                   _f(1.0))
+        if is_reference_ship(ship):
+            return cls(LOSParams.thesis(ship), LowLevelGains.thesis(ship), VPMParams.thesis(), DPGains.tuned_with_ta(),
+                       RefModelParams.tuned(),
+                       _f(1.0))
+        # another ship: the same loops at the same natural frequencies (gains ∝ M_ii), the VPM's
+        # limits and clustering gap from its own capability (berthjax.capability)
+        cap = capability(ship)
+        r, r11, r66 = gain_scales(ship)
+        ll = LowLevelGains.thesis(ship)
+        ll = ll.replace(Kp_r=ll.Kp_r * r66, Kp_s=ll.Kp_s * r11)
+        dp = DPGains.tuned_with_ta()
+        dp = dp.replace(Kp=dp.Kp * r, Kd=dp.Kd * r, Ki=dp.Ki * r)
+        vpm = VPMParams.thesis(omega_max=cap.omega_max, alpha_max=cap.alpha_max, min_gap=cap.vpm_min_gap)
+        return cls(LOSParams.thesis(ship), ll, vpm, dp, RefModelParams.tuned(), _f(1.0))
 
 
 @pytree_dataclass

@@ -24,7 +24,7 @@ from .pathproc import curvature, resample, smooth_path
 
 __all__ = ["PlannerOptions", "PlanResult", "PlanError", "plan", "approach_point"]
 
-SHIP_BEAM = 37.9
+DEFAULT_BEAM = 37.9  # m, the seed's ship: the default dilation when no ship is given (PlannerOptions.for_map)
 
 
 class PlanError(ValueError):
@@ -41,7 +41,8 @@ class PlannerOptions:
         turn_penalty: r in r·θ² (m per rad²); 0 disables.
         heading_aware: exact search over cell × incoming direction, or (default) the thesis's cell search.
         min_turn_radius: minimum turning radius enforced by the heading-aware search (m), or None.
-        safety_margin: obstacle dilation (m); default half the beam + 10 m.
+        safety_margin: obstacle dilation (m); default half the beam + 10 m (the seed's ship's beam, or the
+            ship's given to :meth:`for_map`).
         prox_a, prox_b: eq. 4.2 parameters (w = 1 + a·e^(−b·d), b in 1/m).
         prox_n, prox_p: eq. 4.1 parameters (w = 1 + n/(p + d), m).
         approach_distance: distance of P_b^i from P_b^f (m).
@@ -53,7 +54,7 @@ class PlannerOptions:
     turn_penalty: float = 30.0
     heading_aware: bool = False
     min_turn_radius: float | None = None
-    safety_margin: float = SHIP_BEAM / 2 + 10.0
+    safety_margin: float = DEFAULT_BEAM / 2 + 10.0
     prox_a: float = 4.0
     prox_b: float = 0.05
     prox_n: float = 30.0
@@ -62,9 +63,11 @@ class PlannerOptions:
     spacing: float | None = None
 
     @classmethod
-    def for_map(cls, m: HarbourMap, **overrides) -> "PlannerOptions":
-        """Defaults, then the map's [planner] table, then ``overrides`` (None values ignored)."""
-        kw = dict(m.planner)
+    def for_map(cls, m: HarbourMap, ship_beam: float | None = None, **overrides) -> "PlannerOptions":
+        """Defaults (the dilation from ``ship_beam``, m, if given), then the map's [planner] table, then
+        ``overrides`` (None values ignored)."""
+        kw = {} if ship_beam is None else {"safety_margin": ship_beam / 2 + 10.0}
+        kw.update(m.planner)
         kw.update({k: v for k, v in overrides.items() if v is not None})
         opts = cls(**kw)
         opts.validate(m.path)

@@ -171,9 +171,9 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
             params: M.MissionParams | None = None, harbour: HarbourMap | None = None) -> Prepared:
     """Load the map (or use ``harbour``), plan, and build the world.  Raises ScenarioError / MapError /
     PlanError with one line."""
-    ship = Ship.default() if ship is None else ship
+    ship = (spec.ship.build() if spec.ship is not None else Ship.default()) if ship is None else ship
     gains = M.MissionGains.default(ship) if gains is None else gains
-    p = M.MissionParams.default()
+    p = M.MissionParams.for_ship(ship)
     if spec.mission:
         p = p.replace(**{k: (int(v) if k == "guidance_every" else jnp.asarray(v, jnp.float32)) for k, v in spec.mission.items()})
     params = p if params is None else params
@@ -194,7 +194,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
                 raise ScenarioError(f"{where}: {what} ({pose.north:.0f}, {pose.east:.0f}) is on land in {harbour.path}")
         land = land_field(harbour.free, harbour.resolution, harbour.origin)
         try:
-            opts = PlannerOptions.for_map(harbour, **spec.planner)
+            opts = PlannerOptions.for_map(harbour, ship_beam=float(ship.vessel.B), **spec.planner)
         except TypeError as e:
             raise ScenarioError(f"{where}: [planner]: {e}") from None
         try:

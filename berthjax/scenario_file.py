@@ -40,13 +40,14 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from . import shipped
 from .errors import ScenarioError
 from .montecarlo_spec import MonteCarloSpec
+from .ship_spec import ShipSpec, parse_ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
            "shipped_scenarios", "check_duration", "MAX_STEPS"]
@@ -77,10 +78,17 @@ class MissionSpec:
     description: str = ""
     block: int = 8
     traffic: list = field(default_factory=list)  # dicts: north, east, course_deg, speed, length, beam
+    ship: ShipSpec | None = None  # the [ship] table (berthjax.ship_spec); None = the seed's ship
+
+    def build_ship(self):
+        """The plant this scenario sails: its ``[ship]`` table's ship, or the seed's (:meth:`Ship.default`)."""
+        from .simulate import Ship
+
+        return self.ship.build() if self.ship is not None else Ship.default()
 
 
 _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
-        "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic"}
+        "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic", "ship"}
 _TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
 _START = {"north", "east", "heading_deg", "speed"}
 _BERTH = {"north", "east", "heading_deg"}
@@ -258,6 +266,8 @@ def load_scenario(path: str) -> MissionSpec:
     if "model" in raw:
         t = _table(w, "model", raw["model"], _MODEL)
         spec.model = {k: _num(w, f"model.{k}", v, positive=True) for k, v in t.items()}
+    if "ship" in raw:
+        spec.ship = parse_ship_table(w, raw["ship"])
     if "montecarlo" in raw:
         spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
     if "planner" in raw:
@@ -380,6 +390,14 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
                 f"radius = {_toml_value(float(r))}"]
     for pts in spec.polygons:
         out += ["\n[[obstacles]]", 'shape = "polygon"', f"points = {_toml_value([[float(a), float(b)] for a, b in pts])}"]
+    if spec.ship is not None:
+        ship = asdict(spec.ship)
+        thr = ship.pop("thrusters")
+        out.append("\n[ship]")
+        out += [f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}" for k, v in ship.items() if v is not None]
+        if thr:
+            out.append("\n[ship.thrusters]")
+            out += [f"{k} = {_toml_value(float(v))}" for k, v in thr.items()]
     for ship in spec.traffic:
         out.append("\n[[traffic]]")
         out += [f"{k} = {_toml_value(float(ship[k]))}" for k in ("north", "east", "course_deg", "speed", "length", "beam")]

@@ -17,7 +17,8 @@ import os
 
 import berthjax as bj
 from berthjax.manoeuvres import turning_circle
-from berthjax.mission import TURN_RADII, TURN_SPEEDS
+from berthjax.capability import REFERENCE_TURN_RADII as TURN_RADII
+from berthjax.capability import TURN_SPEEDS
 
 
 def main():

@@ -4,6 +4,7 @@ directory — the maps, scenarios and gains files must come from the wheel's pac
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -15,8 +16,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 @pytest.mark.slow
 def test_wheel_installs_and_runs_the_demo(tmp_path):
+    # build from a clean copy, so no stale build/ of the checkout can leak into the wheel
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", ".venv", ".ci", "build", "dist", "*.egg-info", "out",
+                                                               "__pycache__", ".pytest_cache", ".hypothesis", "berthjax-out"))
     dist = tmp_path / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(dist), ROOT], check=True,
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(dist), str(src)], check=True,
                    capture_output=True, cwd=tmp_path)
     (wheel,) = dist.glob("berthjax-*.whl")
     names = zipfile.ZipFile(wheel).namelist()

@@ -1,0 +1,122 @@
+"""A ship as a scenario file describes it: the ``[ship]`` table (particulars) and its
+``[ship.thrusters]`` sub-table (layout, limits, dynamics), read into a :class:`ShipSpec` of plain
+Python numbers and built into the plant's :class:`~berthjax.simulate.Ship` pytree.
+
+File format (every key optional except the particulars; SI units, angles in degrees)::
+
+    [ship]
+    name = "ferry"
+    length = 120.0                 # L between perpendiculars (m)
+    beam = 20.0                    # B (m)
+    draught = 5.0                  # T (m)
+    block_coefficient = 0.6        # Cb; or `mass` (kg) — exactly one of the two
+    frontal_windage_area = 900.0   # A_F (m²; default 45 m × B)
+    lateral_windage_area = 2400.0  # A_L (m²; default 35 m × L)
+    [ship.thrusters]
+    azimuth_x = -55.0              # both stern azimuths' x in {b} (m; default −0.459 L)
+    azimuth_y = 5.0                # their |y| (m; default B/4, port at −y)
+    azimuth_ahead_thrust = 4e5     # each (N)
+    azimuth_astern_thrust = 2.4e5  # each (N)
+    azimuth_lag = 5.0              # propeller time constant (s)
+    azimuth_slew_deg_s = 7.8       # azimuth turning rate (°/s)
+    tunnel_x = 51.0                # bow tunnel x (m; default 0.425 L)
+    tunnel_thrust = 2e5            # either way (N)
+    tunnel_lag = 2.0               # (s)
+    tunnel_half_speed = 1.3        # forward speed at which the tunnel keeps half its side force (m/s)
+
+Thrusters not given are scaled from the seed's ship (294 m, 44,000 t: 2 × 2.0 MN azimuths,
+1.0 MN tunnel) by :meth:`berthjax.thrusters.ThrusterParams.scaled`: forces with the displacement
+(the same accelerations), times with √(L/294 m) and speeds with √(L/294 m) (Froude scaling).
+Without a ``[ship]`` table a scenario sails the seed's ship (:meth:`Ship.default`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .errors import ScenarioError
+
+__all__ = ["ShipSpec", "parse_ship_table"]
+
+_PARTICULARS = {"name", "length", "beam", "draught", "block_coefficient", "mass", "frontal_windage_area",
+                "lateral_windage_area", "thrusters"}
+_THRUSTERS = {"azimuth_x", "azimuth_y", "azimuth_ahead_thrust", "azimuth_astern_thrust", "azimuth_lag", "azimuth_slew_deg_s",
+              "tunnel_x", "tunnel_thrust", "tunnel_lag", "tunnel_half_speed"}
+# physical bounds, checked before anything is built (a ship of 1 mm or 100 km is a typing error)
+_BOUNDS = {"length": (5.0, 500.0), "beam": (1.0, 100.0), "draught": (0.3, 30.0), "block_coefficient": (0.3, 1.0),
+           "mass": (1e4, 6e8), "frontal_windage_area": (0.0, 1e5), "lateral_windage_area": (0.0, 1e6),
+           "azimuth_x": (-500.0, 500.0), "azimuth_y": (0.0, 50.0), "azimuth_ahead_thrust": (1e2, 1e8),
+           "azimuth_astern_thrust": (0.0, 1e8), "azimuth_lag": (0.01, 300.0), "azimuth_slew_deg_s": (0.01, 360.0),
+           "tunnel_x": (-500.0, 500.0), "tunnel_thrust": (0.0, 1e8), "tunnel_lag": (0.01, 300.0),
+           "tunnel_half_speed": (0.05, 50.0)}
+
+
+@dataclass(frozen=True)
+class ShipSpec:
+    """The particulars and (optional) thruster figures of a ship, as plain numbers (SI)."""
+
+    length: float
+    beam: float
+    draught: float
+    block_coefficient: float | None = None
+    mass: float | None = None
+    name: str = "ship"
+    frontal_windage_area: float | None = None
+    lateral_windage_area: float | None = None
+    thrusters: dict = field(default_factory=dict)
+
+    def build(self, where: str = "ship"):
+        """The :class:`~berthjax.simulate.Ship` pytree (hull from the particulars, thrusters as given
+        or scaled from the seed's).  Raises :class:`ScenarioError` (naming ``where``, e.g. the file)
+        for a ship the model rejects."""
+        from .simulate import Ship
+        from .thrusters import ThrusterParams
+        from .vessel import VesselParams
+
+        try:
+            hull = VesselParams.from_particulars(self.length, self.beam, self.draught, Cb=self.block_coefficient, m=self.mass,
+                                                 A_F=self.frontal_windage_area, A_L=self.lateral_windage_area)
+            thr = ThrusterParams.scaled(self.length, self.beam, float(hull.m), **self.thrusters)
+        except ValueError as e:
+            raise ScenarioError(f"{where}: [ship] '{self.name}': {e}") from None
+        return Ship(hull, thr)
+
+
+def _number(where: str, key: str, v, table: str = "ship") -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ScenarioError(f"{where}: '{table}.{key}' must be a finite number, got {v!r}")
+    lo, hi = _BOUNDS[key]
+    x = float(v)
+    if not lo <= x <= hi:
+        raise ScenarioError(f"{where}: '{table}.{key}' = {x:g} is outside [{lo:g}, {hi:g}]")
+    return x
+
+
+def parse_ship_table(where: str, raw) -> ShipSpec:
+    """Check a ``[ship]`` table (unknown keys, types, bounds, exactly one of Cb and mass) and return
+    its :class:`ShipSpec`; every error is one :class:`ScenarioError` line naming the file and key."""
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: [ship] must be a table")
+    unknown = sorted(set(raw) - _PARTICULARS)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key 'ship.{unknown[0]}' (allowed: {', '.join(sorted(_PARTICULARS))})")
+    for k in ("length", "beam", "draught"):
+        if k not in raw:
+            raise ScenarioError(f"{where}: [ship] needs '{k}'")
+    if ("block_coefficient" in raw) == ("mass" in raw):
+        raise ScenarioError(f"{where}: [ship] needs exactly one of 'block_coefficient' and 'mass'")
+    name = raw.get("name", "ship")
+    if not isinstance(name, str) or not name or "\n" in name:
+        raise ScenarioError(f"{where}: 'ship.name' must be a one-line string, got {name!r}")
+    vals = {k: _number(where, k, v) for k, v in raw.items() if k not in ("name", "thrusters")}
+    thr = raw.get("thrusters", {})
+    if not isinstance(thr, dict):
+        raise ScenarioError(f"{where}: [ship.thrusters] must be a table")
+    unknown = sorted(set(thr) - _THRUSTERS)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key 'ship.thrusters.{unknown[0]}' (allowed: {', '.join(sorted(_THRUSTERS))})")
+    thr_vals = {k: _number(where, k, v, "ship.thrusters") for k, v in thr.items()}
+    spec = ShipSpec(name=name, thrusters=thr_vals, **vals)
+    spec.build(where)  # a ship the model rejects (Cb outside [0.3, 1], …) is an error here, naming the file
+    return spec
