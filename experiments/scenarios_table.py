@@ -13,7 +13,7 @@ import json
 import os
 
 from berthjax import plotting
-from berthjax.cli import _json_clean
+from berthjax.results import json_clean as _json_clean
 from berthjax.scenarios import SCENARIOS, run_scenario
 from berthjax.simulate import Ship
 

@@ -1,0 +1,69 @@
+"""Command-line interface: a thin layer over the library, one module per command (``run``,
+``demo``, ``plan``, ``tune``, ``montecarlo``, ``bench``, ``scenarios``), each parsing its flags,
+calling the library and writing its outputs.
+
+Every user error (unknown scenario, unwritable output, bad flag) is one line on stderr and exit
+status 2; outputs are written atomically (temp file + rename), so a failed run leaves no
+half-written file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import bench, demo, montecarlo, plan, run, scenarios, tune
+from .common import UserError
+
+__all__ = ["main", "build_parser", "UserError"]
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse's own convention too)
+        raise UserError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
+    p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
+    p.add_argument("--version", action="version", version=f"berthjax {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    for command in (run, demo, plan, tune, montecarlo, bench, scenarios):
+        command.register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ..compilation_cache import enable_compilation_cache
+
+    # persist XLA compilations between runs (~/.cache/berthjax/jax, or $BERTHJAX_CACHE_DIR; "none"
+    # disables it): a second `berthjax demo` then skips most of its compile time
+    enable_compilation_cache()
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            commands = ", ".join(parser._subparsers._group_actions[0].choices)  # noqa: SLF001 (argparse has no public accessor)
+            print(parser.format_usage().strip(), file=sys.stderr)
+            print(f"berthjax: error: a command is required ({commands}; 'berthjax COMMAND -h' for its flags)",
+                  file=sys.stderr)
+            return 2
+        return args.func(args)
+    except UserError as e:
+        print(f"berthjax: error: {e}", file=sys.stderr)
+        return 2
+    except ValueError as e:  # invalid parameters from the library
+        print(f"berthjax: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `berthjax scenarios | head`: the reader left; say nothing more
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except KeyboardInterrupt:
+        print("berthjax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""What every command shares: the one-line user error, atomic and pre-checked outputs, progress lines, the
+result.json schema's null-filling, scenario-name resolution."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from typing import Callable
+
+from ..results import json_clean as _json_clean  # noqa: F401 (the commands import it from here)
+from ..results import result_json as _result_json  # noqa: F401
+
+
+class UserError(Exception):
+    """An error in what the user asked for: reported in one line, exit status 2."""
+
+
+def _atomic_write(path: str, writer: Callable[[str], None]) -> None:
+    directory = os.path.dirname(os.path.abspath(path)) or "."
+    if not os.path.isdir(directory):
+        raise UserError(f"output directory does not exist: {directory}")
+    suffix = os.path.splitext(path)[1]
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".berthjax-", suffix=suffix)
+    os.close(fd)
+    try:
+        writer(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file normal permissions
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def _check_output(path: str | None, opt: str) -> None:
+    """Fail before any work if an output path cannot be written."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise UserError(f"--{opt} {path} is a directory, not a file")
+    directory = os.path.dirname(os.path.abspath(path)) or "."
+    if not os.path.isdir(directory):
+        raise UserError(f"--{opt}: output directory does not exist: {directory}")
+    if not os.access(directory, os.W_OK):
+        raise UserError(f"--{opt}: output directory is not writable: {directory}")
+
+
+def _resolve_scenario(name: str) -> tuple[str, str]:
+    """('builtin', name) for a thesis scenario, ('mission', path) for a scenario file or a shipped one."""
+    from ..scenario_file import shipped_scenarios
+    from ..scenarios import SCENARIOS
+
+    if name in SCENARIOS:
+        return "builtin", name
+    shipped = shipped_scenarios()
+    if name in shipped:
+        return "mission", shipped[name]
+    if name.endswith(".toml") or os.path.exists(name):
+        if not os.path.isfile(name):
+            raise UserError(f"scenario file not found: {name}")
+        return "mission", name
+    known = sorted(SCENARIOS) + sorted(shipped)
+    raise UserError(f"unknown scenario '{name}' (known: {', '.join(known)}; or a scenario .toml file)")
+
+
+class _Progress:
+    """A one-line progress bar on stderr (only drawn on a terminal or when forced)."""
+
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+        self.drawn = False
+
+    def __call__(self, t: float, total: float, phase: str) -> None:
+        if not self.enabled:
+            return
+        frac = min(1.0, t / total) if total > 0 else 1.0
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(f"{self.label} [{bar}] t = {t:5.0f}/{total:.0f} s  {phase:9s} ({time.perf_counter() - self.t0:4.1f} s wall)",
+              end=end, file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn and sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def _write_json(path: str, out: dict) -> None:
+    _atomic_write(path, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"))
+
+
+def _summary(name: str, mode: str, out: dict) -> str:
+    keys = ("turning_radius_m", "max_heading_deviation_deg", "berth_position_error_m", "berth_heading_error_deg",
+            "time_to_berth_s", "cross_track_rms_m", "cross_track_steady_m", "min_clearance_m", "min_cpa_m")
+    summary = ", ".join(f"{k} = {out[k]:.3g}" for k in keys if isinstance(out.get(k), (int, float)) and out.get(k) is not None)
+    if isinstance(out.get("compliant"), bool):
+        summary += f", COLREGS-compliant = {out['compliant']}"
+    return f"{name} ({mode}): {out['status']}; {summary}"
+
+
+def prep_label(path: str) -> str:
+    return os.path.splitext(os.path.basename(path))[0]
+
+
+def _parse_floats(text: str, n: tuple[int, ...], flag: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UserError(f"{flag} expects comma-separated numbers, got '{text}'") from None
+    if len(vals) not in n or not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{flag} expects {' or '.join(map(str, n))} finite numbers, got '{text}'")
+    return vals
+
+
+def _set_cpu_devices(n: int | None) -> None:
+    """Split the host CPU into ``n`` JAX devices (default: one per core, at most 8) so that
+    sharded batches use every core; must run before JAX starts its backend.  A user's own
+    ``XLA_FLAGS=--xla_force_host_platform_device_count`` wins."""
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    import jax
+
+    n = min(8, os.cpu_count() or 1) if n is None else n
+    if n < 1:
+        raise UserError(f"--devices must be >= 1, got {n}")
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except (RuntimeError, AttributeError, ValueError):
+        pass  # backend already up (library use) or an older jax: keep its devices
+
+
+def _write_rows_csv(path: str, cols: dict) -> None:
+    names = list(cols)
+    with open(path, "w") as f:
+        f.write("sample," + ",".join(names) + "\n")
+        for i in range(len(cols[names[0]])):
+            f.write(f"{i}," + ",".join(str(cols[k][i]) for k in names) + "\n")
+
+
+def _write_dir(directory: str, files: list[tuple[str, str]]) -> None:
+    """Write files into ``directory`` atomically: a temporary sibling directory renamed at the end."""
+    import shutil
+
+    parent = os.path.dirname(os.path.abspath(directory)) or "."
+    tmp = tempfile.mkdtemp(dir=parent, prefix=".berthjax-")
+    try:
+        for name, text in files:
+            with open(os.path.join(tmp, name), "w") as f:
+                f.write(text)
+        os.chmod(tmp, 0o755)
+        if os.path.isdir(directory):
+            shutil.rmtree(directory)
+        os.replace(tmp, directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -1,0 +1,225 @@
+"""``berthjax montecarlo``: randomised robustness studies (missions or encounters) → mc.json, samples CSV, worst cases, figure."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from ..montecarlo import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block
+from .common import UserError, _atomic_write, _check_output, _json_clean, _resolve_scenario, _write_json, _set_cpu_devices, _write_rows_csv, _write_dir
+
+
+def _montecarlo_encounters(args: argparse.Namespace) -> int:
+    """`berthjax montecarlo encounters`: random single-ship encounters (berthjax.traffic_mc)."""
+    for opt, what in (("gains", "--gains"), ("duration", "--duration")):
+        if getattr(args, opt) is not None:
+            raise UserError(f"{what} does not apply to 'montecarlo encounters'")
+    _set_cpu_devices(args.devices)
+    import jax
+
+    from ..montecarlo import device_mesh
+    from ..scenario_file import MissionSpec, spec_to_toml
+    from ..simulate import Ship
+    from ..traffic_mc import run_encounter_mc
+
+    ship = Ship.default()
+    t_last = [0.0]
+
+    def progress(done, total):
+        if sys.stderr.isatty() or time.perf_counter() - t_last[0] > 30.0:
+            t_last[0] = time.perf_counter()
+            print(f"  encounters: {done}/{total}", file=sys.stderr, flush=True)
+
+    if args.no_ta:
+        raise UserError("--no-ta does not apply to 'montecarlo encounters' (they run with thrust allocation)")
+    out = run_encounter_mc(args.samples, seed=args.seed, chunk=256 if args.chunk is None else args.chunk, mesh=device_mesh(), ship_length=float(ship.vessel.L),
+                           worst=args.worst, progress=progress)
+    out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
+    per = out.pop("per_sample")
+    stem = os.path.splitext(args.out)[0] if args.out else None
+    files = []
+    for rank, w in enumerate(out["worst_cases"], 1):
+        fname = f"worst-{rank:02d}-sample-{w['sample']:06d}.toml"
+        spec = MissionSpec(name=f"encounter-mc-seed{args.seed}-sample{w['sample']}", duration=2100.0, traffic=[w["target"]],
+                           start={"north": 0.0, "east": 0.0, "heading_deg": 0.0, "speed": 4.0})
+        note = (f"Monte-Carlo worst case {rank} of random single-ship encounters (seed {args.seed}, sample {w['sample']}): "
+                f"{w['status']}, CPA {w['min_cpa_m']:.0f} m\nreplay: berthjax run {fname}")
+        if stem:
+            w["file"] = os.path.join(os.path.basename(f"{stem}-worst"), fname)
+            files.append((fname, spec_to_toml(spec, comment=note)))
+    out = _json_clean(out)
+    line = (f"encounters: {args.samples} samples, success {100 * out['success_rate']:.2f} % (collision-free "
+            f"{100 * out['collision_free_rate']:.2f} %, CPA >= L {100 * out['cpa_at_least_L_rate']:.2f} %, compliant "
+            f"{100 * out['compliant_rate']:.2f} %), {out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on "
+            f"{out['device_kind']}")
+    from .. import plotting
+
+    return _emit_montecarlo(args, out, line, lambda tmp: _write_rows_csv(tmp, per), f"{stem}-worst" if stem else None, files,
+                            lambda tmp: plotting.plot_encounter_mc(out, per, tmp, float(ship.vessel.L)))
+
+
+def _emit_montecarlo(args: argparse.Namespace, out: dict, line: str, write_csv, worst_dir, files, plot) -> int:
+    """The summary line, mc.json (or stdout), OUT_samples.csv, the worst-case files and the figure."""
+    print(line, file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+        _atomic_write(f"{os.path.splitext(args.out)[0]}_samples.csv", write_csv)
+        if files:
+            _write_dir(worst_dir, files)
+    if args.plot is not None:
+        _atomic_write(args.plot, plot)
+    return 0
+
+
+class _MCProgress:
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.drawn = False
+
+    def __call__(self, p: dict) -> None:
+        if not self.enabled:
+            return
+        done = p["chunk_start"] + p["chunk_size"] * min(1.0, p["t"] / p["duration"])
+        frac = done / p["samples"]
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(f"{self.label} [{bar}] samples {p['chunk_start']}+{p['chunk_size']}/{p['samples']}  t = {p['t']:5.0f}/"
+              f"{p['duration']:.0f} s  running {p['running']:4d}  ({p['elapsed']:.1f} s wall)", end=end, file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn and sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    if args.samples < 1:
+        raise UserError(f"--samples must be >= 1, got {args.samples}")
+    if args.chunk is not None and args.chunk < 1:
+        raise UserError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.block is not None and not 1 <= args.block <= 4096:  # before planning, like the other flags
+        raise UserError(f"--block must be from 1 to 4096, got {args.block}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    if args.worst < 0:
+        raise UserError(f"--worst must be >= 0, got {args.worst}")
+    if args.guidance_every is not None:
+        from ..scenario_file import GUIDANCE_SEGMENT
+
+        if not (args.guidance_every >= 1 and GUIDANCE_SEGMENT % args.guidance_every == 0):
+            raise UserError(f"--guidance-every must be a whole number of steps >= 1 that divides {GUIDANCE_SEGMENT}, "
+                            f"got {args.guidance_every}")
+    for opt in ("out", "plot"):
+        _check_output(getattr(args, opt), opt)
+    if args.scenario == "encounters":
+        return _montecarlo_encounters(args)
+    kind, target = _resolve_scenario(args.scenario)
+    if kind != "mission":
+        raise UserError(f"montecarlo runs mission scenario files; '{target}' is a built-in (see 'berthjax scenarios')")
+    if args.gains is not None and not os.path.isfile(args.gains):
+        raise UserError(f"gains file not found: {args.gains}")
+    _set_cpu_devices(args.devices)
+    import numpy as np
+
+    from ..maps import MapError
+    from ..mission import MissionGains
+    from ..montecarlo import MonteCarloSpec, device_mesh, run_montecarlo, sample_spec, summarise, worst_samples
+    from ..planner import PlanError
+    from ..runner import prepare
+    from ..scenario_file import ScenarioError, check_duration, load_gains, load_scenario, spec_to_toml
+
+    try:
+        spec = load_scenario(target)
+        if args.duration is not None:
+            spec.duration = check_duration("--duration", "duration", args.duration, spec.dt)
+        if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same
+            spec.mission = dict(spec.mission, guidance_every=int(args.guidance_every))
+        ship = spec.build_ship()
+        gains = MissionGains.default(ship)
+        if args.gains is not None:
+            gains = load_gains(args.gains, gains)
+        prep = prepare(spec, ship, gains)
+    except (ScenarioError, MapError, PlanError) as e:
+        raise UserError(str(e)) from None
+    mc = MonteCarloSpec.from_table(spec.montecarlo)
+    ideal = True if args.no_ta else (not spec.thrust_allocation)
+    import jax
+
+    mesh = device_mesh()
+    bar = _MCProgress(f"montecarlo {spec.name}")
+    block = args.block if args.block is not None else default_block(args.samples)
+    chunk = args.chunk if args.chunk is not None else max(256, 2 * block * int(mesh.devices.size))
+    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=chunk, mesh=mesh, ideal=ideal, progress=bar,
+                         block=block)
+    bar.close()
+    out = summarise(res, mc, spec, ideal)
+    out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
+    worst = worst_samples(res, args.worst)
+    start_xy, berth_xy, L = prep.plan_points[0], prep.berth_final[:2], float(ship.vessel.L)
+    out["worst_cases"] = []
+    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    stem = os.path.splitext(args.out)[0] if args.out else None
+    worst_dir = f"{stem}-worst" if stem else None
+    files = []
+    for rank, i in enumerate(worst, 1):
+        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block, prep.start_pose.speed)
+        fname = f"worst-{rank:02d}-sample-{i:06d}.toml"
+        entry = {"sample": i, "status": names[int(res.status[i])],
+                 **{k: (None if not np.isfinite(v[i]) else float(v[i])) for k, v in res.metrics.items()}}
+        if worst_dir:
+            entry["file"] = os.path.join(os.path.basename(worst_dir), fname)
+            note = (f"Monte-Carlo worst case {rank} of {spec.name} (seed {args.seed}, sample {i}): {entry['status']}\n"
+                    f"replay: berthjax run {fname}" + (" --no-ta" if args.no_ta else "")
+                    + (f" --gains {os.path.abspath(args.gains)}" if args.gains else ""))
+            files.append((fname, spec_to_toml(s, comment=note)))
+        out["worst_cases"].append(entry)
+    out = _json_clean(out)
+    ok = out["success_rate"]
+    line = (f"{spec.name}: {args.samples} samples, success {100 * ok:.2f} % ({out['status_counts']}), "
+            f"{out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on {out['device_kind']}")
+    from .. import plotting
+
+    return _emit_montecarlo(args, out, line, lambda tmp: _write_samples_csv(tmp, res), worst_dir, files,
+                            lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
+
+
+def _write_samples_csv(path: str, res) -> None:
+    import numpy as np
+
+    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    cols = sorted(res.params) + sorted(res.metrics)
+    with open(path, "w") as f:
+        f.write("sample,status," + ",".join(cols) + "\n")
+        for i in range(res.samples):
+            vals = [res.params[c][i] if c in res.params else res.metrics[c][i] for c in cols]
+            f.write(f"{i},{names[int(res.status[i])]}," + ",".join("" if not np.isfinite(v) else repr(float(v)) for v in vals) + "\n")
+
+
+def register(sub) -> None:
+    """Add ``berthjax montecarlo`` and its flags to the subcommand parsers."""
+    mc = sub.add_parser("montecarlo", help="randomised robustness study of a mission scenario (vectorised, sharded)")
+    mc.add_argument("scenario", help="mission scenario .toml file or a shipped one (see 'berthjax scenarios'), "
+                                     "or 'encounters': random single-ship encounters (traffic, COLREGS)")
+    mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
+    mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
+    mc.add_argument("--chunk", type=int, help="missions per compiled chunk (default: 256, or 2 blocks per device if more)")
+    mc.add_argument("--block", type=int,
+                    help=f"missions computed side by side (default {SMALL_BLOCK}, {LARGE_BLOCK} from {LARGE_BLOCK_FROM} samples on; "
+                         "saved in the worst-case files so that 'berthjax run' replays them bit for bit)")
+    mc.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
+    mc.add_argument("--duration", type=float, help="override the scenario's duration (s)")
+    mc.add_argument("--guidance-every", type=int,
+                    help="multi-rate guidance: path following, VPM and speed profile once every N steps, set-points held "
+                         "in between (the scenario's [mission] guidance_every; default 1 = every step, the thesis's loop)")
+    mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
+    mc.add_argument("--gains", help="gains TOML file")
+    mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")
+    mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")
+    mc.add_argument("--plot", help="write the outcome figure (PNG) here")
+    mc.set_defaults(func=cmd_montecarlo)

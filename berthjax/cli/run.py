@@ -1,0 +1,175 @@
+"""``berthjax run``: a built-in scenario, a mission scenario file or an encounter file → result.json, figure, animation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from .common import UserError, _atomic_write, _check_output, _result_json, _resolve_scenario, _Progress, _write_json, _summary, prep_label
+
+
+def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None):
+    """Load, prepare and run a mission scenario file (``duration`` overrides its own, s); user errors
+    become UserError."""
+    from ..maps import MapError
+    from ..mission import MissionGains
+    from ..planner import PlanError
+    from ..runner import prepare, run_mission
+    from ..scenario_file import ScenarioError, check_duration, load_gains, load_scenario
+
+    try:
+        spec = load_scenario(path)
+        if duration is not None:
+            spec.duration = check_duration("--duration", "duration", duration, spec.dt)
+        ship = spec.build_ship()
+        gains = MissionGains.default(ship)
+        if gains_file is not None:
+            gains = load_gains(gains_file, gains)
+        prep = prepare(spec, ship, gains)
+    except (ScenarioError, MapError, PlanError) as e:
+        raise UserError(str(e)) from None
+    ideal = True if no_ta else (not spec.thrust_allocation)
+    res = run_mission(prep, ideal=ideal, progress=progress)
+    if progress is not None:
+        progress.close()
+    return prep, res
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    kind, target = _resolve_scenario(args.scenario)
+    for opt in ("out", "plot", "animate"):
+        _check_output(getattr(args, opt), opt)
+    if args.gains is not None and not os.path.isfile(args.gains):
+        raise UserError(f"gains file not found: {args.gains}")
+    mode = "ideal actuators" if args.no_ta else "with thrust allocation"
+    if kind == "mission":
+        enc = _encounter_file(target)
+        if enc is not None:
+            return _run_encounter_file(enc, args)
+        prep, res = _mission(target, args.no_ta, args.gains, _Progress(prep_label(target)))
+        metrics = {k: v for k, v in res.items() if k != "trajectory"}
+        out = _result_json(metrics)
+        print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
+        if args.out is None:
+            print(json.dumps(out, indent=2))
+        else:
+            _write_json(args.out, out)
+        from .. import plotting
+
+        if args.plot is not None:
+            _atomic_write(args.plot, lambda tmp: plotting.plot_mission(prep, res, tmp))
+        if args.animate is not None:
+            _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
+        return 0 if out["status"] != "diverged" else 1
+    if args.gains is not None and not target.startswith(("dp-step", "pf-", "vpm-")):
+        raise UserError(f"--gains applies to mission scenarios and the dp-step, pf-* and vpm-* built-ins, not to '{target}'")
+    if args.animate is not None:
+        raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
+    from ..scenarios import dp_step, run_scenario
+    from ..simulate import Ship
+
+    ship = Ship.default()
+    t0 = time.perf_counter()
+    if args.gains is not None:
+        from ..mission import MissionGains
+        from ..scenario_file import ScenarioError, load_gains
+
+        try:
+            g = load_gains(args.gains, MissionGains.default(ship))
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
+        if target.startswith("pf-"):
+            res = run_scenario(target, ideal=args.no_ta, los=g.los)
+        elif target.startswith("vpm-"):
+            res = run_scenario(target, ideal=args.no_ta, los=g.los, vpm=g.vpm)
+        else:
+            res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
+                          ref_params=g.ref)
+        res["scenario"] = target
+        res["gains_file"] = args.gains
+    else:
+        res = run_scenario(target, ideal=args.no_ta)
+    wall = time.perf_counter() - t0
+    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics["wall_time_s"] = wall
+    out = _result_json(metrics)
+    print(_summary(target, mode, out), file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+    if args.plot is not None:
+        from .. import plotting
+
+        L, B = float(ship.vessel.L), float(ship.vessel.B)
+        if target == "turning-circle":
+            _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
+        elif target.startswith(("encounter-", "imazu-")):
+            _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, L, B, title=f"{target}, {mode}"))
+        elif target.startswith(("pf-", "vpm-")):
+            _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{target}, {mode}"))
+        else:
+            _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{target}, {mode}"))
+    return 0 if out["status"] != "diverged" else 1
+
+
+def _encounter_file(path: str):
+    """The scenario if it is an open-water encounter file ([[traffic]], no map), else None (a mission)."""
+    from ..scenario_file import ScenarioError, load_scenario
+
+    try:
+        spec = load_scenario(path)
+    except ScenarioError as e:
+        raise UserError(str(e)) from None
+    if not spec.traffic or spec.map is not None:
+        return None  # a mission (with or without traffic)
+    return spec
+
+
+def _run_encounter_file(spec, args: argparse.Namespace) -> int:
+    from ..encounter import encounter
+
+    for opt, what in (("gains", "--gains"), ("animate", "--animate")):
+        if getattr(args, opt) is not None:
+            raise UserError(f"{what} does not apply to an encounter file ({spec.path})")
+    st = spec.start or {}
+    speed = float(st.get("speed", 4.0))
+    if speed <= 0.0:
+        raise UserError(f"{spec.path}: the own ship's start.speed must be > 0 in an encounter file, got {speed}")
+    ideal = args.no_ta or not spec.thrust_allocation
+    mode = "ideal actuators" if ideal else "with thrust allocation"
+    t0 = time.perf_counter()
+    ship = spec.build_ship()
+    res = encounter(spec.traffic, duration=spec.duration, ideal=ideal, ship=ship, speed=speed, dt=spec.dt,
+                    start=(float(st.get("north", 0.0)), float(st.get("east", 0.0)), float(st.get("heading_deg", 0.0))))
+    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics.update(scenario=spec.name, wall_time_s=time.perf_counter() - t0)
+    out = _result_json(metrics)
+    cpa = out.get("min_cpa_m")
+    print(f"{spec.name} ({mode}): {out['status']}; min_cpa_m = {cpa:.3g}, compliant = {out['compliant']}" if cpa is not None
+          else f"{spec.name} ({mode}): {out['status']}", file=sys.stderr if args.out is None else sys.stdout)
+    if args.out is None:
+        print(json.dumps(out, indent=2))
+    else:
+        _write_json(args.out, out)
+    if args.plot is not None:
+        from .. import plotting
+
+        _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, float(ship.vessel.L), float(ship.vessel.B),
+                                                                     title=f"{spec.name}, {mode}"))
+    return 0 if out["status"] != "diverged" else 1
+
+
+def register(sub) -> None:
+    """Add ``berthjax run`` and its flags to the subcommand parsers."""
+    r = sub.add_parser("run", help="run a built-in scenario or a mission scenario file")
+    r.add_argument("scenario", help="scenario name (see 'berthjax scenarios') or a scenario .toml file")
+    r.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
+    r.add_argument("--gains", help="gains TOML file (from 'berthjax tune' or by hand) for a mission scenario")
+    r.add_argument("--out", help="write result.json here (default: print it)")
+    r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--animate", help="write an animation (GIF) of a mission here")
+    r.set_defaults(func=cmd_run)

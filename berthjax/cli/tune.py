@@ -1,0 +1,219 @@
+"""``berthjax tune dp|vpm|pathfollow``: gradient tuners (berthjax.tuning) → a gains file."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from .common import UserError, _atomic_write, _check_output
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    _check_output(args.out, "out")
+    if args.what == "pathfollow":
+        return _tune_pathfollow(args)
+    if args.what == "vpm":
+        return _tune_vpm(args)
+    if args.method != "adam":
+        raise UserError(f"--method {args.method} applies to 'tune vpm' only")
+    args.steps = 150 if args.steps is None else args.steps
+    args.batch = 16 if args.batch is None else args.batch
+    if args.steps < 1 or args.batch < 1:
+        raise UserError("--steps and --batch must be >= 1")
+    import math as _m
+
+    from ..dp import DPGains
+    from ..mission import MissionGains
+    from ..reference_model import RefModelParams
+    from ..scenario_file import gains_to_toml
+    from ..simulate import Ship
+
+    try:
+        from berthjax.tuning.dp import DPTuneConfig, evaluate_steps, theta_from, to_gains, tune_dp
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    import jax
+    import jax.numpy as jnp
+
+    from ..environment import Environment
+
+    ship = Ship.default()
+    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    if args.resume and not os.path.isfile(ckpt):
+        raise UserError(f"--resume: no checkpoint at {ckpt}")
+    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt)
+    theta0 = theta_from(DPGains.pole_placement(ship.vessel, 0.05), RefModelParams.thesis())
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * k / args.steps) + "-" * (30 - int(30 * k / args.steps))
+        print(f"tune dp [{bar}] {k}/{args.steps} loss {loss:.3f}  max |psi - psi_d| {rec['max_heading_dev_deg']:.3f} deg  "
+              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    theta, history = tune_dp(ship, theta0, cfg, resume=args.resume, progress=progress)
+    if tty:
+        print(file=sys.stderr)
+    targets = jnp.array([[0.0, 100.0, 0.0], [0.0, 100.0, _m.radians(10.0)]])
+    calm = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]).astype(jnp.float32), Environment.calm())
+    m = evaluate_steps(theta, ship, targets, calm)
+    dp, ref = to_gains(theta)
+    g = MissionGains.default(ship).replace(dp=dp, ref=ref)
+    comment = (f"berthjax tune dp --steps {args.steps} --batch {args.batch} --seed {args.seed}: "
+               f"{time.perf_counter() - t0:.0f} s, final loss {history[-1]['loss']:.4f}\n"
+               f"dp-step-100m-0deg / 10deg with TA: max |psi - psi_d| {m['max_heading_dev_deg'][0]:.3f} / "
+               f"{m['max_heading_dev_deg'][1]:.3f} deg, settled {m['settling_s'][0]:.0f} / {m['settling_s'][1]:.0f} s")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_pathfollow(args: argparse.Namespace) -> int:
+    if args.batch is not None:
+        raise UserError("--batch does not apply to 'tune pathfollow' (it tunes on the thesis's three paths)")
+    if args.resume:
+        raise UserError("--resume does not apply to 'tune pathfollow' (a run is a handful of steps)")
+    steps = 6 if args.steps is None else args.steps
+    if steps < 1:
+        raise UserError("--steps must be >= 1")
+    try:
+        from berthjax.tuning.pathfollow import evaluate, thesis_cases, tune_pathfollow
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    from ..low_level import LowLevelGains
+    from ..mission import MissionGains
+    from ..scenario_file import gains_to_toml
+    from ..simulate import Ship
+
+    ship = Ship.default()
+    cases = thesis_cases()
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * (k + 1) / steps) + "-" * (30 - int(30 * (k + 1) / steps))
+        los = rec["los"]
+        print(f"tune pathfollow [{bar}] {k + 1}/{steps} loss {loss:.3f}  Σe² circle {rec['sum_e2']['pf-circle']:.3g} m²  "
+              f"Δ {los['delta']:.0f} m K1 {los['K1']:.4f} kκ {los['k_kappa']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    los, hist = tune_pathfollow(ship, steps=steps, cases=cases, on_step=progress)
+    if tty:
+        print(file=sys.stderr)
+    ev = evaluate(los, ship, LowLevelGains.thesis(ship), cases)
+    g = MissionGains.default(ship).replace(los=los)
+    comment = (f"berthjax tune pathfollow --steps {steps}: {time.perf_counter() - t0:.0f} s, {steps * len(cases)} rollouts; "
+               f"Δ = {float(los.delta):.1f} m, K1 = {float(los.K1):.5f}, k_kappa = {float(los.k_kappa):.3f}\n"
+               + ", ".join(f"{c.name} Σe² {ev[c.name]['sum_e2']:.4g} m²" for c in cases)
+               + f"; pf-circle steady mean |e| {ev['pf-circle']['steady_abs_e_m']:.2f} m (with TA)")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_vpm(args: argparse.Namespace) -> int:
+    steps = 12 if args.steps is None else args.steps
+    batch = 8 if args.batch is None else args.batch
+    if steps < 1 or batch < 1:
+        raise UserError("--steps and --batch must be >= 1")
+    try:
+        from berthjax.tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, sample_fields, tune_vpm
+    except ImportError:
+        raise UserError("the 'tuning' package is not importable (install berthjax with pip install -e .)") from None
+    import jax
+    import numpy as np
+
+    from ..mission import MissionGains
+    from ..scenario_file import gains_to_toml
+    from ..simulate import Ship
+
+    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    if args.resume and args.method != "adam":
+        raise UserError("--resume applies to --method adam (a random search is reproducible from its seed)")
+    if args.resume and not os.path.isfile(ckpt):
+        raise UserError(f"--resume: no checkpoint at {ckpt}")
+    cfg = VPMTuneConfig(steps=steps, batch=batch, seed=args.seed, checkpoint_path=ckpt)
+    ship = Ship.default()
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+    if args.method == "random":
+        return _tune_vpm_random(args, cfg, ship, t0, tty)
+
+    def progress(k, loss, rec):
+        bar = "#" * int(30 * k / steps) + "-" * (30 - int(30 * k / steps))
+        p = rec["params"]
+        print(f"tune vpm [{bar}] {k}/{steps} loss {loss:.3f}  collisions {rec['collisions']}/{batch}  max dev {rec['max_dev_m']:.0f} m  "
+              f"A_o {p['A_o']:.0f} A_r {p['A_r']:.0f} A_w0 {p['A_w0']:.3f} T {p['horizon']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    try:
+        vpm, hist = tune_vpm(cfg, ship, resume=args.resume, progress=progress)
+    except ValueError as e:  # a checkpoint of another tuner
+        raise UserError(str(e)) from None
+    if tty:
+        print(file=sys.stderr)
+    fields, _ = sample_fields(jax.random.PRNGKey(10_000 + args.seed), 64)  # held out: never a training key
+    ev = evaluate_fields(vpm, fields, ship)
+    g = MissionGains.default(ship).replace(vpm=vpm)
+    comment = (f"berthjax tune vpm --steps {steps} --batch {batch} --seed {args.seed}: {time.perf_counter() - t0:.0f} s, "
+               f"{steps * batch} rollouts; " + ", ".join(f"{k} = {float(getattr(vpm, k)):.4g}" for k in BOUNDS)
+               + f"\n64 held-out random fields (the mission with TA): {int(ev['collided'].sum())} collisions, "
+               f"max deviation p50 {np.median(ev['max_dev_m']):.0f} m / max {ev['max_dev_m'].max():.0f} m")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def _tune_vpm_random(args, cfg, ship, t0, tty) -> int:
+    """Random search with --steps draws on --batch training fields (the method that won at equal
+    wall time in experiments/tune_vpm.py)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from berthjax.tuning.vpm import BOUNDS, default_base, evaluate_fields, random_search, sample_fields
+
+    from ..mission import MissionGains
+    from ..scenario_file import gains_to_toml
+
+    fields, _ = sample_fields(jax.random.PRNGKey(cfg.seed), cfg.batch)
+
+    def progress(k, loss, rec, best):
+        bar = "#" * int(30 * k / cfg.steps) + "-" * (30 - int(30 * k / cfg.steps))
+        print(f"tune vpm (random) [{bar}] {k}/{cfg.steps} loss {loss:.3f}  best {rec['best_loss']:.3f}  "
+              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    best, trace = random_search(fields, float("inf"), seed=cfg.seed, ship=ship, pass_margin=cfg.pass_margin, max_evals=cfg.steps,
+                                progress=progress)
+    if tty:
+        print(file=sys.stderr)
+    vpm = default_base(ship, cfg.pass_margin).replace(**{k: jnp.float32(v) for k, v in best.items()})
+    held, _ = sample_fields(jax.random.PRNGKey(10_000 + cfg.seed), 64)
+    ev = evaluate_fields(vpm, held, ship)
+    g = MissionGains.default(ship).replace(vpm=vpm)
+    comment = (f"berthjax tune vpm --method random --steps {cfg.steps} --batch {cfg.batch} --seed {cfg.seed}: "
+               f"{time.perf_counter() - t0:.0f} s, {cfg.steps * cfg.batch} rollouts, best training loss {trace[-1]['best_loss']:.3f}; "
+               + ", ".join(f"{k} = {float(getattr(vpm, k)):.4g}" for k in BOUNDS)
+               + f"\n64 held-out random fields (the mission with TA): {int(ev['collided'].sum())} collisions, "
+               f"max deviation p50 {np.median(ev['max_dev_m']):.0f} m / max {ev['max_dev_m'].max():.0f} m")
+    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(gains_to_toml(g, comment)))
+    print(comment.replace("\n", "\n  "))
+    return 0
+
+
+def register(sub) -> None:
+    """Add ``berthjax tune`` and its flags to the subcommand parsers."""
+    t = sub.add_parser("tune", help="tune gains by gradient descent through the simulator (optax)")
+    t.add_argument("what", choices=("dp", "vpm", "pathfollow"), help="which controller")
+    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, vpm 12, pathfollow 6)")
+    t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields); "
+                                            "pathfollow tunes on the thesis's three paths")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--method", choices=("adam", "random"), default="adam",
+                   help="vpm only: Adam through the rollouts (default) or random search with --steps draws")
+    t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
+    t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")
+    t.set_defaults(func=cmd_tune)
