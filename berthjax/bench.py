@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .mission import parts as mission_parts
+
 from . import trig
 
 __all__ = ["run_benchmarks", "machine"]
@@ -279,44 +281,10 @@ def bench_gradient(n_steps: int, batch: int, repeats: int, prep=None) -> list[di
 
 
 # ------------------------------------------------------------------------------------------- profile
-# the parts of the mission step the profile attributes time to: functions that mission.mission_step
-# calls through its module globals, each run inside a jax.named_scope of its name while profiling
-PROFILED_PARTS = ("project", "los_yaw_rate", "land_aware_rotor", "blocking_obstacles", "course_relevance", "vpm_accel",
-                  "ray_to_land", "yaw_rate_command", "speed_setpoint", "_obstacle_brake", "dp_control", "ref_model_step",
-                  "step", "_clearance_parts", "_traffic_control", "yaw_rate_capability", "wind_force", "surge_speed_pi",
-                  "yaw_rate_control", "_where", "obstacle_accel", "sample_sdf")
-
-
-class _scoped_parts:
-    """Context manager: while active, each of :data:`PROFILED_PARTS` in :mod:`berthjax.mission` runs
-    inside ``jax.named_scope("part:<name>")``, so the compiled HLO's op_name metadata says which
-    part of the step each kernel came from (names only; the computation is unchanged)."""
-
-    def __enter__(self):
-        import functools
-
-        from . import mission
-
-        self._saved = {}
-        for name in PROFILED_PARTS:
-            fn = getattr(mission, name, None)
-            if fn is None:
-                continue
-
-            def wrapped(*a, _fn=fn, _name=name, **k):
-                with jax.named_scope(f"part:{_name}"):
-                    return _fn(*a, **k)
-
-            self._saved[name] = fn
-            setattr(mission, name, functools.wraps(fn)(wrapped))
-        return self
-
-    def __exit__(self, *exc):
-        from . import mission
-
-        for name, fn in self._saved.items():
-            setattr(mission, name, fn)
-        return False
+# the parts of the mission step the profile attributes time to: each runs inside a jax.named_scope of
+# its name whenever the mission calls it (berthjax.mission.parts), so each compiled kernel's op_name
+# says which part it came from — no patching of the mission's code needed
+PROFILED_PARTS = mission_parts.PARTS
 
 
 def _profile_parts(comp, args, n_steps: int, n_blocks: int) -> dict:
@@ -378,10 +346,9 @@ def profile_mission(prep, batch: int, n_steps: int, block: int, guidance_every: 
 
     world, x0, m0 = _mission_inputs(prep, batch)
     params = prep.params.replace(guidance_every=guidance_every)
-    with _scoped_parts():
-        f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, params, x, m, None, n_steps=n_steps,
-                                                   dt=jnp.float32(0.1), block=block)[0][0].eta)
-        comp = f.lower(world, x0, m0).compile()
+    f = jax.jit(lambda w, x, m: simulate_batch(prep.ship, w, prep.gains, params, x, m, None, n_steps=n_steps,
+                                               dt=jnp.float32(0.1), block=block)[0][0].eta)
+    comp = f.lower(world, x0, m0).compile()
     out = _profile_parts(comp, (world, x0, m0), n_steps, -(-batch // block))
     what = "mission segment" + (f", guidance every {guidance_every} steps" if guidance_every > 1 else "")
     return {"what": what, "batch": batch, "steps": n_steps, "block": block, "guidance_every": guidance_every, **out}
@@ -392,9 +359,8 @@ def profile_gradient(n_steps: int, batch: int) -> dict:
     mission: forward kernels, and the backward pass's (``backward`` parts) by part."""
     from .mission import BLOCK
 
-    with _scoped_parts():
-        loss, dp, _ = _gradient_problem(n_steps, batch)
-        comp = jax.jit(jax.value_and_grad(loss)).lower(dp).compile()
+    loss, dp, _ = _gradient_problem(n_steps, batch)
+    comp = jax.jit(jax.value_and_grad(loss)).lower(dp).compile()
     out = _profile_parts(comp, (dp,), n_steps, -(-batch // BLOCK))
     return {"what": "value and gradient, closed-loop DP mission", "batch": batch, "steps": n_steps, **out}
 

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from berthjax import mission as M
+from berthjax.allocation import pseudo_inverse
+from berthjax.reference_model import ref_model_matrices
 from berthjax.environment import Environment
 from berthjax.runner import batch_world, expand, prepare, run_mission
 from berthjax.scenario_file import MissionSpec
@@ -127,8 +129,8 @@ def test_a_mission_in_dp_needs_no_path_following():
                                                             wind_from_deg=200.0))
     prep = prepare(spec)
     assert not M.needs_guidance(prep.m0) and M.needs_guidance(prepare(open_water_transit()).m0)
-    P = M.pseudo_inverse(prep.ship.thrusters)
-    mats = M.ref_model_matrices(prep.gains.ref, 0.1)
+    P = pseudo_inverse(prep.ship.thrusters)
+    mats = ref_model_matrices(prep.gains.ref, 0.1)
     step = jax.jit(lambda x, m, rep, guidance: M.mission_step(prep.ship, prep.world, prep.gains, prep.params, x, m, rep,
                                                               jnp.float32(0.1), False, P, mats, guidance=guidance)[:3],
                    static_argnums=3)
@@ -147,7 +149,7 @@ def test_a_mission_in_dp_needs_no_path_following():
     assert float(jnp.abs(x.nu[1])) > 1e-4  # it is moving sideways towards the berth
     # one step's gradient with respect to the DP gains, from a DP state 20 m off the reference
     x = prep.x0.replace(eta=jnp.array([0.0, 20.0, 0.05]), nu=jnp.array([0.1, 0.3, 0.001]))
-    P = M.pseudo_inverse(prep.ship.thrusters)
+    P = pseudo_inverse(prep.ship.thrusters)
 
     def f(dp, guidance):
         g = prep.gains.replace(dp=dp)

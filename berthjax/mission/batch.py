@@ -1,0 +1,122 @@
+"""Batches of missions: blocks of :data:`BLOCK` side by side (``vmap``), blocks one after another,
+sharded over devices (``shard_map``) — the same compiled block whether a mission runs alone or among
+ten thousand."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from ..simulate import PlantState, Ship, StepReport
+from .types import MissionGains, MissionParams, MissionState, MissionWorld, TRANSIT
+from .step import mission_init
+from .scan import simulate_mission
+
+
+# ---------------------------------------------------------------------------------------------- batches
+BLOCK = 8
+"""Missions are always computed in blocks of this many, side by side (``vmap``), blocks one after
+another (``lax.map``).  XLA:CPU may order floating-point operations differently for different batch
+shapes, so the *same* compiled block shape is what makes a mission's trajectory bit-identical
+whether it runs alone (padded to one block), inside a batch of ten thousand, or with any chunk size."""
+
+
+WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_initial=0, berth_final=0, env=0, perimeter=None,
+                          model=0, gusts=0)
+"""Default batch axes of a world: obstacles, berth poses, weather and model error per mission; the
+path, the land field and the hull samples shared (one plan, one harbour)."""
+
+
+def _leaf_flags(tree, axes):
+    """A pytree like ``tree`` with True at the leaves that carry a batch axis (``axes`` is a prefix:
+    None = shared, 0 = batched, or a dataclass of those)."""
+    if axes is None or axes == 0:
+        return jax.tree_util.tree_map(lambda _: axes == 0, tree)
+    return jax.tree_util.tree_map(lambda ax, sub: _leaf_flags(sub, ax), axes, tree, is_leaf=lambda x: x is None or x == 0)
+
+
+def _in_blocks(fn, args, axes, block: int, mesh):
+    """Apply ``fn(*args)`` to a batch: leaves flagged by ``axes`` carry the batch on axis 0, the
+    rest are shared.  The batch is padded to whole blocks of ``block`` (copies of item 0), each
+    block is ``vmap``-ed, blocks run one after another (``lax.map``) — and, with a ``mesh``, the
+    blocks are split over its devices (``jax.shard_map`` on the mesh's first axis)."""
+    leaves, treedef = jax.tree_util.tree_flatten(args)
+    flags = jax.tree_util.tree_leaves(tuple(_leaf_flags(a, ax) for a, ax in zip(args, axes)))
+    assert len(flags) == len(leaves)
+    n = next(a.shape[0] for a, f in zip(leaves, flags) if f)
+    B = block
+    nd = 1 if mesh is None else mesh.devices.size
+    nb = -(-n // (B * nd)) * nd
+    n_pad = nb * B
+
+    def pad_block(a):
+        k = n_pad - a.shape[0]
+        a = a if k == 0 else jnp.concatenate([a, jnp.repeat(a[:1], k, axis=0)], axis=0)
+        return a.reshape((nb, B) + a.shape[1:])
+
+    mapped = [pad_block(a) for a, f in zip(leaves, flags) if f]
+    shared = [a for a, f in zip(leaves, flags) if not f]
+    in_axes = jax.tree_util.tree_unflatten(treedef, [0 if f else None for f in flags])
+    vm = jax.vmap(fn, in_axes=in_axes)
+
+    def blocks(mapped_, shared_):
+        def block_fn(items):
+            it, sh = iter(items), iter(shared_)
+            full = [next(it) if f else next(sh) for f in flags]
+            return vm(*jax.tree_util.tree_unflatten(treedef, full))
+
+        return jax.lax.map(block_fn, mapped_)
+
+    if mesh is None:
+        out = blocks(mapped, shared)
+    else:
+        from jax.sharding import PartitionSpec as P
+        spec = P(mesh.axis_names[0])
+        out = jax.shard_map(blocks, mesh=mesh, in_specs=(spec, P()), out_specs=spec, check_vma=False)(mapped, shared)
+    return jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh", "guidance"))
+def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
+                   rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
+                   window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK, mesh=None, guidance: bool = True):
+    """:func:`simulate_mission` for a batch of N missions (leading axis on x0, m0, rep0 and on the
+    ship / world / gains / params leaves marked 0 in ``axes``), in blocks of ``block``; with a
+    ``mesh`` (a 1-D :class:`jax.sharding.Mesh`) the blocks are spread over its devices.
+
+    Returns ((x, m, rep) final, records or None), each with the leading axis N.  Mission i's
+    result does not depend on N, on its position in the batch, on its companions, nor on the
+    number of devices."""
+    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+    rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
+
+    def one(s_, w, g, p, x, m, r):
+        return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window,
+                                guidance=guidance)
+
+    return _in_blocks(one, (ship, world, gains, params, x0, m0, rep0), tuple(axes) + (0, 0, 0), block, mesh)
+
+
+def needs_guidance(m0: MissionState) -> bool:
+    """Whether missions starting from ``m0`` (one, or a batch; concrete values) can ever need path
+    following: False when every one is in DP already (DP never hands back), so that
+    :func:`simulate_mission` / :func:`simulate_batch` can run with ``guidance=False``."""
+    import numpy as np
+
+    return not bool(np.all(np.asarray(m0.dp_on)))
+
+
+@partial(jax.jit, static_argnames=("start_phase", "axes", "block", "mesh"))
+def init_batch(ship: Ship, world: MissionWorld, gains: MissionGains, x0: PlantState, k_stop, start_phase: int = TRANSIT,
+               axes=(None, WORLD_AXES, None), block: int = BLOCK, mesh=None):
+    """:func:`mission_init` for a batch (leading axis on x0), computed in the same blocks as
+    :func:`simulate_batch` so that a mission's initial state, too, is bit-identical alone or in a batch."""
+    n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+    ks = jnp.broadcast_to(jnp.asarray(k_stop, jnp.int32), (n,))
+
+    def one(s_, w, g, x, k):
+        return mission_init(s_, w, g, x, start_phase, 0).replace(k_stop=k)
+
+    return _in_blocks(one, (ship, world, gains, x0, ks), tuple(axes) + (0, 0), block, mesh)

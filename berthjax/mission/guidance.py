@@ -1,0 +1,101 @@
+"""The guidance layer of the transit and approach phases: projection on the path, LOS with integral
+action (5.1–5.3), the VPM (6.22–6.28) with land awareness, the speed profile, the SB-MPC."""
+
+from __future__ import annotations
+
+
+import jax.numpy as jnp
+
+from .. import trig
+from ..guidance import los_yaw_rate
+from ..land import ray_to_land, sample_sdf
+from ..path import arc_interp, project
+from ..simulate import PlantState, Ship
+from ..vpm import course_relevance, obstacle_accel, vpm_accel, yaw_rate_command
+from .types import Guidance, MissionGains, MissionParams, MissionState, MissionWorld, _has_polygons
+from .speed import _obstacle_brake, _path_end, speed_setpoint, yaw_rate_capability
+from .harbour_avoidance import blocking_obstacles, land_aware_rotor
+from .traffic import _traffic_control
+from .parts import named
+
+# the step's parts, each in its own jax.named_scope (berthjax.mission.parts, for the bench's profile)
+project, los_yaw_rate, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf = named(project, los_yaw_rate, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf)
+
+
+def _no_guidance(m: MissionState, dtype) -> Guidance:
+    """The guidance of a mission without path following (``guidance=False``): DP in command from the
+    first step — no path, no VPM, zero set-points, the integral-LOS state kept."""
+    z = jnp.zeros((), dtype)
+    return Guidance(idx=m.idx, e=z, chi_p=z, kappa=z, s_rem=z, u_stop=z, u_d=z, r_d=z, active=jnp.zeros((), bool), e_int=m.e_int,
+                    traffic=m.traffic)
+
+
+def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, t, dt,
+              window: int) -> Guidance:
+    """Path following with the VPM (TRANSIT / APPROACH before the DP handover): projection on the
+    path, LOS (5.1–5.3) with integral action, the VPM (6.22–6.28) with land awareness, the speed
+    profile and its limits, and the SB-MPC against traffic; ``dt`` is the step of the integral-LOS state."""
+    eta, nu = x.eta, x.nu
+    path, vpm = world.path, gains.vpm
+    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window, back=4)
+    s_end = _path_end(path)
+    s_rem = jnp.maximum(s_end - s_arc, 0.0)
+    ilos = params.los_integral_time > 0
+    delta = jnp.where(params.los_lookahead_time > 0,
+                      jnp.clip(nu[0] * params.los_lookahead_time, params.los_lookahead_min, gains.los.delta), gains.los.delta)
+    r_los, _, _ = los_yaw_rate(gains.los.replace(delta=delta), e + jnp.where(ilos, m.e_int, 0.0), chi_p, kappa, eta[2], nu)
+    s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
+    w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
+    # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
+    # ground χ = ψ + β (β the crab angle from current and wind), not the heading.
+    U_g = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
+    chi = eta[2] + trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    prefer = land_aware_rotor(world, vpm, eta[:2], w)
+    hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
+    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
+    half_b = 0.5 * ship.vessel.B  # and the VPM's course test (off at Table 8.2's values)
+    polys = world.polygons if _has_polygons(world) else None
+    relevant = (relevant[0] & course_relevance(vpm, eta[:2], chi, half_b, world.circles),
+                relevant[1] if polys is None else relevant[1] & course_relevance(vpm, eta[:2], chi, half_b, polys))
+    hull_d = (hull_d_c, hull_d_p)
+    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=polys, prefer=prefer, hull_d=hull_d, relevant=relevant)
+    # land, which the planner went round but the VPM's waypoint attraction does not know, repels
+    # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
+    d_land, n_land = m.land_d, m.land_n
+    a = a + obstacle_accel(vpm.A_o, jnp.maximum(d_land, 1e-3)[None], n_land[None, :])[0]
+    # land straight ahead on the course: a virtual obstacle with a rotor towards the open side
+    c_dir = jnp.stack([trig.cos(chi), trig.sin(chi)])
+    bow = eta[:2] + 0.5 * ship.vessel.L * jnp.stack([trig.cos(eta[2]), trig.sin(eta[2])])
+    t_hit = ray_to_land(world.land, bow, c_dir, params.probe_distance, 0.5 * ship.vessel.B)
+    p_hit = bow + t_hit * c_dir
+    perp = jnp.stack([-c_dir[1], c_dir[0]])  # to starboard of the course
+    room_s, room_p = sample_sdf(world.land, jnp.stack([p_hit[0] + 200.0 * perp[0], p_hit[0] - 200.0 * perp[0]]),
+                                jnp.stack([p_hit[1] + 200.0 * perp[1], p_hit[1] - 200.0 * perp[1]]))
+    side = jnp.where(room_s >= room_p, 1.0, -1.0)
+    ahead = t_hit < params.probe_distance
+    d_hit = jnp.maximum(t_hit, 1.0)
+    a_probe = obstacle_accel(vpm.A_o, d_hit[None], -c_dir[None, :])[0] + side * obstacle_accel(vpm.A_r, d_hit[None], perp[None, :])[0]
+    a = a + jnp.where(ahead, a_probe, 0.0)
+    K = world.circles.radii.shape[0]
+    following = ~m.dp_on
+    active = jnp.any(vis) & following
+    w_max = yaw_rate_capability(params, nu[0])
+    vpm_u = vpm.replace(omega_max=w_max, alpha_max=vpm.alpha_max * w_max / vpm.omega_max)
+    r_vpm = yaw_rate_command(vpm_u, a, chi, U_g, jnp.where(m.vpm_steps > 0, m.r_prev, nu[2]), dt)
+    r_vpm = jnp.where(active, r_vpm, 0.0)
+    r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -w_max, w_max)
+    u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
+    u_d = jnp.minimum(u_d, _obstacle_brake(params, world, eta, vis[:K], vis[K:]))
+    u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
+    u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
+    off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
+    u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
+    ts = m.traffic
+    if world.traffic is not None:
+        r_d, u_d, ts = _traffic_control(ship, world, params, m, eta, nu, chi_p, t, following, active, r_d, u_d, w_max)
+    # conditional integration: only on straight-ish legs and near the path (no wind-up in bends)
+    integrate = following & ~active & ilos & (jnp.abs(e) < 100.0) & (jnp.abs(kappa) < 1.0 / 1500.0)
+    e_int = jnp.where(integrate,
+                      jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
+                               params.los_integral_limit), m.e_int)
+    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts)

@@ -1,0 +1,206 @@
+"""One step of the mission: guidance (or its held set-points), the low-level loops or DP, the plant,
+the collision check and the phase logic; and the mission's initial state."""
+
+from __future__ import annotations
+
+
+import jax
+import jax.numpy as jnp
+
+from .. import trig
+from .._xp import wrap_angle
+from ..collision import hull_circle_clearance, hull_polygon_clearance
+from ..dp import dp_control
+from ..land import hull_land_nearest
+from ..low_level import surge_speed_pi, yaw_rate_control
+from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
+from ..simulate import PlantState, Ship, StepReport, step
+from ..vessel import damping_force, wind_force
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .traffic import _traffic_clearance
+from .guidance import _guidance, _no_guidance
+from .parts import named
+
+# the step's parts, each in its own jax.named_scope (berthjax.mission.parts, for the bench's profile)
+dp_control, ref_model_step, step, wind_force, surge_speed_pi, yaw_rate_control = named(dp_control, ref_model_step, step, wind_force, surge_speed_pi, yaw_rate_control)
+
+
+def clearance(ship: Ship, world: MissionWorld, eta):
+    """Hull-outline clearance (m) to land, circles and polygons (negative = contact)."""
+    return _clearance_parts(ship, world, eta)[0]
+
+
+@named
+def _clearance_parts(ship: Ship, world: MissionWorld, eta):
+    """(total clearance, land clearance, outward land normal (2,), per-circle (K,) and per-polygon (P,)
+    clearances) of the hull at η."""
+    L, B = ship.vessel.L, ship.vessel.B
+    c_land, n_land = hull_land_nearest(world.land, eta, world.perimeter)
+    d_c = hull_circle_clearance(eta, L, B, world.circles.centres, world.circles.radii)
+    c_circ = jnp.min(jnp.where(world.circles.mask, d_c, jnp.inf))
+    if _has_polygons(world):
+        d_p = hull_polygon_clearance(eta, L, B, world.polygons)
+        c_poly = jnp.min(jnp.where(world.polygons.mask, d_p, jnp.inf))
+    else:
+        d_p, c_poly = jnp.zeros((0,), eta.dtype), jnp.asarray(jnp.inf, eta.dtype)
+    return jnp.minimum(c_land, jnp.minimum(c_circ, c_poly)), c_land, n_land, d_c, d_p
+
+
+@named
+def _where(c, a, b):
+    return jax.tree_util.tree_map(lambda u, v: jnp.where(c, u, v), a, b)
+
+
+def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: PlantState, start_phase: int = TRANSIT,
+                 k_stop: int = 2**31 - 1) -> MissionState:
+    """Initial mission state.  ``start_phase`` TRANSIT (at x0's speed, surge integrator preset to
+    hold it) or BERTH (DP from x0 straight to P_b^f, the thesis's §8.4 set-up)."""
+    dt = x0.eta.dtype
+    u0 = x0.nu[0]
+    ll = gains.low_level
+    integ0 = damping_force(ship.vessel, jnp.stack([u0, 0.0 * u0, 0.0 * u0]))[0] / (ll.Kp_s * ll.Ki_s)
+    c, s = trig.cos(x0.eta[2]), trig.sin(x0.eta[2])
+    v_ned = jnp.stack([c * x0.nu[0] - s * x0.nu[1], s * x0.nu[0] + c * x0.nu[1], x0.nu[2]])
+    berth = start_phase == BERTH
+    t_enter = jnp.full(4, -1.0, dt).at[start_phase].set(0.0)
+    _, land_d, land_n, d_c, d_p = _clearance_parts(ship, world, x0.eta)
+    z = jnp.zeros((), dt)
+    return MissionState(
+        k=jnp.asarray(0, jnp.int32), k_stop=jnp.asarray(k_stop, jnp.int32), phase=jnp.asarray(start_phase, jnp.int32), status=jnp.asarray(RUNNING, jnp.int32),
+        dp_on=jnp.asarray(berth), idx=jnp.asarray(0, jnp.int32), integ=jnp.where(berth, 0.0, integ0).astype(dt),
+        e_int=z, r_prev=z, ref=RefModelState(x0.eta, v_ned, jnp.zeros(3, dt)), z=jnp.zeros(3, dt), dwell=z,
+        land_d=jnp.asarray(land_d, dt), land_n=jnp.asarray(land_n, dt), hull_d_c=d_c.astype(dt), hull_d_p=d_p.astype(dt),
+        min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
+        n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
+        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32),
+        traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
+                                                                jnp.asarray(jnp.inf, dt)))
+
+
+def true_plant(ship: Ship, world: MissionWorld) -> Ship:
+    """The ship the hull integrates: the controllers' nominal ``ship`` with ``world.model``'s error."""
+    return Ship(world.model.apply(ship.vessel), ship.thrusters)
+
+
+def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, g: Guidance,
+                          saturated, dt, tau_wind):
+    """The low-level loops under the guidance: yaw-rate control (3.7) for N, the surge-speed PI (3.9)
+    for X, the sway assist for Y, minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N, N·m;
+    the surge integrator after this step)."""
+    eta, nu = x.eta, x.nu
+    e, chi_p, active = g.e, g.chi_p, g.active
+    N = yaw_rate_control(gains.low_level, nu[2], g.r_d)
+    X, integ = surge_speed_pi(gains.low_level, nu[0], g.u_d, m.integ, saturated, dt)
+    # sway assist at low speed: e (starboard of the path) seen in the body frame
+    n_path = jnp.stack([-trig.sin(chi_p), trig.cos(chi_p)])  # unit normal to starboard of the path
+    e_y = e * (-trig.sin(eta[2]) * n_path[0] + trig.cos(eta[2]) * n_path[1])
+    v_ned = jnp.stack([trig.cos(eta[2]) * nu[0] - trig.sin(eta[2]) * nu[1], trig.sin(eta[2]) * nu[0] + trig.cos(eta[2]) * nu[1]])
+    e_dot = jnp.sum(v_ned * n_path)
+    e_dot_y = e_dot * (-trig.sin(eta[2]) * n_path[0] + trig.cos(eta[2]) * n_path[1])
+    fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
+    M22 = ship.vessel.m + ship.vessel.A22
+    Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
+    Y = jnp.where(active, 0.0, Y)
+    return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
+
+
+def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
+                 rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32, plant: Ship | None = None,
+                 guidance: bool = True, held: Guidance | None = None):
+    """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+
+    ``plant``: the true plant (the nominal ship with the world's model error), precomputed by
+    :func:`simulate_mission` once per scan; computed here when None.  ``guidance`` (static): False
+    for a mission without path following — the DP controller commands from the first step (a
+    mission not yet in DP is handed over at once, from where it is), and no path, VPM or speed
+    profile is computed.  For a mission that starts in DP (``start_phase`` BERTH) both give the same
+    motion, metrics and berth (to float rounding: XLA fuses the two programs differently), and
+    ``guidance=False`` skips the work the dead branch costs under ``vmap`` (2.5× less forward time,
+    3.7× less for a gradient; ``berthjax bench``).  ``held``: the guidance computed at the last
+    tick of multi-rate guidance (``params.guidance_every``), used instead of computing it.
+
+    Returns (x⁺, m⁺, rep⁺, record)."""
+    dtype = x.eta.dtype
+    t = m.k.astype(dtype) * dt
+    eta, nu = x.eta, x.nu
+    saturated = rep.scale < 1.0
+    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
+
+    following = ~m.dp_on if guidance else jnp.zeros((), bool)
+    if held is not None:
+        g = held
+    else:
+        g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
+    idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts = g
+    if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
+        ts = ts.replace(min_cpa=m.traffic.min_cpa)
+    tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
+    if guidance:
+        tau_pf, integ = _path_following_loops(ship, gains, params, x, m, g, saturated, dt, tau_wind)
+    else:
+        tau_pf, integ = jnp.zeros(3, dtype), m.integ
+
+    # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
+    handover = (following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
+    c, s = trig.cos(eta[2]), trig.sin(eta[2])
+    v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
+    ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
+    z0 = jnp.where(handover, 0.0, m.z)
+    dp_on = m.dp_on | handover
+    target = jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial)
+    ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
+    tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+
+    tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
+    # the true plant: the nominal ship with the world's model error, in the gusting wind
+    plant = true_plant(ship, world) if plant is None else plant
+    env_t = world.env.replace(wind_speed=jnp.maximum(world.env.wind_speed + world.gusts.speed(t), 0.0))
+    x1, rep1 = step(plant, x, tau_cmd, env_t, dt, ideal, P, thrust_scale=world.model.thrust)
+
+    # --- phase logic and termination on the new state ----------------------------------------------
+    t1 = t + dt
+    finite = jnp.all(jnp.isfinite(x1.eta)) & jnp.all(jnp.isfinite(x1.nu))
+    eta1 = jnp.where(finite, x1.eta, eta)
+    nu1 = jnp.where(finite, x1.nu, nu)
+    clear, land_d1, land_n1, d_c1, d_p1 = _clearance_parts(ship, world, eta1)
+    if world.traffic is not None:
+        c_tr = _traffic_clearance(ship, world, eta1, t1)
+        clear = jnp.minimum(clear, c_tr)
+        ts = ts.replace(min_cpa=jnp.minimum(ts.min_cpa, c_tr))
+    speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
+    phase = m.phase
+    phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
+    d_i = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_initial[:2]) ** 2) + 1e-12)
+    aligned = (m.phase == APPROACH) & dp_on & (d_i <= params.align_position) & (
+        jnp.abs(wrap_angle(eta1[2] - world.berth_initial[2])) <= params.align_heading) & (speed1 <= params.align_speed)
+    phase = jnp.where(aligned, BERTH, phase)
+    d_f = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_final[:2]) ** 2) + 1e-12)
+    in_tol = (m.phase == BERTH) & (d_f <= params.berth_position) & (
+        jnp.abs(wrap_angle(eta1[2] - world.berth_final[2])) <= params.berth_heading) & (speed1 <= params.berth_speed) & (
+        jnp.abs(nu1[2]) <= params.berth_yaw_rate)
+    dwell = jnp.where(in_tol, m.dwell + dt, 0.0)
+    berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
+    phase = jnp.where(berthed, DONE, phase)
+    status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED, RUNNING)))
+
+    running = (m.status == RUNNING) & (m.k < m.k_stop)
+    dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
+    follow_now = running & following
+    new = MissionState(
+        k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, e_int=e_int, r_prev=r_d, ref=ref, z=z, dwell=dwell,
+        land_d=land_d1, land_n=land_n1, hull_d_c=d_c1, hull_d_p=d_p1,
+        min_clearance=jnp.minimum(m.min_clearance, clear),
+        max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
+        sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),
+        n_follow=m.n_follow + follow_now.astype(jnp.int32),
+        t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
+        t_end=jnp.where(status != RUNNING, t1, m.t_end),
+        t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
+        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32), traffic=ts)
+    # a terminated mission is frozen (only the step counter moves)
+    m_out = _where(running, new, m.replace(k=m.k + 1))
+    x_out = _where(running & finite, x1, x)
+    rep_out = _where(running, rep1, rep)
+    record = MissionRecord(t=t1, x=x_out, phase=m_out.phase, e=e, clearance=clear, eta_d=m_out.ref.eta_d, u_d=u_d,
+                           vpm_active=active, tau_cmd=tau_cmd, tau=rep_out.tau)
+    return x_out, m_out, rep_out, record
