@@ -1,6 +1,6 @@
 """VPM tuning over random obstacle fields, with TA: Adam vs grid search vs random search.
 
-Side by side in one run: Table 8.2's parameters, Adam through the rollouts (berthjax.tuning.vpm) on a
+Side by side in one run: Table 8.2's parameters, Adam through the missions (berthjax.tuning.vpm: the mission as it flies) on a
 fixed training set of fields, and the thesis's method (a grid over A_o, A_r, A_w0) and random
 search on the same loss and fields for the same wall time.  Then every candidate on held-out
 fields (other PRNG keys) and the tuned parameters on the four thesis scenarios
@@ -31,7 +31,8 @@ from berthjax.scenario_file import gains_to_toml  # noqa: E402
 from berthjax.scenarios import run_scenario  # noqa: E402
 from berthjax.simulate import Ship  # noqa: E402
 from berthjax.vpm import VPMParams  # noqa: E402
-from berthjax.tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, grid_search, random_search, sample_fields, tune_vpm  # noqa: E402
+from berthjax.tuning.vpm import (BOUNDS, VPMTuneConfig, default_base, evaluate_fields, grid_search, random_search,  # noqa: E402
+                                 sample_fields, tune_vpm)
 
 KINDS = ("single", "cluster", "narrow", "on path")
 
@@ -58,8 +59,8 @@ def _search(args, ship) -> dict:
     print("grid:", grid_best, grid_trace[-1], flush=True)
     rand_best, rand_trace = random_search(train, budget, seed=args.seed, ship=ship)
     print("random:", rand_best, rand_trace[-1], flush=True)
-    start = VPMParams.thesis(pass_margin=cfg.pass_margin)  # where all three searches start / are based
-    cands = {"thesis (Table 8.2)": VPMParams.thesis(), "Table 8.2 + course test": start, "adam": tuned,
+    start = default_base(ship, cfg.pass_margin)  # where all three searches start / are based: the mission's own VPM
+    cands = {"thesis (Table 8.2)": VPMParams.thesis(), "adam": tuned,
              "grid": start.replace(**{k: jnp.float32(v) for k, v in grid_best.items()}),
              "random": start.replace(**{k: jnp.float32(v) for k, v in rand_best.items()})}
     held, kinds = sample_fields(jax.random.PRNGKey(10_000 + args.seed), args.heldout)

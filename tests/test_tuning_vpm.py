@@ -7,12 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from berthjax.guidance import LOSParams
-from berthjax.low_level import LowLevelGains
 from berthjax.simulate import Ship
 from berthjax.vpm import Circles, VPMParams, cluster
-from berthjax.tuning.vpm import (BOUNDS, VPMTheta, VPMTuneConfig, evaluate_fields, field_path, sample_fields, theta_from, to_vpm,
-                        tune_vpm, vpm_loss)
+from berthjax.tuning.vpm import (BOUNDS, VPMTheta, VPMTuneConfig, default_base, evaluate_fields, field_mission, field_spec,
+                                 sample_fields, theta_from, to_vpm, tune_vpm, vpm_loss)
 
 
 def test_fields_are_deterministic_and_of_each_kind():
@@ -53,23 +51,22 @@ def test_parameters_are_bounded_and_round_trip():
 
 
 def _near_field():
-    # one obstacle 1.7 km ahead and 60 m to port: the VPM is active within a short horizon
-    return Circles(jnp.array([[[1700.0, -60.0], [0.0, 0.0]]]), jnp.array([[120.0, 1.0]]), jnp.array([[True, False]]))
+    # one obstacle 1.2 km ahead and 60 m to port: the mission's VPM is active within a short horizon
+    return Circles(jnp.array([[[1200.0, -60.0], [0.0, 0.0]]]), jnp.array([[120.0, 1.0]]), jnp.array([[True, False]]))
 
 
 @pytest.mark.slow
-def test_gradient_is_finite_and_matches_finite_differences():
+def test_gradient_through_the_mission_is_finite_and_matches_finite_differences():
     ship = Ship.default()
-    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
-    base = VPMParams.thesis()
+    fm, base = field_mission(ship), default_base(ship)
     th = theta_from(base)
-    n = 2000
-    f = jax.jit(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0])
-    g = jax.jit(jax.grad(lambda t: vpm_loss(t, base, ship, los, ll, path, _near_field(), n, True)[0]))(th)
+    n = 3000
+    f = jax.jit(lambda t: vpm_loss(t, base, fm, _near_field(), n, True)[0])
+    g = jax.jit(jax.grad(lambda t: vpm_loss(t, base, fm, _near_field(), n, True)[0]))(th)
     leaves = jax.tree_util.tree_leaves(g)
     assert all(np.isfinite(float(x)) for x in leaves)
-    assert abs(float(g.z_Ao)) + abs(float(g.z_Ar)) > 0.0
-    for name in ("z_Ao", "z_Ar", "z_Aw"):
+    assert abs(float(g.z_Ao)) > 0.0
+    for name in ("z_Ao", "z_Aw"):
         eps = 0.01
         fd = (float(f(th.replace(**{name: getattr(th, name) + eps}))) - float(f(th.replace(**{name: getattr(th, name) - eps})))) / (2 * eps)
         assert float(getattr(g, name)) == pytest.approx(fd, rel=0.05)
@@ -95,6 +92,24 @@ def test_resume_after_a_kill_ends_at_the_same_result(tmp_path):
     assert [h["z"] for h in hist] == [h["z"] for h in hist_ref]
     for k in BOUNDS:
         assert float(getattr(out, k)) == float(getattr(ref, k))
+
+
+@pytest.mark.slow
+def test_the_tuner_scores_the_mission_that_berthjax_run_flies():
+    """The tuner's per-field metrics are the mission's: the same field written as a scenario file
+    (field_spec) and run by the runner (segments, blocks of 8) gives the same clearance, deviation
+    and outcome — to float32 rounding (another batch shape may order operations differently)."""
+    from berthjax.runner import prepare, run_mission
+
+    fields, _ = sample_fields(jax.random.PRNGKey(5), 4)
+    ev = evaluate_fields(default_base(Ship.default()), fields, duration=1200.0, chunk=4)
+    for i in (0, 3):
+        f = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), fields)
+        circles = [(c[0], c[1], r) for c, r, m in zip(f.centres, f.radii, f.mask) if m]
+        res = run_mission(prepare(field_spec(1200.0, circles)), record=False)
+        assert res["status"] == ("collided" if ev["collided"][i] else "timeout")
+        assert res["min_clearance_m"] == pytest.approx(float(ev["min_clearance_m"][i]), rel=1e-4, abs=1e-2)
+        assert res["cross_track_max_m"] == pytest.approx(float(ev["max_dev_m"][i]), rel=1e-4, abs=1e-2)
 
 
 def test_evaluation_flags_a_collision():

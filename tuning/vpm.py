@@ -17,17 +17,25 @@ due north, the ship starting on it at 4 m/s, four kinds as in the thesis's §8.3
    gap of 350–550 m between the rows, the passage's centre up to ±50 m off the path;
 3. two obstacles on the path (R 80–150 m, up to ±100 m off it), 3.5–4.5 km and 6.5–7.5 km ahead.
 
-One rollout is the thesis's avoidance loop (:func:`berthjax.avoidance.avoidance_control`,
-LOS Table 8.1, low-level 3.7/3.9) with thrust allocation in the loop, 2400 s at dt = 0.1 s.
-Loss per field (smooth; averaged over the batch):
+One rollout is **the mission as it flies** (:func:`berthjax.mission.simulate_mission`, exactly
+the program ``berthjax run`` and ``berthjax montecarlo`` run): an open-water mission prepared by
+:func:`berthjax.runner.prepare` from :func:`field_spec` — the path 12 km due north, the field's
+circles as unforeseen obstacles, the transit phase with its LOS, VPM (course over ground, blocking
+test, yaw-rate capability, speed limits) and thrust allocation — for 2400 s at dt = 0.1 s, with the
+tuned VPM parameters in ``MissionGains.vpm`` and every other gain the mission's default.  A gains
+file the tuner writes therefore changes the mission exactly as it was scored (and the ``vpm-*``
+built-ins, which read the same ``vpm`` table into the thesis's open-water loop).  Loss per field
+(smooth; averaged over the batch):
 
 * collision: 10·softplus((10 m − c̃)/5 m), c̃ the soft minimum over time of the hull's clearance
   (L × B rectangle, −2 m·log Σ e^{−c/2 m}; a few metres below the true minimum);
 * deviation: (ẽ / 300 m)², ẽ the soft maximum over time of |e| (10 m·log Σ e^{|e|/10 m});
-* progress: softplus((8500 m − s_end)/500 m), s_end the arc length reached.
+* progress: softplus((PROGRESS_M − s_end)/500 m), s_end the distance made good along the path
+  (the mission slows to 2 m/s while the VPM steers; 7,000 m in 2400 s is on time, 9,600 m unobstructed).
 
-Every step of the scan is :func:`jax.checkpoint`-ed, so a 24,000-step gradient stores only the
-carry per step.  Grid search (the thesis's method) and random search over the same bounds
+The soft minimum and maximum are a running ``fold`` of the mission's per-step records (nothing
+per step is stored), and every step of the mission's scan is :func:`jax.checkpoint`-ed, so a
+24,000-step gradient stores only the carry per step.  Grid search (the thesis's method) and random search over the same bounds
 evaluate the same loss on the same fields, for the honest comparison.
 """
 
@@ -45,24 +53,24 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from berthjax.avoidance import AvoidanceParams, hull_clearance, vpm_avoidance
-from berthjax.control import run
-from berthjax.environment import Environment
-from berthjax.guidance import LOSParams
-from berthjax.low_level import LowLevelGains
+from berthjax import mission as M
 from berthjax.path import Path, make_path, straight_path
 from berthjax.pytree import pytree_dataclass
+from berthjax.runner import prepare
+from berthjax.scenario_file import MissionSpec
 from berthjax.simulate import PlantState, Ship
-from berthjax.vpm import Circles, Polygons, VPMParams
+from berthjax.vpm import Circles, VPMParams
 
 from .checkpoint import load_checkpoint, save_checkpoint
 
-__all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_path", "vpm_rollout", "vpm_loss",
-           "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search", "random_search", "K_MAX", "DURATION_S"]
+__all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_path", "field_spec", "FieldMission",
+           "field_mission", "default_base", "vpm_rollout", "vpm_loss", "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search",
+           "random_search", "K_MAX", "DURATION_S", "PROGRESS_M"]
 
 K_MAX = 6  # circles per field (padded)
 DURATION_S = 2400.0
 PATH_LENGTH = 12000.0
+PROGRESS_M = 7000.0  # distance made good in DURATION_S that counts as on time (m): 2.9 m/s on average
 BOUNDS = {"A_o": (50.0, 5000.0), "A_r": (100.0, 20000.0), "A_w0": (0.01, 3.0), "horizon": (0.05, 120.0)}
 
 
@@ -100,6 +108,35 @@ def to_vpm(theta: VPMTheta, base: VPMParams) -> VPMParams:
 def field_path() -> Path:
     """The fields' path: 12 km due north from the origin (10 m spacing)."""
     return make_path(straight_path((0.0, 0.0), 0.0, PATH_LENGTH))
+
+
+def field_spec(duration: float = DURATION_S, circles=()) -> MissionSpec:
+    """The fields' mission as a scenario: open water, the ship at the origin heading north at
+    4 m/s, the berth (facing east) 100 m past the path's end, so the planned path is the 12 km
+    leg due north; ``circles`` (north, east, radius) are its unforeseen obstacles.  Written out
+    (:func:`berthjax.scenario_file.spec_to_toml`), ``berthjax run`` flies what the tuner scored."""
+    return MissionSpec(name="vpm-field", duration=float(duration), start={"north": 0.0, "east": 0.0, "heading_deg": 0.0,
+                                                                          "speed": 4.0},
+                       berth={"north": PATH_LENGTH + 100.0, "east": 0.0, "heading_deg": 90.0},
+                       circles=[tuple(float(v) for v in c) for c in circles])
+
+
+@pytree_dataclass
+class FieldMission:
+    """The prepared field mission (plant, world without obstacles, gains, parameters, start)."""
+
+    ship: Ship
+    world: M.MissionWorld
+    gains: M.MissionGains
+    params: M.MissionParams
+    x0: PlantState
+
+
+def field_mission(ship: Ship | None = None, duration: float = DURATION_S) -> FieldMission:
+    """:func:`field_spec` prepared once by :func:`berthjax.runner.prepare` (the fields only change
+    the world's circles)."""
+    prep = prepare(field_spec(duration), ship)
+    return FieldMission(prep.ship, prep.world, prep.gains, prep.params, prep.x0)
 
 
 def _one_field(key, kind):
@@ -143,45 +180,41 @@ def sample_fields(key, n: int, kinds=None):
     return jax.vmap(_one_field)(jax.random.split(key, n), kinds), kinds
 
 
-def vpm_rollout(vpm: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, path: Path, circles: Circles, n_steps: int,
-                ideal: bool = False, dt: float = 0.1, u_d: float = 4.0, checkpoint: bool = True):
-    """One field's rollout of the controller ``berthjax run vpm-*`` flies
-    (:func:`berthjax.avoidance.vpm_avoidance`, clustering on) through the same closed loop
-    (:func:`berthjax.control.run`).  Returns a dict of scalars: soft-min and min hull clearance (m),
-    soft-max and max |e| (m), arc length reached (m)."""
-    polys = Polygons.from_lists([])
-    x0 = PlantState.initial(0.0, 0.0, 0.0, u_d)
-    u_d = jnp.float32(u_d)
+def _fold(acc, rec):
+    """Running soft-min / min of the hull clearance and soft-max / max of |e| over the mission's steps."""
+    lse_c, lse_e, cmin, emax = acc
+    ae = jnp.abs(rec.e)
+    return (jnp.logaddexp(lse_c, -rec.clearance / 2.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, rec.clearance),
+            jnp.maximum(emax, ae))
 
-    def fold(acc, k, obs, info):
-        lse_c, lse_e, cmin, emax, s_max = acc
-        clear = hull_clearance(ship, obs.x.eta, circles, polys)  # against the unmerged obstacles
-        ae = jnp.abs(info["e"])
-        return (jnp.logaddexp(lse_c, -clear / 2.0), jnp.logaddexp(lse_e, ae / 10.0), jnp.minimum(cmin, clear),
-                jnp.maximum(emax, ae), jnp.maximum(s_max, info["s"]))
 
+def vpm_rollout(vpm: VPMParams, fm: FieldMission, circles: Circles, n_steps: int, ideal: bool = False, dt: float = 0.1):
+    """One field's mission with ``vpm`` in the mission's gains.  Returns a dict of scalars: soft-min
+    and min hull clearance (m; to the obstacles and land), soft-max and max |e| (m), distance made
+    good along the path (m), and the mission's status code (:data:`berthjax.mission.STATUSES`)."""
+    gains = fm.gains.replace(vpm=vpm)
+    world = fm.world.replace(circles=circles)
+    m0 = M.mission_init(fm.ship, world, gains, fm.x0, M.TRANSIT, n_steps)
     z = jnp.float32(0.0)
-    acc0 = (jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z, z)
-    ctrl = vpm_avoidance(path, u_d, ship.vessel, dt, circles, polys, clustering=True)
-    res = run(ship, ctrl, AvoidanceParams(los, ll, vpm), x0, n_steps, Environment.calm(), dt, ideal, record=False,
-              checkpoint=checkpoint, fold=fold, acc0=acc0)
-    lse_c, lse_e, cmin, emax, s_end = res.acc
+    acc0 = (jnp.float32(-jnp.inf), jnp.float32(-jnp.inf), jnp.float32(jnp.inf), z)
+    (x, m, _, acc), _ = M.simulate_mission(fm.ship, world, gains, fm.params, fm.x0, m0, None, n_steps, dt, ideal, False,
+                                           fold=_fold, acc0=acc0)
+    lse_c, lse_e, cmin, emax = acc
     return {"soft_clearance_m": -2.0 * lse_c, "min_clearance_m": cmin, "soft_dev_m": 10.0 * lse_e, "max_dev_m": emax,
-            "s_end_m": s_end}
+            "s_end_m": x.eta[0], "status": m.status}
 
 
 def _field_loss(m):
     collide = 10.0 * jax.nn.softplus((10.0 - m["soft_clearance_m"]) / 5.0)
     dev = (m["soft_dev_m"] / 300.0) ** 2
-    progress = jax.nn.softplus((8500.0 - m["s_end_m"]) / 500.0)
+    progress = jax.nn.softplus((PROGRESS_M - m["s_end_m"]) / 500.0)
     return collide + dev + progress
 
 
-def vpm_loss(theta: VPMTheta, base: VPMParams, ship: Ship, los: LOSParams, ll: LowLevelGains, path: Path, fields: Circles,
-             n_steps: int, ideal: bool = False):
+def vpm_loss(theta: VPMTheta, base: VPMParams, fm: FieldMission, fields: Circles, n_steps: int, ideal: bool = False):
     """(mean loss over the fields, per-field metrics)."""
     vpm = to_vpm(theta, base)
-    m = jax.vmap(lambda f: vpm_rollout(vpm, ship, los, ll, path, f, n_steps, ideal))(fields)
+    m = jax.vmap(lambda f: vpm_rollout(vpm, fm, f, n_steps, ideal))(fields)
     return jnp.mean(_field_loss(m)), m
 
 
@@ -195,7 +228,7 @@ class VPMTuneConfig:
     clip: float = 1.0
     ideal: bool = False
     resample: bool = False
-    pass_margin: float = 50.0
+    pass_margin: float | None = None  # the VPM's course test (None: the mission's own setting)
     checkpoint_path: str | None = None
     checkpoint_every: int = 1
 
@@ -204,9 +237,16 @@ def _optimizer(lr: float, steps: int, clip: float):
     return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.2)))
 
 
+def default_base(ship: Ship, pass_margin: float | None = None) -> VPMParams:
+    """The VPM parameters the mission flies by default for ``ship`` (``MissionGains.default``), with
+    the course test's margin set if given."""
+    v = M.MissionGains.default(ship).vpm
+    return v if pass_margin is None else v.replace(pass_margin=jnp.float32(pass_margin))
+
+
 @partial(jax.jit, static_argnames=("n", "ideal", "lr", "steps", "clip"))
-def _update(theta, opt_state, fields, base, ship, los, ll, path, n: int, ideal: bool, lr: float, steps: int, clip: float):
-    (l, m), g = jax.value_and_grad(vpm_loss, has_aux=True)(theta, base, ship, los, ll, path, fields, n, ideal)
+def _update(theta, opt_state, fields, base, fm, n: int, ideal: bool, lr: float, steps: int, clip: float):
+    (l, m), g = jax.value_and_grad(vpm_loss, has_aux=True)(theta, base, fm, fields, n, ideal)
     g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
     upd, opt_state = _optimizer(lr, steps, clip).update(g, opt_state, theta)
     return optax.apply_updates(theta, upd), opt_state, l, m
@@ -214,15 +254,15 @@ def _update(theta, opt_state, fields, base, ship, los, ll, path, n: int, ideal: 
 
 def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | None = None, resume: bool = False,
              progress: Callable[[int, float, dict], None] | None = None):
-    """Adam (global-norm clip, cosine-decayed rate) from ``base`` (default: Table 8.2 with the course
-    test of :func:`berthjax.vpm.course_relevance` at ``cfg.pass_margin``) on a training set
+    """Adam (global-norm clip, cosine-decayed rate) from ``base`` (default: the mission's VPM
+    parameters, :func:`default_base`, with the course test at ``cfg.pass_margin`` if set) on a training set
     of ``batch`` fields drawn from ``PRNGKey(seed)`` (each kind equally often); with ``resample``
     step k draws fresh fields from ``fold_in(PRNGKey(seed), k)`` instead (stochastic, noisier).
     Either way a resumed run sees the same fields.  Returns (VPMParams of the step with the
     lowest loss, history); plain-JSON checkpoints every ``checkpoint_every`` steps."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis(pass_margin=cfg.pass_margin) if base is None else base
-    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    base = default_base(ship, cfg.pass_margin) if base is None else base
+    fm = field_mission(ship, cfg.duration)
     n = int(round(cfg.duration / 0.1))
     opt = _optimizer(cfg.lr, cfg.steps, cfg.clip)
     theta = theta_from(base)
@@ -236,8 +276,7 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
     for k in range(k0, cfg.steps):
         v = to_vpm(theta, base)
         fields = sample_fields(jax.random.fold_in(root, k) if cfg.resample else root, cfg.batch)[0]
-        new_theta, opt_state, l, m = _update(theta, opt_state, fields, base, ship, los, ll, path, n, cfg.ideal, cfg.lr, cfg.steps,
-                                             cfg.clip)
+        new_theta, opt_state, l, m = _update(theta, opt_state, fields, base, fm, n, cfg.ideal, cfg.lr, cfg.steps, cfg.clip)
         rec = {"step": k + 1, "loss": float(l), "wall_s": time.perf_counter() - t0, "rollouts": (k + 1) * cfg.batch,
                "collisions": int(np.sum(np.asarray(m["min_clearance_m"]) <= 0.0)),
                "max_dev_m": float(np.max(np.asarray(m["max_dev_m"]))),
@@ -253,17 +292,17 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
 
 
 @partial(jax.jit, static_argnames=("n", "ideal"))
-def _eval(vpm, ship, los, ll, path, fields, n: int, ideal: bool):
-    return jax.vmap(lambda f: vpm_rollout(vpm, ship, los, ll, path, f, n, ideal, checkpoint=False))(fields)
+def _eval(vpm, fm, fields, n: int, ideal: bool):
+    return jax.vmap(lambda f: vpm_rollout(vpm, fm, f, n, ideal))(fields)
 
 
 def evaluate_fields(vpm: VPMParams, fields: Circles, ship: Ship | None = None, ideal: bool = False, chunk: int = 64,
                     duration: float = DURATION_S) -> dict:
-    """Per-field numpy arrays: min_clearance_m, max_dev_m, s_end_m, collided (clearance ≤ 0),
-    arrived (reached 8.5 km), loss (the tuning loss).  Fields are run ``chunk`` at a time (the last
-    chunk padded with copies of the first field)."""
+    """Per-field numpy arrays: min_clearance_m, max_dev_m, s_end_m, status, collided (the mission
+    ended ``collided``), arrived (made good :data:`PROGRESS_M`), loss (the tuning loss).  Fields are
+    run ``chunk`` at a time (the last chunk padded with copies of the first field)."""
     ship = Ship.default() if ship is None else ship
-    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
+    fm = field_mission(ship, duration)
     n_f = int(fields.radii.shape[0])
     n = int(round(duration / 0.1))
     outs = []
@@ -271,12 +310,12 @@ def evaluate_fields(vpm: VPMParams, fields: Circles, ship: Ship | None = None, i
         idx = np.arange(i, i + chunk)
         idx = np.where(idx < n_f, idx, 0)
         part = jax.tree_util.tree_map(lambda a: a[idx], fields)
-        m = _eval(vpm, ship, los, ll, path, part, n, ideal)
+        m = _eval(vpm, fm, part, n, ideal)
         m["loss"] = _field_loss(m)
         outs.append({k: np.asarray(v)[: min(chunk, n_f - i)] for k, v in m.items()})
     res = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
-    res["collided"] = res["min_clearance_m"] <= 0.0
-    res["arrived"] = res["s_end_m"] >= 8500.0
+    res["collided"] = res["status"] == M.COLLIDED
+    res["arrived"] = res["s_end_m"] >= PROGRESS_M
     return res
 
 
@@ -296,8 +335,8 @@ def _search(loss_fn, candidates, budget_s: float, max_evals: int | None = None, 
 
 
 def _loss_fn(base, ship, fields, n, ideal):
-    los, ll, path = LOSParams.thesis(ship), LowLevelGains.thesis(ship), field_path()
-    f = jax.jit(lambda v: jnp.mean(_field_loss(jax.vmap(lambda c: vpm_rollout(v, ship, los, ll, path, c, n, ideal, checkpoint=False))(fields))))
+    fm = field_mission(ship, n * 0.1)
+    f = jax.jit(lambda v: jnp.mean(_field_loss(jax.vmap(lambda c: vpm_rollout(v, fm, c, n, ideal))(fields))))
     return lambda p: f(base.replace(**{k: jnp.float32(x) for k, x in p.items()}))
 
 
@@ -305,10 +344,10 @@ def grid_search(fields: Circles, budget_s: float, levels: int = 4, ship: Ship | 
                 ideal: bool = False, duration: float = DURATION_S, pass_margin: float = VPMTuneConfig.pass_margin):
     """The thesis's method: a log-spaced grid over (A_o, A_r, A_w0) within :data:`BOUNDS`
     (T = Table 8.2's 0.1 s), the same loss on the same fields and from the same ``base`` as
-    :func:`tune_vpm` (default: Table 8.2 with the course test at ``pass_margin``), until
+    :func:`tune_vpm` (default: :func:`default_base`), until
     ``budget_s`` is spent.  Returns (best parameters, trace of (wall_s, best_loss, evaluations))."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis(pass_margin=pass_margin) if base is None else base
+    base = default_base(ship, pass_margin) if base is None else base
     g = {k: np.geomspace(*BOUNDS[k], levels) for k in ("A_o", "A_r", "A_w0")}
     cands = [{"A_o": a, "A_r": b, "A_w0": c} for a in g["A_o"] for b in g["A_r"] for c in g["A_w0"]]
     order = np.random.default_rng(0).permutation(len(cands))  # a budget cut then samples the whole grid evenly
@@ -322,7 +361,7 @@ def random_search(fields: Circles, budget_s: float, seed: int = 0, ship: Ship | 
     i-th of ``numpy.random.default_rng(seed)``, so a count-limited run is reproducible), same loss,
     fields and base as :func:`grid_search`; stops after ``budget_s`` or ``max_evals``."""
     ship = Ship.default() if ship is None else ship
-    base = VPMParams.thesis(pass_margin=pass_margin) if base is None else base
+    base = default_base(ship, pass_margin) if base is None else base
     rng = np.random.default_rng(seed)
 
     def cands():
