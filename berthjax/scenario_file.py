@@ -169,17 +169,35 @@ def shipped_scenarios() -> dict[str, str]:
     return shipped.scenario_paths()
 
 
-def load_scenario(path: str) -> MissionSpec:
-    """Read and validate a scenario file (see the module docstring for its keys)."""
+def _scenario_source(source) -> tuple[dict, str, bool]:
+    """(parsed TOML, where, is a file) of a path, a TOML string or a dict."""
+    if isinstance(source, dict):
+        return source, "<dict>", False
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source and "=" not in source):
+        path = os.fspath(source)
+        return _read_toml(path, "scenario file"), path, True
+    if isinstance(source, str):
+        try:
+            return tomllib.loads(source), "<toml string>", False
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"<toml string>: not valid TOML ({e})") from None
+    raise ScenarioError(f"a scenario is a file path, a TOML string or a dict, got {type(source).__name__}")
+
+
+def load_scenario(source) -> MissionSpec:
+    """Read and validate a scenario (see the module docstring for its keys) from a file path, a
+    TOML string (anything with a newline or an ``=``) or an already-parsed dict; a relative ``map``
+    is relative to the file, or to the working directory for a string or a dict.  What
+    :func:`spec_to_toml` writes reads back into the same spec, which runs bit for bit the same."""
     from .mission import MissionParams
     from .planner import PlannerOptions
 
-    raw = _read_toml(path, "scenario file")
+    raw, path, is_file = _scenario_source(source)
     w = path
     unknown = sorted(set(raw) - _TOP)
     if unknown:
-        raise ScenarioError(f"{w}: unknown key '{unknown[0]}'")
-    spec = MissionSpec(path=path, name=os.path.splitext(os.path.basename(path))[0])
+        raise ScenarioError(f"{w}: unknown key {sorted(unknown)[0]!r}")
+    spec = MissionSpec(path=path, name=os.path.splitext(os.path.basename(path))[0] if is_file else "mission")
     if "name" in raw:
         if not isinstance(raw["name"], str):
             raise ScenarioError(f"{w}: 'name' must be a string")

@@ -205,3 +205,19 @@ def test_scenarios_lists_mission_files(capsys):
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
     assert "demo" in out and "rijeka-x10" in out
+
+
+def test_a_scenario_from_a_file_a_toml_string_or_a_dict_is_the_same():
+    import dataclasses
+    import tomllib
+
+    path = shipped_scenarios()["demo-ferry"]
+    text = open(path).read()
+    a, b, c = load_scenario(path), load_scenario(text), load_scenario(tomllib.loads(text))
+    strip = lambda s: {k: v for k, v in dataclasses.asdict(s).items() if k != "path"}  # noqa: E731
+    assert strip(a) == strip(b) == strip(c)
+    assert strip(load_scenario(spec_to_toml(a))) == strip(a)  # dump → load round-trips, [ship] included
+    with pytest.raises(ScenarioError, match="<toml string>: not valid TOML"):
+        load_scenario("name = = 3\n")
+    with pytest.raises(ScenarioError, match=r"unknown key 'a\\nb'"):
+        load_scenario({"a\nb": 1})

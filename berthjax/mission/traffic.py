@@ -46,7 +46,7 @@ def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m
     tg = _traffic_positions(world.traffic, t)
     L = ship.vessel.L
     cp = ColregsParams.default(L)
-    sb = SBMPCParams.default(L)
+    sb = SBMPCParams.default(L, params.traffic_omega_max)
     v_own = jnp.stack([trig.cos(eta[2]) * nu[0] - trig.sin(eta[2]) * nu[1], trig.sin(eta[2]) * nu[0] + trig.cos(eta[2]) * nu[1]])
     chi = trig.atan2(v_own[1], v_own[0] + 1e-9)
     U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)

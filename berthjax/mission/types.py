@@ -105,6 +105,8 @@ class MissionParams:
             speed limit falls linearly from U at e = 0 to brake_speed at |e| = offtrack_distance.
         align_position, align_heading, align_speed: P_b^i reached (APPROACH → BERTH).
         berth_position, berth_heading, berth_speed, berth_yaw_rate, berth_dwell: berthed (BERTH → DONE).
+        traffic_omega_max: the SB-MPC's turn-rate limit for its predictions (rad/s; the seed's ship
+            0.0026, another ship its own U/R(U), :meth:`for_ship`).
         look_ahead: number of path samples the speed profile looks at (static).
         guidance_every: multi-rate guidance (static): the guidance layer — path projection, LOS,
             the VPM with its local space, land probe and blocking test, the speed profile, the
@@ -149,6 +151,7 @@ class MissionParams:
     berth_speed: jnp.ndarray
     berth_yaw_rate: jnp.ndarray
     berth_dwell: jnp.ndarray
+    traffic_omega_max: jnp.ndarray
     look_ahead: int = static_field(default=32)
     guidance_every: int = static_field(default=1)
 
@@ -165,17 +168,18 @@ class MissionParams:
             vpm_trigger=_f(37.9 / 2 + 60.0), vpm_activation=_f(800.0), probe_distance=_f(500.0), vpm_speed=_f(2.0), vpm_waypoint_ahead=_f(600.0), offtrack_distance=_f(150.0),
             align_position=_f(5.0), align_heading=_f(d(2.0)), align_speed=_f(0.2),
             berth_position=_f(0.5), berth_heading=_f(d(0.5)), berth_speed=_f(0.05), berth_yaw_rate=_f(d(0.05)),
-            berth_dwell=_f(30.0))
+            berth_dwell=_f(30.0), traffic_omega_max=_f(0.0026))
 
     @classmethod
     def for_ship(cls, ship: Ship, cruise_speed: float = 4.0) -> "MissionParams":
-        """:meth:`default` with the ship's own turning capability R(u) and its beam in the blocking
-        test (:mod:`berthjax.capability`); for the seed's ship exactly :meth:`default`."""
+        """:meth:`default` with the ship's own turning capability R(u), its beam in the blocking test
+        and its yaw-rate limit in the SB-MPC (:mod:`berthjax.capability`); for the seed's ship exactly
+        :meth:`default`."""
         p = cls.default(cruise_speed)
         if is_reference_ship(ship):
             return p
         cap = capability(ship, cruise_speed)
-        return p.replace(turn_radii=_f(cap.turn_radii), vpm_trigger=_f(cap.blocking_margin))
+        return p.replace(turn_radii=_f(cap.turn_radii), vpm_trigger=_f(cap.blocking_margin), traffic_omega_max=_f(cap.omega_max))
 
 
 @pytree_dataclass
