@@ -264,8 +264,7 @@ def _pct(a: np.ndarray) -> dict:
 
 def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, ideal: bool) -> dict:
     """The mc.json dictionary."""
-    names = {M.RUNNING: "timeout", M.BERTHED: "berthed", M.COLLIDED: "collided", M.DIVERGED: "diverged"}
-    counts = {v: int(np.sum(res.status == k)) for k, v in names.items()}
+    counts = {name: int(np.sum(res.status == k)) for k, name in enumerate(M.OUTCOMES)}
     ok = res.status == M.BERTHED
     live = int(res.steps.sum())
     return {

@@ -326,7 +326,7 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
 def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
     """result.json metrics from the final mission state (numpy)."""
     status = int(m.status)
-    name = {M.BERTHED: "berthed", M.COLLIDED: "collided", M.DIVERGED: "diverged"}.get(status, "timeout")
+    name = M.outcome(status)
     eta = np.asarray(x.eta, float)
     finite = bool(np.all(np.isfinite(eta)))
     b = prep.berth_final

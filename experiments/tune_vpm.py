@@ -124,7 +124,7 @@ def _report(args, ship, out: dict) -> None:
     ax[1].set_xticks(np.arange(4) + 0.4 - w / 2, KINDS)
     ax[1].set(ylabel=f"collisions of {args.heldout // 4} fields", title=f"held-out fields ({args.heldout}), TA: collisions by kind")
     ax[1].legend(fontsize=8, title="success rate")
-    for label in ("thesis (Table 8.2)", "Table 8.2 + course test", pick):
+    for label in dict.fromkeys(("thesis (Table 8.2)", "adam", pick)):
         tr = tracks[label]
         ax[2].plot(tr[:, 1], tr[:, 0], label=f"{label}: {scen['vpm-single ' + label]['cross_track_max_m']:.0f} m")
     th = np.linspace(0, 2 * np.pi, 100)

@@ -163,7 +163,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     worst = worst_samples(res, args.worst)
     start_xy, berth_xy, L = prep.plan_points[0], prep.berth_final[:2], float(ship.vessel.L)
     out["worst_cases"] = []
-    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    from ..mission import OUTCOMES as names
     stem = os.path.splitext(args.out)[0] if args.out else None
     worst_dir = f"{stem}-worst" if stem else None
     files = []
@@ -192,7 +192,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 def _write_samples_csv(path: str, res) -> None:
     import numpy as np
 
-    names = {0: "timeout", 1: "berthed", 2: "collided", 3: "diverged"}
+    from ..mission import OUTCOMES as names
     cols = sorted(res.params) + sorted(res.metrics)
     with open(path, "w") as f:
         f.write("sample,status," + ",".join(cols) + "\n")

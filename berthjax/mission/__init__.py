@@ -58,11 +58,11 @@ from __future__ import annotations
 
 from ..capability import REFERENCE_TURN_RADII as TURN_RADII  # the default ship's R(u) (berthjax.capability)
 from ..capability import TURN_SPEEDS
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
+from .types import OUTCOMES, outcome, APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
 from .speed import curve_speed, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
 from .step import clearance, mission_init, mission_step, true_plant
 from .scan import simulate_mission
 from .batch import BLOCK, WORLD_AXES, init_batch, needs_guidance, simulate_batch
 
-__all__ = ["TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]
+__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]

@@ -35,6 +35,14 @@ RUNNING, BERTHED, COLLIDED, DIVERGED = 0, 1, 2, 3
 
 
 STATUSES = ("running", "berthed", "collided", "diverged")
+OUTCOMES = ("timeout", "berthed", "collided", "diverged")
+"""A finished mission's outcome by its final status code (still running at the end = timeout): the
+``status`` of result.json and the Monte-Carlo status counts."""
+
+
+def outcome(status) -> str:
+    """The outcome name (:data:`OUTCOMES`) of a final status code."""
+    return OUTCOMES[int(status)]
 
 
 def _f(v):
