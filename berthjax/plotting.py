@@ -1,4 +1,10 @@
-"""Figures (matplotlib, Agg backend): trajectories with hull outlines and time series."""
+"""Figures (matplotlib, Agg backend): trajectories with hull outlines and time series.
+
+Why one file (≈590 lines): every figure here — scenario, encounter, mission, berthing, animation,
+Monte-Carlo, planner — is drawn from the same few helpers (hull outlines, map background, phase
+colours) and none is imported by the simulator; splitting it per figure would spread those helpers
+without separating concepts.  It is the next candidate for a ``berthjax.plotting`` package when
+the actuator panels of the finishing issue land."""
 
 from __future__ import annotations
 

@@ -54,7 +54,6 @@ import numpy as np
 import optax
 
 from berthjax import mission as M
-from berthjax.path import Path, make_path, straight_path
 from berthjax.pytree import pytree_dataclass
 from berthjax.runner import prepare
 from berthjax.scenario_file import MissionSpec
@@ -63,7 +62,7 @@ from berthjax.vpm import Circles, VPMParams
 
 from .checkpoint import load_checkpoint, save_checkpoint
 
-__all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_path", "field_spec", "FieldMission",
+__all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_spec", "FieldMission",
            "field_mission", "default_base", "vpm_rollout", "vpm_loss", "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search",
            "random_search", "K_MAX", "DURATION_S", "PROGRESS_M"]
 
@@ -103,11 +102,6 @@ def theta_from(vpm: VPMParams) -> VPMTheta:
 def to_vpm(theta: VPMTheta, base: VPMParams) -> VPMParams:
     return base.replace(A_o=_v(theta.z_Ao, "A_o"), A_r=_v(theta.z_Ar, "A_r"), A_w0=_v(theta.z_Aw, "A_w0"),
                         horizon=_v(theta.z_T, "horizon"))
-
-
-def field_path() -> Path:
-    """The fields' path: 12 km due north from the origin (10 m spacing)."""
-    return make_path(straight_path((0.0, 0.0), 0.0, PATH_LENGTH))
 
 
 def field_spec(duration: float = DURATION_S, circles=()) -> MissionSpec:
