@@ -40,11 +40,16 @@ __all__ = ["Observation", "Controller", "RunResult", "run", "with_info"]
 @pytree_dataclass
 class Observation:
     """What a controller sees at one step: time t (s), the plant state x (η, ν, actuators) and the
-    allocation's report of the previous step (``report.scale < 1``: it saturated)."""
+    allocation's report of the previous step (``report.scale < 1``: it saturated).  A DP law inside
+    the mission (``MissionGains.dp_law``) also gets the mission's ``reference`` — the reference
+    model's :class:`~berthjax.reference_model.RefModelState` (η_d, η̇_d, η̈_d in NED) — and the
+    measured wind load ``tau_wind`` (3,) [N, N, N·m]; elsewhere both are None."""
 
     t: jnp.ndarray
     x: PlantState
     report: StepReport
+    reference: Any = None
+    tau_wind: Any = None
 
 
 class Controller(NamedTuple):

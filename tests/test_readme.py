@@ -38,3 +38,15 @@ def test_readme_user_controller_runs(capsys):
     fd = (float(f(kp * 1.02)) - float(f(kp * 0.98))) / (0.04 * kp)  # central difference, ±2 %
     assert np.isfinite(grad) and grad < 0.0
     assert abs(grad - fd) <= 0.1 * abs(fd), (grad, fd)
+
+
+@pytest.mark.slow
+def test_readme_user_dp_law_flies_the_mission(capsys):
+    """The README's third block: a user's DP law in MissionGains.dp_law berths a mission."""
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    namespace: dict = {}
+    exec(compile(blocks[2], "README.md", "exec"), namespace)
+    res = namespace["res"]
+    assert res["status"] == "berthed" and res["berth_position_error_m"] < 0.5, res
+    assert "berthed after" in capsys.readouterr().out

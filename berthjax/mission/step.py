@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from .. import trig
 from .._xp import wrap_angle
 from ..collision import hull_circle_clearance, hull_polygon_clearance
+from ..control import Observation
 from ..dp import dp_control
 from ..land import hull_land_nearest
 from ..low_level import surge_speed_pi, yaw_rate_control
@@ -74,7 +75,8 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32),
         traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
-                                                                jnp.asarray(jnp.inf, dt)))
+                                                                jnp.asarray(jnp.inf, dt)),
+        dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0))
 
 
 def true_plant(ship: Ship, world: MissionWorld) -> Ship:
@@ -149,7 +151,13 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     dp_on = m.dp_on | handover
     target = jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial)
     ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
-    tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+    if gains.dp_law is None:  # the nonlinear PID (7.5)
+        tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+        dp_state = m.dp_state
+    else:  # a DP law of the control protocol (MissionGains.dp_law), restarted at the handover
+        s0 = _where(handover, gains.dp_law.init(gains.dp_params, x), m.dp_state)
+        tau_dp, dp_state, _ = gains.dp_law.step(gains.dp_params, s0, Observation(t, x, rep, reference=ref, tau_wind=tau_wind))
+        z = m.z
 
     tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
     # the true plant: the nominal ship with the world's model error, in the gusting wind
@@ -196,7 +204,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
         t_end=jnp.where(status != RUNNING, t1, m.t_end),
         t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
-        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32), traffic=ts)
+        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32), traffic=ts, dp_state=dp_state)
     # a terminated mission is frozen (only the step counter moves)
     m_out = _where(running, new, m.replace(k=m.k + 1))
     x_out = _where(running & finite, x1, x)

@@ -5,7 +5,7 @@ per-step record (:class:`MissionRecord`) and the guidance layer's output (:class
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
@@ -196,7 +196,13 @@ class MissionGains:
     DP (Table 8.4 + integral action), reference model (Table 8.5), and the wind
     feed-forward weight of both the path-following and the DP commands (0 = off, 1 = cancel
     the measured wind load; the yaw-rate controller 3.7 has no integral action, so without it a
-    10 m/s beam wind leaves a steady course error of several degrees)."""
+    10 m/s beam wind leaves a steady course error of several degrees).
+
+    ``dp_law`` (static; default None = the nonlinear PID 7.5 with ``dp``) replaces the DP law of the
+    APPROACH/BERTH/DONE phases by any :class:`berthjax.control.Controller` — yours included — with
+    ``dp_params`` as its params: at every DP step it gets an :class:`~berthjax.control.Observation`
+    whose ``reference`` is the mission's reference model (7.1) and ``tau_wind`` the measured wind load,
+    and returns τ; its state is re-initialised (``dp_law.init``) at the handover to DP."""
 
     los: LOSParams
     low_level: LowLevelGains
@@ -204,6 +210,8 @@ class MissionGains:
     dp: DPGains
     ref: RefModelParams
     wind_ff: jnp.ndarray
+    dp_params: Any = None
+    dp_law: Any = static_field(default=None)
 
     @classmethod
     def default(cls, ship: Ship) -> "MissionGains":
@@ -296,6 +304,7 @@ class MissionState:
     sailed: jnp.ndarray
     vpm_steps: jnp.ndarray
     traffic: "TrafficState | None" = None
+    dp_state: Any = None
 
 
 @pytree_dataclass
