@@ -57,15 +57,19 @@ class LOSCommand(NamedTuple):
 
 
 def los_command(los: LOSParams, path: Path, eta, nu, idx, window: int = 32, law: str = "thesis",
-                vessel: VesselParams | None = None) -> LOSCommand:
-    """Project η onto the path near segment ``idx`` (±``window`` segments) and apply eq. 5.2:
-    ``law="thesis"`` with its linear sideslip model, ``"model"`` with the hull model's own
-    (:func:`berthjax.guidance.los_yaw_rate_model`, needs ``vessel``)."""
-    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], idx, window)
+                vessel: VesselParams | None = None, back: int | None = None, e_offset=None) -> LOSCommand:
+    """Project η onto the path near segment ``idx`` (``back`` segments behind, default ``window``,
+    and ``window`` ahead; :func:`berthjax.path.project`) and apply eq. 5.2: ``law="thesis"`` with its
+    linear sideslip model, ``"model"`` with the hull model's own
+    (:func:`berthjax.guidance.los_yaw_rate_model`, needs ``vessel``).  ``e_offset`` (m) is added to
+    the cross-track error the law sees — integral LOS (Børhaug, Pavlov & Pettersen 2008) passes
+    its integral term here; the returned ``e`` is the projection's own."""
+    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], idx, window, back=back)
+    e_law = e if e_offset is None else e + e_offset
     if law == "model":
-        r_d, _, _ = los_yaw_rate_model(los, vessel, e, chi_p, kappa, eta[2], nu)
+        r_d, _, _ = los_yaw_rate_model(los, vessel, e_law, chi_p, kappa, eta[2], nu)
     else:
-        r_d, _, _ = los_yaw_rate(los, e, chi_p, kappa, eta[2], nu)
+        r_d, _, _ = los_yaw_rate(los, e_law, chi_p, kappa, eta[2], nu)
     return LOSCommand(idx, e, chi_p, kappa, s_arc, r_d)
 
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .. import trig
-from ..guidance import los_yaw_rate
 from ..land import ray_to_land, sample_sdf
-from ..path import arc_interp, project
+from ..path import arc_interp
+from ..path_following import los_command
 from ..simulate import PlantState, Ship
 from ..vpm import course_relevance, obstacle_accel, vpm_accel, yaw_rate_command
 from .types import Guidance, MissionGains, MissionParams, MissionState, MissionWorld, _has_polygons
@@ -19,7 +19,8 @@ from .traffic import _traffic_control
 from .parts import named
 
 # the step's parts, each in its own jax.named_scope (berthjax.mission.parts, for the bench's profile)
-project, los_yaw_rate, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf = named(project, los_yaw_rate, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf)
+los_command, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf = named(
+    los_command, course_relevance, vpm_accel, ray_to_land, yaw_rate_command, obstacle_accel, sample_sdf)
 
 
 def _no_guidance(m: MissionState, dtype) -> Guidance:
@@ -37,13 +38,15 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     profile and its limits, and the SB-MPC against traffic; ``dt`` is the step of the integral-LOS state."""
     eta, nu = x.eta, x.nu
     path, vpm = world.path, gains.vpm
-    idx, e, chi_p, kappa, s_arc = project(path, eta[0], eta[1], m.idx, window, back=4)
-    s_end = _path_end(path)
-    s_rem = jnp.maximum(s_end - s_arc, 0.0)
     ilos = params.los_integral_time > 0
+    # LOS (5.1–5.3) with a speed-scaled lookahead and the integral-LOS term, on the projection that
+    # looks only 4 segments back (a path doubling back on itself is not mistaken for its earlier leg)
     delta = jnp.where(params.los_lookahead_time > 0,
                       jnp.clip(nu[0] * params.los_lookahead_time, params.los_lookahead_min, gains.los.delta), gains.los.delta)
-    r_los, _, _ = los_yaw_rate(gains.los.replace(delta=delta), e + jnp.where(ilos, m.e_int, 0.0), chi_p, kappa, eta[2], nu)
+    idx, e, chi_p, kappa, s_arc, r_los = los_command(gains.los.replace(delta=delta), path, eta, nu, m.idx, window, back=4,
+                                                     e_offset=jnp.where(ilos, m.e_int, 0.0))
+    s_end = _path_end(path)
+    s_rem = jnp.maximum(s_end - s_arc, 0.0)
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
     w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over

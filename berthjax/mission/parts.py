@@ -11,10 +11,10 @@ import jax
 
 __all__ = ["PARTS", "named"]
 
-PARTS = ("project", "los_yaw_rate", "land_aware_rotor", "blocking_obstacles", "course_relevance", "vpm_accel",
+PARTS = ("los_command", "land_aware_rotor", "blocking_obstacles", "course_relevance", "vpm_accel",
          "ray_to_land", "yaw_rate_command", "speed_setpoint", "_obstacle_brake", "dp_control", "ref_model_step",
-         "step", "_clearance_parts", "_traffic_control", "yaw_rate_capability", "wind_force", "surge_speed_pi",
-         "yaw_rate_control", "_where", "obstacle_accel", "sample_sdf")
+         "step", "_clearance_parts", "_traffic_control", "yaw_rate_capability", "wind_force", "low_level_tau",
+         "_where", "obstacle_accel", "sample_sdf")
 
 
 def named(*fns):

@@ -13,7 +13,7 @@ from ..collision import hull_circle_clearance, hull_polygon_clearance
 from ..control import Observation
 from ..dp import dp_control
 from ..land import hull_land_nearest
-from ..low_level import surge_speed_pi, yaw_rate_control
+from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, step
 from ..vessel import damping_force, wind_force
@@ -23,7 +23,7 @@ from .guidance import _guidance, _no_guidance
 from .parts import named
 
 # the step's parts, each in its own jax.named_scope (berthjax.mission.parts, for the bench's profile)
-dp_control, ref_model_step, step, wind_force, surge_speed_pi, yaw_rate_control = named(dp_control, ref_model_step, step, wind_force, surge_speed_pi, yaw_rate_control)
+dp_control, ref_model_step, step, wind_force, low_level_tau = named(dp_control, ref_model_step, step, wind_force, low_level_tau)
 
 
 def clearance(ship: Ship, world: MissionWorld, eta):
@@ -91,8 +91,8 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     the surge integrator after this step)."""
     eta, nu = x.eta, x.nu
     e, chi_p, active = g.e, g.chi_p, g.active
-    N = yaw_rate_control(gains.low_level, nu[2], g.r_d)
-    X, integ = surge_speed_pi(gains.low_level, nu[0], g.u_d, m.integ, saturated, dt)
+    tau_ll, integ = low_level_tau(gains.low_level, nu, g.r_d, g.u_d, m.integ, saturated, dt)  # yaw rate 3.7, surge PI 3.9
+    X, N = tau_ll[0], tau_ll[2]
     # sway assist at low speed: e (starboard of the path) seen in the body frame
     n_path = jnp.stack([-trig.sin(chi_p), trig.cos(chi_p)])  # unit normal to starboard of the path
     e_y = e * (-trig.sin(eta[2]) * n_path[0] + trig.cos(eta[2]) * n_path[1])
