@@ -39,6 +39,11 @@ def test_plot_is_written(tmp_path):
         (["run", "turning-circle", "--out", "/no/such/dir/r.json"], "does not exist"),
         (["run"], "scenario"),
         (["frobnicate"], "invalid choice"),
+        (["run", "turning-circle", "--out", ""], "the path is empty"),
+        (["run", "turning-circle", "--out", "newdir/"], "is a directory"),
+        (["run", "turning-circle", "--out", "r.json", "--plot", "fig.txt"], "write it as .png"),
+        (["run", "demo", "--animate", "a.png"], "write it as .gif"),
+        (["plan", "port", "--out", "p.json", "--plot", "p.bmp"], "write it as .png"),
     ],
 )
 def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):
@@ -47,6 +52,19 @@ def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
     assert os.listdir(tmp_path) == []  # nothing half-written
+
+
+def test_no_command_prints_the_usage_and_the_commands_in_three_lines(tmp_path, cli):
+    rc, out, err = cli([], tmp_path)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) <= 3 and "a command is required" in lines[-1] and "demo" in lines[-1] and out == ""
+
+
+def test_the_version(cli, tmp_path):
+    import berthjax
+
+    rc, out, _ = cli(["--version"], tmp_path)
+    assert rc == 0 and out.strip() == f"berthjax {berthjax.__version__}"
 
 
 def test_the_entry_point_exits_2_with_one_line(tmp_path):

@@ -38,12 +38,23 @@ def _atomic_write(path: str, writer: Callable[[str], None]) -> None:
         raise
 
 
+OUTPUT_SUFFIXES = {"plot": (".png", ".pdf", ".svg"), "animate": (".gif",)}
+"""The file types each figure flag writes (checked before any work)."""
+
+
 def _check_output(path: str | None, opt: str) -> None:
-    """Fail before any work if an output path cannot be written."""
+    """Fail before any work if an output path cannot be written: empty, a directory (or ending in a
+    separator), in a missing or read-only directory, or (for ``--plot``/``--animate``) of a type the
+    figure cannot be written as."""
     if path is None:
         return
-    if os.path.isdir(path):
-        raise UserError(f"--{opt} {path} is a directory, not a file")
+    if not path.strip():
+        raise UserError(f"--{opt}: the path is empty")
+    if os.path.isdir(path) or path.endswith((os.sep, "/")):
+        raise UserError(f"--{opt} {path!r} is a directory, not a file")
+    suffixes = OUTPUT_SUFFIXES.get(opt)
+    if suffixes and not path.lower().endswith(suffixes):
+        raise UserError(f"--{opt} {path!r}: write it as {' or '.join(suffixes)}")
     directory = os.path.dirname(os.path.abspath(path)) or "."
     if not os.path.isdir(directory):
         raise UserError(f"--{opt}: output directory does not exist: {directory}")
