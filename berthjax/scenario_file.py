@@ -50,7 +50,7 @@ from .montecarlo_spec import MonteCarloSpec
 from .ship_spec import ShipSpec, parse_ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
-           "shipped_scenarios", "check_duration", "MAX_STEPS"]
+           "shipped_scenarios", "check_duration", "check_guidance_every", "check_seed", "MAX_STEPS", "SEED_MAX"]
 
 
 
@@ -116,12 +116,24 @@ GUIDANCE_SEGMENT = 1000
 must divide it."""
 
 
-def _guidance_every(where: str, v) -> int:
-    """``mission.guidance_every``: a whole number of steps ≥ 1 that divides the scanned segment."""
+def check_guidance_every(where: str, v, name: str = "'mission.guidance_every'") -> int:
+    """``guidance_every`` (the scenario's ``[mission]`` key or ``--guidance-every``): a whole number
+    of steps ≥ 1 that divides the scanned segment; else a :class:`ScenarioError` naming ``where``."""
     if isinstance(v, bool) or not isinstance(v, int) or v < 1 or GUIDANCE_SEGMENT % v:
-        raise ScenarioError(f"{where}: 'mission.guidance_every' must be a whole number of steps >= 1 that divides "
+        raise ScenarioError(f"{where}: {name} must be a whole number of steps >= 1 that divides "
                             f"{GUIDANCE_SEGMENT}, got {v!r}")
     return int(v)
+
+
+SEED_MAX = 2**32 - 1
+"""Seeds are 0 … 2³² − 1 (what numpy's and JAX's generators take without wrapping)."""
+
+
+def check_seed(where: str, seed) -> int:
+    """A PRNG seed as an int in 0 … :data:`SEED_MAX`; else a :class:`ScenarioError` naming ``where``."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise ScenarioError(f"{where} must be a whole number in 0 … {SEED_MAX}, got {seed!r}")
+    return int(seed)
 
 
 def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ...] = ()) -> dict:
@@ -296,7 +308,7 @@ def load_scenario(source) -> MissionSpec:
         t = _table(w, "mission", raw["mission"], allowed)
         spec.mission = {k: _num(w, f"mission.{k}", v, positive=True) for k, v in t.items() if k != "guidance_every"}
         if "guidance_every" in t:
-            spec.mission["guidance_every"] = _guidance_every(w, t["guidance_every"])
+            spec.mission["guidance_every"] = check_guidance_every(w, t["guidance_every"])
     return spec
 
 

@@ -44,6 +44,9 @@ def test_plot_is_written(tmp_path):
         (["run", "turning-circle", "--out", "r.json", "--plot", "fig.txt"], "write it as .png"),
         (["run", "demo", "--animate", "a.png"], "write it as .gif"),
         (["plan", "port", "--out", "p.json", "--plot", "p.bmp"], "write it as .png"),
+        (["tune", "dp", "--seed", "-1", "--out", "g.toml"], "--seed must be a whole number in 0"),
+        (["tune", "dp", "--seed", str(2**70), "--out", "g.toml"], "--seed must be a whole number in 0"),
+        (["montecarlo", "demo", "--samples", "2", "--seed", str(2**70)], "--seed must be a whole number in 0"),
     ],
 )
 def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):

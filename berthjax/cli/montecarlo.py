@@ -105,16 +105,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(f"--chunk must be >= 1, got {args.chunk}")
     if args.block is not None and not 1 <= args.block <= 4096:  # before planning, like the other flags
         raise UserError(f"--block must be from 1 to 4096, got {args.block}")
-    if args.seed < 0:
-        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    from ..scenario_file import ScenarioError, check_guidance_every, check_seed
+
+    try:
+        check_seed("--seed", args.seed)
+        if args.guidance_every is not None:
+            check_guidance_every("--guidance-every", args.guidance_every, "it")
+    except ScenarioError as e:
+        raise UserError(str(e)) from None
     if args.worst < 0:
         raise UserError(f"--worst must be >= 0, got {args.worst}")
-    if args.guidance_every is not None:
-        from ..scenario_file import GUIDANCE_SEGMENT
-
-        if not (args.guidance_every >= 1 and GUIDANCE_SEGMENT % args.guidance_every == 0):
-            raise UserError(f"--guidance-every must be a whole number of steps >= 1 that divides {GUIDANCE_SEGMENT}, "
-                            f"got {args.guidance_every}")
     for opt in ("out", "plot"):
         _check_output(getattr(args, opt), opt)
     if args.scenario == "encounters":

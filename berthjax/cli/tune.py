@@ -11,6 +11,12 @@ from .common import UserError, _atomic_write, _check_output
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
+    from ..scenario_file import ScenarioError, check_seed
+
+    try:
+        check_seed("--seed", args.seed)
+    except ScenarioError as e:
+        raise UserError(str(e)) from None
     _check_output(args.out, "out")
     if args.what == "pathfollow":
         return _tune_pathfollow(args)
