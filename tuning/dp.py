@@ -39,7 +39,7 @@ from berthjax.pytree import pytree_dataclass
 from berthjax.reference_model import RefModelParams
 from berthjax.simulate import PlantState, Ship
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint, run_identity, save_checkpoint
 
 __all__ = ["DPTheta", "theta_from", "to_gains", "sample_batch", "dp_rollout", "dp_loss", "DPTuneConfig", "tune_dp",
            "evaluate_steps", "grid_search", "random_search"]
@@ -167,7 +167,7 @@ def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False
     history: list = []
     k0 = 0
     if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
-        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state)
+        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state, run_identity("dp", cfg))
 
     def update(theta, opt_state, key):
         return _update(theta, opt_state, key, ship, n, cfg.batch, cfg.dt, cfg.lr, cfg.steps, cfg.clip)
@@ -183,7 +183,7 @@ def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False
         if progress is not None:
             progress(k + 1, float(l), rec)
         if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.steps):
-            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history)
+            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history, run_identity("dp", cfg))
     return theta, history
 
 

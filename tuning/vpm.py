@@ -60,7 +60,7 @@ from berthjax.scenario_file import MissionSpec
 from berthjax.simulate import PlantState, Ship
 from berthjax.vpm import Circles, VPMParams
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint, run_identity, save_checkpoint
 
 __all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_spec", "FieldMission",
            "field_mission", "default_base", "vpm_rollout", "vpm_loss", "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search",
@@ -264,7 +264,7 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
     history: list = []
     k0 = 0
     if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
-        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state)
+        k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state, run_identity("vpm", cfg))
     root = jax.random.PRNGKey(cfg.seed)
     t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
     for k in range(k0, cfg.steps):
@@ -278,7 +278,7 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
         history.append(rec)
         theta = new_theta
         if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.steps):
-            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history)
+            save_checkpoint(cfg.checkpoint_path, k + 1, theta, opt_state, history, run_identity("vpm", cfg))
         if progress is not None:
             progress(k + 1, float(l), rec)
     best = min(history, key=lambda r: r["loss"])  # each record holds the parameters its loss was measured at

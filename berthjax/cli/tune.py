@@ -47,6 +47,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     ship = Ship.default()
     ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
     cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt)
@@ -136,6 +137,7 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     from ..simulate import Ship
 
     ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and args.method != "adam":
         raise UserError("--resume applies to --method adam (a random search is reproducible from its seed)")
     if args.resume and not os.path.isfile(ckpt):
