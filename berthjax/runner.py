@@ -167,6 +167,10 @@ def apply_values(world: M.MissionWorld, vals: dict) -> tuple[M.MissionWorld, Pla
     return world, PlantState(eta, nu, thr)
 
 
+MAX_OPEN_WATER_M = 100_000.0
+"""The longest open-water mission leg (m): the straight path is sampled every 10 m."""
+
+
 def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains | None = None,
             params: M.MissionParams | None = None, harbour: HarbourMap | None = None) -> Prepared:
     """Load the map (or use ``harbour``), plan, and build the world.  Raises ScenarioError / MapError /
@@ -215,6 +219,9 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
         goal = (berth.north + side * d * math.cos(psi_b + math.pi / 2), berth.east + side * d * math.sin(psi_b + math.pi / 2))
         if spec.start_phase == "transit":
             length = math.hypot(goal[0] - start.north, goal[1] - start.east)
+            if length > MAX_OPEN_WATER_M:
+                raise ScenarioError(f"{where}: the start is {length:.3g} m from the berth's approach point; open-water "
+                                    f"missions plan at most {MAX_OPEN_WATER_M / 1000:.0f} km (10 m spacing)")
             k = max(2, int(length / 10.0) + 1)
             pts = np.column_stack([np.linspace(start.north, goal[0], k), np.linspace(start.east, goal[1], k)])
         else:

@@ -104,6 +104,8 @@ def _num(where: str, key: str, v, positive: bool = False, nonneg: bool = False) 
     x = float(v)
     if not math.isfinite(x):
         raise ScenarioError(f"{where}: '{key}' must be finite, got {v!r}")
+    if abs(x) > FLOAT32_MAX:  # the simulator computes in float32
+        raise ScenarioError(f"{where}: '{key}' = {x:g} is beyond float32 (|x| ≤ 3.4e38)")
     if positive and x <= 0:
         raise ScenarioError(f"{where}: '{key}' must be > 0, got {v!r}")
     if nonneg and x < 0:
@@ -159,6 +161,8 @@ def _read_toml(path: str, what: str) -> dict:
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{path}: cannot be read ({e})") from None
 
+
+FLOAT32_MAX = 3.4028234663852886e38
 
 MAX_STEPS = 2_000_000
 """The most time steps a mission may have (duration / dt): 55 simulated hours at dt = 0.1 s."""

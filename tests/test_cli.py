@@ -120,3 +120,27 @@ def test_encounter_montecarlo_errors(tmp_path, cli, argv, needle):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], err
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("toml, needle", [
+    ('name = "x"\n[start]\nnorth = 0.0\neast = 0.0\n[berth]\nnorth = 1e12\neast = 0.0\n', "open-water missions plan at most"),
+    ('name = "x"\n[start]\nnorth = 0.0\neast = 0.0\n[berth]\nnorth = 1e39\neast = 0.0\n', "beyond float32"),
+    ('name = "x"\nduration = 0.05\n', "shorter than one time step"),
+])
+def test_scenarios_out_of_bounds_are_refused_before_any_work(tmp_path, cli, toml, needle):
+    (tmp_path / "s.toml").write_text(toml)
+    rc, _, err = cli(["run", "s.toml", "--out", "r.json"], tmp_path)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_a_study_never_replaces_what_is_not_its_own(tmp_path, cli):
+    (tmp_path / "mc-worst").mkdir()
+    (tmp_path / "mc-worst" / "mine.txt").write_text("keep me")
+    rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "mc.json"], tmp_path)
+    assert rc == 2 and "did not write" in err and (tmp_path / "mc-worst" / "mine.txt").read_text() == "keep me"
+    (tmp_path / "mc-worst" / "mine.txt").unlink()
+    (tmp_path / "mc_samples.csv").mkdir()
+    rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "mc.json"], tmp_path)
+    assert rc == 2 and "is a directory" in err

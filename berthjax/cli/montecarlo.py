@@ -117,6 +117,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(f"--worst must be >= 0, got {args.worst}")
     for opt in ("out", "plot"):
         _check_output(getattr(args, opt), opt)
+    _check_study_outputs(args.out)
     if args.scenario == "encounters":
         return _montecarlo_encounters(args)
     kind, target = _resolve_scenario(args.scenario)
@@ -187,6 +188,25 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     return _emit_montecarlo(args, out, line, lambda tmp: _write_samples_csv(tmp, res), worst_dir, files,
                             lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
+
+
+def _check_study_outputs(out: str | None) -> None:
+    """Before any work: OUT_samples.csv must not be a directory, and OUT-worst/ must be a directory
+    of earlier worst-case files or not exist — a file there, or a folder holding anything else, is
+    the user's and is never replaced."""
+    if out is None:
+        return
+    stem = os.path.splitext(out)[0]
+    csv, worst = f"{stem}_samples.csv", f"{stem}-worst"
+    if os.path.isdir(csv):
+        raise UserError(f"--out {out!r}: {csv!r} (the samples table) is a directory")
+    if os.path.exists(worst):
+        if not os.path.isdir(worst):
+            raise UserError(f"--out {out!r}: {worst!r} (the worst-case folder) exists and is not a folder")
+        other = sorted(n for n in os.listdir(worst) if not (n.startswith("worst-") and n.endswith(".toml")))
+        if other:
+            raise UserError(f"--out {out!r}: {worst!r} holds files this study did not write ({other[0]!r}, …); "
+                            "move them or choose another --out")
 
 
 def _write_samples_csv(path: str, res) -> None:
