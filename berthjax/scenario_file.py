@@ -37,6 +37,7 @@ file and the key.  Poses on land are caught when the mission is prepared
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tomllib
@@ -388,6 +389,11 @@ def gains_to_toml(gains, comment: str = "") -> str:
 
 
 # ------------------------------------------------------------------------------------------ writing
+def _comment_text(line: str) -> str:
+    """A comment line TOML accepts: control characters (but tab) shown as their escapes."""
+    return "".join(c if c == "\t" or (ord(c) >= 32 and ord(c) != 127) else repr(c)[1:-1] for c in line)
+
+
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -395,8 +401,8 @@ def _toml_value(v) -> str:
         return str(int(v))
     if isinstance(v, (float, np.floating)):
         return repr(float(v))  # shortest repr: reads back to the same float64
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, str):  # a TOML basic string: JSON's escapes are TOML's, plus DEL, which TOML escapes too
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} to TOML")
@@ -404,7 +410,7 @@ def _toml_value(v) -> str:
 
 def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
     """A scenario file that :func:`load_scenario` reads back into the same spec (floats exact)."""
-    out = [f"# {line}" for line in comment.splitlines()] if comment else []
+    out = [f"# {_comment_text(line)}" for line in comment.splitlines()] if comment else []
     out.append(f"name = {_toml_value(spec.name)}")
     if spec.description:
         out.append(f"description = {_toml_value(spec.description)}")
