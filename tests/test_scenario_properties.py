@@ -62,3 +62,36 @@ def test_any_scenario_dict_is_read_or_refused_in_one_line(raw):
     assert math.isfinite(spec.duration) and math.isfinite(spec.dt) and spec.dt > 0
     again = load_scenario(spec_to_toml(spec))
     assert again.duration == spec.duration and again.circles == spec.circles and again.ship == spec.ship
+
+
+GAIN_TABLES = {"dp": ["Kp", "Kd", "Ki", "accel_ff", "Kx"], "ref": ["omega", "zeta"], "los": ["delta", "K1", "k_kappa", "u_low"],
+               "low_level": ["Kp_r", "Kp_s", "Ki_s", "ff"],
+               "vpm": ["A_o", "A_r", "A_w0", "sensor_range", "fov_deg", "omega_max", "min_gap", "horizon", "pass_margin"]}
+SCALARS = st.one_of(st.booleans(), st.integers(min_value=-10**40, max_value=10**40), st.floats(allow_nan=True, allow_infinity=True),
+                    st.text(max_size=5), st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=4))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.dictionaries(st.sampled_from([*GAIN_TABLES, "wind_ff", "pid"]),
+                       st.one_of(SCALARS, st.dictionaries(st.sampled_from(sum(GAIN_TABLES.values(), [])), SCALARS, max_size=4)),
+                       max_size=4))
+def test_any_gains_file_is_read_or_refused_in_one_line(tmp_path_factory, raw):
+    import jax
+    import numpy as np
+
+    from berthjax.mission import MissionGains
+    from berthjax.scenario_file import _toml_value, load_gains
+    from berthjax.simulate import Ship
+
+    lines = [f"{k} = {_toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
+    for k, v in raw.items():
+        if isinstance(v, dict):
+            lines += [f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+    path = tmp_path_factory.mktemp("g") / "g.toml"
+    path.write_text("\n".join(lines) + "\n")
+    try:
+        g = load_gains(str(path), MissionGains.default(Ship.default()))
+    except ScenarioError as e:
+        assert str(path) in str(e) and "\n" not in str(e)
+        return
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(g))
