@@ -70,10 +70,12 @@ class PlannerOptions:
         kw.update(m.planner)
         kw.update({k: v for k, v in overrides.items() if v is not None})
         opts = cls(**kw)
-        opts.validate(m.path)
+        opts.validate(m.path, extent=math.hypot(*m.shape) * m.resolution)
         return opts
 
-    def validate(self, where: str = "planner") -> None:
+    def validate(self, where: str = "planner", extent: float | None = None) -> None:
+        """Raise PlanError naming the first bad option; with the map's ``extent`` (its diagonal, m), the
+        distances are bounded by it (a margin wider than the map would ask OpenCV for terabytes)."""
         if not isinstance(self.connect, int) or isinstance(self.connect, bool) or not 1 <= self.connect <= 16:
             raise PlanError(f"{where}: connecting distance must be an integer in 1..16, got {self.connect!r}")
         if self.proximity not in ("none", "inverse", "exp"):
@@ -89,6 +91,14 @@ class PlannerOptions:
             raise PlanError(f"{where}: spacing must be a finite number > 0, got {self.spacing!r}")
         if self.min_turn_radius is not None and not (isinstance(self.min_turn_radius, (int, float)) and self.min_turn_radius > 0):
             raise PlanError(f"{where}: min_turn_radius must be > 0, got {self.min_turn_radius!r}")
+        if extent is not None:
+            for name in ("safety_margin", "approach_distance", "min_turn_radius", "spacing"):
+                v = getattr(self, name)
+                if v is not None and v > extent:
+                    raise PlanError(f"{where}: {name} = {v:.6g} m is more than the map's {extent:.0f} m extent")
+            if self.spacing is not None and self.spacing < 0.5:
+                raise PlanError(f"{where}: spacing = {self.spacing:.6g} m is below 0.5 m (the path would need "
+                                f"{extent / self.spacing:.3g} points)")
 
 
 @dataclass
@@ -148,7 +158,7 @@ def _check_pose(m: HarbourMap, free: np.ndarray, what: str, north: float, east: 
     if not (math.isfinite(north) and math.isfinite(east)):
         raise PlanError(f"{what} ({north}, {east}) is not a finite position")
     if not m.inside(north, east):
-        raise PlanError(f"{what} ({north:.1f}, {east:.1f}) is outside the map {m.path}")
+        raise PlanError(f"{what} ({north:.6g}, {east:.6g}) is outside the map {m.path}")
     r, c = m.to_cell(north, east)
     if not m.free[r, c]:
         raise PlanError(f"{what} ({north:.1f}, {east:.1f}) is on land in {m.path}")

@@ -230,3 +230,13 @@ def test_cli_plan_errors(tmp_path, cli, argv, needle):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], err
     assert not os.path.exists(tmp_path / "p.json")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--margin", "1e9"], "more than the map's"),
+    (["--start", "1e300,5"], "(1e+300, 5) is outside the map"),
+])
+def test_cli_plan_bounds_before_any_allocation(tmp_path, cli, argv, needle):
+    rc, _, err = cli(["plan", "rijeka", *argv, "--out", tmp_path / "p.json"], tmp_path)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0] and not (tmp_path / "p.json").exists()
