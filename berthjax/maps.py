@@ -100,6 +100,9 @@ class HarbourMap:
         return north, east
 
     def inside(self, north: float, east: float) -> bool:
+        e_lo, e_hi, n_lo, n_hi = self.extent_m
+        if not (math.isfinite(north) and math.isfinite(east) and n_lo <= north <= n_hi and e_lo <= east <= e_hi):
+            return False  # decided in metres first: a position 1e300 m away is never cast to a cell index
         r, c = self.to_cell(north, east)
         H, W = self.shape
         return bool(0 <= r < H and 0 <= c < W)
