@@ -51,7 +51,7 @@ from .montecarlo_spec import MonteCarloSpec
 from .ship_spec import ShipSpec, parse_ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
-           "shipped_scenarios", "check_duration", "check_guidance_every", "check_seed", "MAX_STEPS", "SEED_MAX"]
+           "shipped_scenarios", "check_duration", "check_guidance_every", "resolve_gains", "check_seed", "MAX_STEPS", "SEED_MAX"]
 
 
 
@@ -328,6 +328,17 @@ _GAIN_KEYS = {
 }
 
 
+def resolve_gains(path: str) -> str:
+    """The gains file ``path`` names: a file, or a shipped one by name (``vpm_tuned``, …,
+    :func:`berthjax.shipped.gains_names`); else a one-line :class:`ScenarioError`."""
+    if not os.path.exists(path) and shipped.gains_path(path) is not None:
+        return shipped.gains_path(path)
+    if not os.path.isfile(path):
+        names = ", ".join(shipped.gains_names()) or "none"
+        raise ScenarioError(f"gains file not found: {path} (or the name of a shipped one: {names})")
+    return path
+
+
 def load_gains(path: str, gains):
     """Apply a gains file (TOML tables dp, ref, los, low_level, vpm and a top-level wind_ff; a path, or
     the name of a shipped one such as ``vpm_tuned``, :func:`berthjax.shipped.gains_names`) to a
@@ -335,11 +346,7 @@ def load_gains(path: str, gains):
     lengths and non-finite or negative values are errors naming the file and key."""
     import jax.numpy as jnp
 
-    if not os.path.exists(path) and shipped.gains_path(path) is not None:
-        path = shipped.gains_path(path)  # a shipped gains file by name (``vpm_tuned``, …)
-    elif not os.path.isfile(path):
-        names = ", ".join(shipped.gains_names()) or "none"
-        raise ScenarioError(f"gains file not found: {path} (or the name of a shipped one: {names})")
+    path = resolve_gains(path)
     raw = _read_toml(path, "gains file")
     unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta"})
     if unknown:

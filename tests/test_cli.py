@@ -144,3 +144,14 @@ def test_a_study_never_replaces_what_is_not_its_own(tmp_path, cli):
     (tmp_path / "mc_samples.csv").mkdir()
     rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "mc.json"], tmp_path)
     assert rc == 2 and "is a directory" in err
+
+
+def test_gains_by_shipped_name_and_bad_demo_duration(tmp_path, cli):
+    from berthjax.scenario_file import resolve_gains
+    from berthjax.shipped import gains_path
+
+    assert resolve_gains("vpm_tuned") == gains_path("vpm_tuned")  # what the README's `--gains vpm_tuned` relies on
+    rc, _, err = cli(["run", "demo", "--gains", "no_such_gains"], tmp_path)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "vpm_tuned" in err
+    rc, _, err = cli(["demo", "--duration", "nan", "--out-dir", "o"], tmp_path)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--duration" in err and not (tmp_path / "o").exists()

@@ -29,6 +29,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     parent = os.path.dirname(os.path.abspath(out_dir)) or "."
     if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
         raise UserError(f"--out-dir: cannot create {out_dir} (parent not writable)")
+    if args.duration is not None:  # before the banner: a bad flag is one line
+        from ..scenario_file import ScenarioError, check_duration, load_scenario
+
+        try:
+            check_duration("--duration", "duration", args.duration, load_scenario(shipped[DEMO_SCENARIO]).dt)
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
     t0 = time.perf_counter()
     print("berthjax demo: planning on the shipped port, then the whole mission (transit with unforeseen obstacles, "
           "approach, DP berthing) with thrust allocation", file=sys.stderr)

@@ -123,8 +123,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     kind, target = _resolve_scenario(args.scenario)
     if kind != "mission":
         raise UserError(f"montecarlo runs mission scenario files; '{target}' is a built-in (see 'berthjax scenarios')")
-    if args.gains is not None and not os.path.isfile(args.gains):
-        raise UserError(f"gains file not found: {args.gains}")
+    if args.gains is not None:  # a file or a shipped gains file's name, checked before any work
+        from ..scenario_file import ScenarioError, resolve_gains
+
+        try:
+            args.gains = resolve_gains(args.gains)
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
     _set_cpu_devices(args.devices)
     import numpy as np
 

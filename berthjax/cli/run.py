@@ -42,8 +42,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     kind, target = _resolve_scenario(args.scenario)
     for opt in ("out", "plot", "animate"):
         _check_output(getattr(args, opt), opt)
-    if args.gains is not None and not os.path.isfile(args.gains):
-        raise UserError(f"gains file not found: {args.gains}")
+    if args.gains is not None:  # a file or a shipped gains file's name, checked before any work
+        from ..scenario_file import ScenarioError, resolve_gains
+
+        try:
+            args.gains = resolve_gains(args.gains)
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
     mode = "ideal actuators" if args.no_ta else "with thrust allocation"
     if kind == "mission":
         enc = _encounter_file(target)
