@@ -71,6 +71,28 @@ def safe_atan2(y, x, tiny: float = 1e-12):
     return xp.arctan2(y_safe, x_safe)
 
 
+@jax.custom_jvp
+def _recip_jax(x):
+    return 1.0 / x
+
+
+@_recip_jax.defjvp
+def _recip_jvp(primals, tangents):
+    (x,), (t,) = primals, tangents
+    r = 1.0 / x
+    return r, -(t * r) * r
+
+
+def recip(x):
+    """1/x with a derivative that stays finite in float32 for large |x|.
+
+    JAX differentiates 1/x as −t·x⁻², and x² overflows float32 above |x| ≈ 1.8·10¹⁹ — the
+    determinant of the ship's sway–yaw mass block is ~3·10¹⁹ kg²·m², so ∂ν̇/∂A66 came out as
+    exactly 0.  Here the tangent is −(t·r)·r with r = 1/x (same primal value, bit for bit)."""
+    xp = xp_of(x)
+    return _recip_jax(x) if xp is JNP else 1.0 / x
+
+
 def wrap_angle(a):
     """Wrap an angle (rad) to [−π, π); the gradient is 1 everywhere."""
     xp = xp_of(a)

@@ -23,6 +23,20 @@ File format (every key optional except the particulars; SI units, angles in degr
     tunnel_thrust = 2e5            # either way (N)
     tunnel_lag = 2.0               # (s)
     tunnel_half_speed = 1.3        # forward speed at which the tunnel keeps half its side force (m/s)
+    [ship.hull]                    # optional: figures measured or identified (`berthjax identify`)
+    surge_added_mass = 2.1e6       # A11 = −X_u̇ (kg)
+    sway_added_mass = 3.0e7        # A22 = −Y_v̇ (kg)
+    yaw_added_mass = 1.6e11        # A66 = −N_ṙ (kg·m²)
+    surge_damping = 4.0e4          # D11, low-speed linear (N·s/m)
+    sway_damping = 8.0e5           # D22 (N·s/m)
+    yaw_damping = 1.4e11           # D66 (N·m·s/rad)
+    cross_flow_drag_coefficient = 0.6   # Cd2d (-)
+    sway_velocity_derivative = -1.1e6   # Yv per unit speed (N·s/m per m/s; ≤ 0)
+    yaw_rate_derivative = -5.0e10       # Nr per unit speed (N·m·s per m/s; ≤ 0)
+
+Hull figures not given come from the particulars (:meth:`VesselParams.from_particulars`: Söding,
+Clarke et al. 1983, Hoerner); a given one replaces the regression's value, and the hull is
+validated again (mass matrix positive definite, damping dissipative).
 
 Thrusters not given are scaled from the seed's ship (294 m, 44,000 t: 2 × 2.0 MN azimuths,
 1.0 MN tunnel) by :meth:`berthjax.thrusters.ThrusterParams.scaled`: forces with the displacement
@@ -32,24 +46,34 @@ Without a ``[ship]`` table a scenario sails the seed's ship (:meth:`Ship.default
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
 from .errors import ScenarioError
 
-__all__ = ["ShipSpec", "parse_ship_table"]
+__all__ = ["ShipSpec", "parse_ship_table", "ship_table", "HULL_FIELDS"]
 
 _PARTICULARS = {"name", "length", "beam", "draught", "block_coefficient", "mass", "frontal_windage_area",
-                "lateral_windage_area", "thrusters"}
+                "lateral_windage_area", "thrusters", "hull"}
 _THRUSTERS = {"azimuth_x", "azimuth_y", "azimuth_ahead_thrust", "azimuth_astern_thrust", "azimuth_lag", "azimuth_slew_deg_s",
               "tunnel_x", "tunnel_thrust", "tunnel_lag", "tunnel_half_speed"}
+# [ship.hull] keys and the VesselParams field each one sets
+HULL_FIELDS = {"surge_added_mass": "A11", "sway_added_mass": "A22", "yaw_added_mass": "A66", "surge_damping": "D11",
+               "sway_damping": "D22", "yaw_damping": "D66", "cross_flow_drag_coefficient": "Cd2d",
+               "sway_velocity_derivative": "Yv", "yaw_rate_derivative": "Nr"}
+_HULL = set(HULL_FIELDS)
 # physical bounds, checked before anything is built (a ship of 1 mm or 100 km is a typing error)
 _BOUNDS = {"length": (5.0, 500.0), "beam": (1.0, 100.0), "draught": (0.3, 30.0), "block_coefficient": (0.3, 1.0),
            "mass": (1e4, 6e8), "frontal_windage_area": (0.0, 1e5), "lateral_windage_area": (0.0, 1e6),
            "azimuth_x": (-500.0, 500.0), "azimuth_y": (0.0, 50.0), "azimuth_ahead_thrust": (1e2, 1e8),
            "azimuth_astern_thrust": (0.0, 1e8), "azimuth_lag": (0.01, 300.0), "azimuth_slew_deg_s": (0.01, 360.0),
            "tunnel_x": (-500.0, 500.0), "tunnel_thrust": (0.0, 1e8), "tunnel_lag": (0.01, 300.0),
-           "tunnel_half_speed": (0.05, 50.0)}
+           "tunnel_half_speed": (0.05, 50.0),
+           "surge_added_mass": (0.0, 1e10), "sway_added_mass": (0.0, 1e10), "yaw_added_mass": (0.0, 1e16),
+           "surge_damping": (0.0, 1e10), "sway_damping": (0.0, 1e10), "yaw_damping": (0.0, 1e16),
+           "cross_flow_drag_coefficient": (0.01, 5.0), "sway_velocity_derivative": (-1e10, 0.0),
+           "yaw_rate_derivative": (-1e16, 0.0)}
 
 
 @dataclass(frozen=True)
@@ -65,6 +89,7 @@ class ShipSpec:
     frontal_windage_area: float | None = None
     lateral_windage_area: float | None = None
     thrusters: dict = field(default_factory=dict)
+    hull: dict = field(default_factory=dict)
 
     def build(self, where: str = "ship"):
         """The :class:`~berthjax.simulate.Ship` pytree (hull from the particulars, thrusters as given
@@ -77,6 +102,10 @@ class ShipSpec:
         try:
             hull = VesselParams.from_particulars(self.length, self.beam, self.draught, Cb=self.block_coefficient, m=self.mass,
                                                  A_F=self.frontal_windage_area, A_L=self.lateral_windage_area)
+            if self.hull:
+                import jax.numpy as jnp
+
+                hull = hull.replace(**{HULL_FIELDS[k]: jnp.asarray(v, jnp.float32) for k, v in self.hull.items()}).validate()
             thr = ThrusterParams.scaled(self.length, self.beam, float(hull.m), **self.thrusters)
         except ValueError as e:
             raise ScenarioError(f"{where}: [ship] '{self.name}': {e}") from None
@@ -109,7 +138,7 @@ def parse_ship_table(where: str, raw) -> ShipSpec:
     name = raw.get("name", "ship")
     if not isinstance(name, str) or not name or "\n" in name:
         raise ScenarioError(f"{where}: 'ship.name' must be a one-line string, got {name!r}")
-    vals = {k: _number(where, k, v) for k, v in raw.items() if k not in ("name", "thrusters")}
+    vals = {k: _number(where, k, v) for k, v in raw.items() if k not in ("name", "thrusters", "hull")}
     thr = raw.get("thrusters", {})
     if not isinstance(thr, dict):
         raise ScenarioError(f"{where}: [ship.thrusters] must be a table")
@@ -117,6 +146,29 @@ def parse_ship_table(where: str, raw) -> ShipSpec:
     if unknown:
         raise ScenarioError(f"{where}: unknown key 'ship.thrusters.{unknown[0]}' (allowed: {', '.join(sorted(_THRUSTERS))})")
     thr_vals = {k: _number(where, k, v, "ship.thrusters") for k, v in thr.items()}
-    spec = ShipSpec(name=name, thrusters=thr_vals, **vals)
+    hull = raw.get("hull", {})
+    if not isinstance(hull, dict):
+        raise ScenarioError(f"{where}: [ship.hull] must be a table")
+    unknown = sorted(set(hull) - _HULL)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key 'ship.hull.{unknown[0]}' (allowed: {', '.join(sorted(_HULL))})")
+    hull_vals = {k: _number(where, k, v, "ship.hull") for k, v in hull.items()}
+    spec = ShipSpec(name=name, thrusters=thr_vals, hull=hull_vals, **vals)
     spec.build(where)  # a ship the model rejects (Cb outside [0.3, 1], …) is an error here, naming the file
     return spec
+
+
+def ship_table(spec: ShipSpec) -> str:
+    """The ``[ship]`` table (with its ``[ship.thrusters]`` and ``[ship.hull]`` sub-tables) of ``spec``
+    as TOML text that :func:`parse_ship_table` reads back to the same :class:`ShipSpec`."""
+    def line(k, v):
+        return f"{k} = {json.dumps(v) if isinstance(v, str) else repr(float(v))}"
+
+    out = ["[ship]", line("name", spec.name)]
+    for k in ("length", "beam", "draught", "block_coefficient", "mass", "frontal_windage_area", "lateral_windage_area"):
+        if getattr(spec, k) is not None:
+            out.append(line(k, getattr(spec, k)))
+    for table, vals in (("ship.thrusters", spec.thrusters), ("ship.hull", spec.hull)):
+        if vals:
+            out += ["", f"[{table}]"] + [line(k, v) for k, v in sorted(vals.items())]
+    return "\n".join(out) + "\n"

@@ -38,7 +38,7 @@ from .pytree import pytree_dataclass
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
 from .vessel import VesselParams, current_ned, hull_derivative, wind_force
 
-__all__ = ["Ship", "PlantState", "StepReport", "step", "closed_loop", "rollout", "rollout_open_loop", "astype", "to_numpy"]
+__all__ = ["Ship", "PlantState", "StepReport", "step", "step_setpoints", "hull_rk4", "closed_loop", "rollout", "rollout_open_loop", "astype", "to_numpy"]
 
 
 @pytree_dataclass
@@ -100,7 +100,9 @@ class StepReport:
         return cls(z, z, z, jnp.ones((), dtype))
 
 
-def _rk4(vp: VesselParams, eta, nu, tau_ext, c_n, c_e, dt):
+def hull_rk4(vp: VesselParams, eta, nu, tau_ext, c_n, c_e, dt):
+    """One classical RK4 step of the hull (η, ν) over dt (s) under an external force τ_ext (N, N, N·m)
+    held over the step and a current (c_n, c_e) in NED (m/s); returns (η, ν)."""
     f = lambda e, n: hull_derivative(vp, e, n, tau_ext, c_n, c_e)  # noqa: E731
     k1e, k1n = f(eta, nu)
     k2e, k2n = f(eta + 0.5 * dt * k1e, nu + 0.5 * dt * k1n)
@@ -134,8 +136,22 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
         report = report.replace(tau=tau)
     tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
     c_n, c_e = current_ned(env)
-    eta, nu = _rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
+    eta, nu = hull_rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
     return PlantState(eta, nu, thr), report
+
+
+def step_setpoints(ship: Ship, state: PlantState, alpha_c, thrust_c, env: Environment, dt=0.1):
+    """Advance the plant one step under thruster *set-points* instead of a commanded τ: azimuth
+    angles ``alpha_c`` (2,) in rad and thrusts ``thrust_c`` (3,) in N ([port, starboard, tunnel]),
+    as a ship's log records them.  The same physics as :func:`step` after its allocation: the force
+    the actuators produce now, held over dt; the actuators advance exactly; RK4 for the hull.
+    Returns ``(state, tau)`` with τ (N, N, N·m) the thrusters' force over the step."""
+    tau = thrust_force(ship.thrusters, state.thr, state.nu[0])
+    thr = actuate(ship.thrusters, state.thr, alpha_c, thrust_c, dt)
+    tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
+    c_n, c_e = current_ned(env)
+    eta, nu = hull_rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
+    return PlantState(eta, nu, thr), tau
 
 
 def _split(tree):

@@ -53,7 +53,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._xp import safe_atan2, smooth_abs, xp_of
+from ._xp import recip, safe_atan2, smooth_abs, xp_of
 from .environment import Environment
 from .pytree import pytree_dataclass
 
@@ -484,7 +484,7 @@ def hull_derivative(p: VesselParams, eta, nu, tau_ext, c_north, c_east):
     M11 = p.m + p.A11
     M22 = p.m + p.A22
     M66 = p.Iz + p.A66
-    inv_det = 1.0 / (M22 * M66 - p.A26 * p.A26)
+    inv_det = recip(M22 * M66 - p.A26 * p.A26)  # float32-safe derivative (the product is ~3e19)
     du_r = f0 / M11
     dv_r = (M66 * f1 - p.A26 * f2) * inv_det
     dr = (M22 * f2 - p.A26 * f1) * inv_det

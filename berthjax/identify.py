@@ -1,0 +1,527 @@
+"""System identification: fit the ship to logged manoeuvres by gradient through the simulator.
+
+Model.  The logged thruster set-points (or their feedback) drive the plant of
+:mod:`berthjax.simulate` — actuator lag and slew (:func:`berthjax.thrusters.actuate`), produced
+force (:func:`~berthjax.thrusters.thrust_force`), wind (Blendermann) and the hull's RK4
+(:func:`~berthjax.simulate.hull_rk4`) at dt = 0.1 s, inputs held between samples — for the ship
+:func:`berthjax.ship_parameters.apply` makes of the parameters θ being fitted.
+
+Multiple shooting (Bock & Plitt 1984).  Every gap-free piece of every log is cut into segments
+(120 s by default); each segment starts from its own state X_k = (η, ν) — free variables,
+initialised from the log — and the loss is
+
+    Σ_k Σ_j ‖W (ŷ(t_j; θ, X_k) − y_j)‖²  +  Σ_k ‖W_c (x_end,k(θ, X_k) − X_{k+1})‖²  +  ‖θ / σ_prior‖²,
+
+measurement residuals (position, heading wrapped, and ν where logged, each channel weighted by
+1/σ), continuity defects at the segment joints with tight weights W_c (a penalty that makes the
+joined trajectory continuous to ~1 cm), and a weak prior (σ_prior = 1 on each log-factor, 1 m/s
+on the current) that keeps the normal equations regular when a parameter is not excited.  The
+actuator state is not a shooting variable: the actuators are a stable input-driven system, run
+once over each piece (single shooting) and fed to the segments.
+
+Solver.  Levenberg–Marquardt (Marquardt's diagonal scaling) in float64 on the Gauss–Newton normal
+equations.  The Jacobian comes from forward mode: ``jax.jvp`` in p + 6 tangent directions (θ,
+and each state component of *all* segments at once — segment k's outputs depend on X_k only, so
+one direction serves every segment), assembled into the block-arrow matrix JᵀJ.
+
+Uncertainty.  At the optimum each channel's noise σ̂ is re-estimated from its residuals; the
+covariance of θ is the θ-block of (JᵀWJ)⁻¹ (Gauss–Newton approximation of the inverse Fisher
+information; the segments' states are nuisance parameters it accounts for).  θ is a log-factor,
+so its standard error is a relative one and the 95 % interval is value · exp(±1.96 σ_θ).
+A parameter whose relative standard error exceeds 10 %, or that the smallest eigenvector of the
+correlation matrix loads on with a condition number over 10⁶, is flagged as not identified, with
+the sea trial that excites it (:data:`berthjax.ship_parameters.PARAMETERS`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._xp import wrap_angle
+from .environment import Environment
+from .pytree import pytree_dataclass, static_field
+from .ship_parameters import PARAMETERS, apply, check_names, fitted_spec, values
+from .ship_spec import ShipSpec
+from .shiplog import ManoeuvreLog, pieces
+from .simulate import Ship, hull_rk4
+from .thrusters import ThrusterState, actuate, thrust_force
+from .vessel import wind_force
+
+__all__ = ["IdentifyOptions", "IdentifyResult", "identify", "Problem", "build_problem", "predict", "DEFAULT_PARAMS"]
+
+# the default fit: what a turning circle, a zig-zag and a DP box determine together
+DEFAULT_PARAMS = ("A22", "A66", "D22", "D66", "Cd2d", "tunnel_half_speed")
+CHANNELS = ("north", "east", "heading", "u", "v", "r")
+DEFAULT_SIGMA = (0.5, 0.5, math.radians(0.2), 0.05, 0.05, math.radians(0.02))  # m, m, rad, m/s, m/s, rad/s
+CONTINUITY_SIGMA = np.array([0.01, 0.01, 1e-4, 1e-3, 1e-3, 1e-5])  # m, m, rad, m/s, m/s, rad/s
+SE_LIMIT = 0.10  # a relative standard error above this: not identified
+COND_LIMIT = 1e6
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """``dt`` the model's step (s); ``segment_s`` the multiple-shooting segment length (s);
+    ``use`` 'commands' (set-points through the actuator model), 'feedback' (logged actuator
+    feedback as the produced thrust; lags and turning rate are then not identifiable) or 'auto'
+    (set-points when logged); ``sigma`` the six channels' noise for the first weights (m, m, rad,
+    m/s, m/s, rad/s); ``max_iter``/``tol`` stop the Levenberg–Marquardt loop (relative cost
+    decrease); ``max_gap_s`` splits the logs (None: ten times the median interval)."""
+
+    dt: float = 0.1
+    segment_s: float = 120.0
+    use: str = "auto"
+    sigma: tuple = DEFAULT_SIGMA
+    max_iter: int = 40
+    tol: float = 1e-7
+    max_gap_s: float | None = None
+
+    def check(self) -> "IdentifyOptions":
+        if not (math.isfinite(self.dt) and 0.005 <= self.dt <= 2.0):
+            raise ValueError(f"identify: dt = {self.dt} s is outside [0.005, 2]")
+        if not (math.isfinite(self.segment_s) and 10 * self.dt <= self.segment_s <= 86400.0):
+            raise ValueError(f"identify: segment_s = {self.segment_s} s is outside [{10 * self.dt:g}, 86400]")
+        if self.use not in ("auto", "commands", "feedback"):
+            raise ValueError(f"identify: use = {self.use!r} must be 'auto', 'commands' or 'feedback'")
+        if len(self.sigma) != 6 or not all(math.isfinite(s) and s > 0 for s in self.sigma):
+            raise ValueError("identify: sigma must be six positive numbers (north, east, heading, u, v, r)")
+        if not 1 <= self.max_iter <= 1000:
+            raise ValueError(f"identify: max_iter = {self.max_iter} is outside [1, 1000]")
+        return self
+
+
+@pytree_dataclass
+class Problem:
+    """The logs laid out on the model's grid (numpy arrays; G grid steps over all pieces, K
+    segments of S steps, M measurement slots per segment).  Built by :func:`build_problem`."""
+
+    alpha_in: jnp.ndarray  # (G, 2) set-points or feedback angle, rad
+    thrust_in: jnp.ndarray  # (G, 3) set-points or feedback thrust, N
+    reset: jnp.ndarray  # (G,) bool: a piece starts here (actuators re-initialised)
+    wind_speed: jnp.ndarray  # (G,)
+    wind_towards: jnp.ndarray  # (G,)
+    seg_idx: jnp.ndarray  # (K, S) grid index of each segment step (clamped at the piece's end)
+    meas_i: jnp.ndarray  # (K, M) local step of each measurement
+    meas_f: jnp.ndarray  # (K, M) fraction towards the next step
+    meas_y: jnp.ndarray  # (K, M, 6)
+    meas_mask: jnp.ndarray  # (K, M, 6) 1 where measured
+    link: jnp.ndarray  # (K,) 1 where segment k+1 continues segment k
+    X0: jnp.ndarray  # (K, 6) initial guess of each segment's state
+    seg_t0: jnp.ndarray  # (K,) start time of each segment (s, log time)
+    seg_log: jnp.ndarray  # (K,) index of the log
+    dt: float = static_field(default=0.1)
+    feedback: bool = static_field(default=False)
+
+
+def _unwrap_interp(t, tq, y):
+    ok = np.isfinite(y)
+    return np.interp(tq, t[ok], y[ok])
+
+
+def build_problem(logs: list[ManoeuvreLog], opts: IdentifyOptions) -> Problem:
+    """Lay the logs out for the fit (pure numpy): grid, held inputs, segments, measurement slots
+    and the segments' initial states from the log (ν from the speed log and gyro where present,
+    else from finite differences of η)."""
+    opts.check()
+    feedback = opts.use == "feedback" or (opts.use == "auto" and not all(lg.has_commands for lg in logs))
+    for lg in logs:
+        if feedback and not lg.has_feedback:
+            raise ValueError(f"identify: {lg.name}: the log has no thruster feedback (and not every log has set-points)")
+        if not feedback and not lg.has_commands:
+            raise ValueError(f"identify: {lg.name}: the log has no thruster set-points")
+    dt = opts.dt
+    S = int(round(opts.segment_s / dt))
+    G_parts = {k: [] for k in ("alpha", "thrust", "reset", "ws", "wt")}
+    segs, seg_t0, seg_log, X0s, meas = [], [], [], [], []
+    g_off = 0
+    for li, lg in enumerate(logs):
+        psi_unw = np.full(len(lg), np.nan)
+        ok = np.isfinite(lg.eta[:, 2])
+        psi_unw[ok] = np.unwrap(lg.eta[ok, 2])
+        alpha_src = lg.fb_alpha if feedback else lg.cmd_alpha
+        thrust_src = lg.fb_thrust if feedback else lg.cmd_thrust
+        for i0, i1 in pieces(lg, opts.max_gap_s):
+            t = lg.t[i0:i1 + 1]
+            n = int(round((t[-1] - t[0]) / dt))
+            if n < 1:
+                continue
+            tg = t[0] + dt * np.arange(n + 1)
+            row = np.clip(np.searchsorted(t, tg[:n] + 1e-6 * dt, side="right") - 1, 0, len(t) - 1) + i0
+            G_parts["alpha"].append(alpha_src[row])
+            G_parts["thrust"].append(thrust_src[row])
+            r = np.zeros(n, bool)
+            r[0] = True
+            G_parts["reset"].append(r)
+            G_parts["ws"].append(lg.wind_speed[row] if lg.wind_speed is not None else np.zeros(n))
+            G_parts["wt"].append(lg.wind_towards[row] if lg.wind_towards is not None else np.zeros(n))
+            n_seg = -(-n // S)
+            first = len(segs)
+            for j in range(n_seg):
+                segs.append(np.minimum(g_off + j * S + np.arange(S), g_off + n - 1))
+                seg_t0.append(t[0] + j * S * dt)
+                seg_log.append(li)
+            # measurement slots: the segment containing each sample (a joint belongs to the later one)
+            pos = (t - t[0]) / dt
+            jseg = np.minimum(np.floor(pos / S + 1e-9).astype(int), n_seg - 1)
+            loc = pos - jseg * S
+            iloc = np.minimum(np.floor(loc + 1e-6).astype(int), S - 1)
+            frac = np.clip(loc - iloc, 0.0, 1.0)
+            frac[frac < 1e-6] = 0.0
+            y = np.column_stack([lg.eta[i0:i1 + 1, :2], lg.eta[i0:i1 + 1, 2], lg.nu[i0:i1 + 1]])
+            for j in range(n_seg):
+                sel = jseg == j
+                meas.append((iloc[sel], frac[sel], y[sel]))
+            # initial states of the segments, from the log
+            ts = t[0] + dt * S * np.arange(n_seg)
+            tt = lg.t[i0:i1 + 1]
+            N_ = _unwrap_interp(tt, ts, lg.eta[i0:i1 + 1, 0])
+            E_ = _unwrap_interp(tt, ts, lg.eta[i0:i1 + 1, 1])
+            P_ = _unwrap_interp(tt, ts, psi_unw[i0:i1 + 1])
+            if np.isfinite(lg.nu[i0:i1 + 1]).any(axis=0).all():
+                nu0 = np.column_stack([_unwrap_interp(tt, ts, lg.nu[i0:i1 + 1, k]) for k in range(3)])
+            else:  # finite differences of the (smoothed) positions, rotated into {b}
+                w = max(1, int(round(5.0 / max(np.median(np.diff(tt)), 1e-9))))
+                ker = np.ones(2 * w + 1) / (2 * w + 1)
+                sm = lambda a: np.convolve(np.pad(a, w, mode="edge"), ker, mode="valid")  # noqa: E731
+                nf = _unwrap_interp(tt, tt, lg.eta[i0:i1 + 1, 0])
+                ef = _unwrap_interp(tt, tt, lg.eta[i0:i1 + 1, 1])
+                pf = _unwrap_interp(tt, tt, psi_unw[i0:i1 + 1])
+                dN, dE, dP = (np.interp(ts, tt, np.gradient(sm(a), tt)) for a in (nf, ef, pf))
+                nu0 = np.column_stack([np.cos(P_) * dN + np.sin(P_) * dE, -np.sin(P_) * dN + np.cos(P_) * dE, dP])
+            X0s.append(np.column_stack([N_, E_, P_, nu0]))
+            g_off += n
+            del first
+    if not segs:
+        raise ValueError("identify: the logs hold no interval longer than one model step")
+    K = len(segs)
+    M = max(1, max(len(m[0]) for m in meas))
+    mi, mf = np.zeros((K, M), np.int32), np.zeros((K, M))
+    my, mm = np.zeros((K, M, 6)), np.zeros((K, M, 6))
+    for k, (i, f, y) in enumerate(meas):
+        c = len(i)
+        mi[k, :c], mf[k, :c] = i, f
+        fin = np.isfinite(y)
+        my[k, :c] = np.where(fin, y, 0.0)
+        mm[k, :c] = fin
+    link = np.zeros(K)
+    for k in range(K - 1):
+        link[k] = float(segs[k + 1][0] == segs[k][0] + S)  # the next segment continues this piece
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    cat = lambda k: np.concatenate(G_parts[k])  # noqa: E731
+    return Problem(
+        alpha_in=f32(cat("alpha")), thrust_in=f32(cat("thrust")), reset=jnp.asarray(cat("reset")),
+        wind_speed=f32(cat("ws")), wind_towards=f32(cat("wt")), seg_idx=jnp.asarray(np.stack(segs), jnp.int32),
+        meas_i=jnp.asarray(mi), meas_f=f32(mf), meas_y=f32(my), meas_mask=f32(mm), link=f32(link),
+        X0=f32(np.concatenate(X0s)), seg_t0=f32(np.asarray(seg_t0)), seg_log=jnp.asarray(seg_log, jnp.int32),
+        dt=dt, feedback=feedback)
+
+
+def _trajectories(theta, X0, pb: Problem, names, ship0: Ship):
+    """Each segment's trajectory (K, S+1, 6) from its initial state X0 under θ."""
+    ship, cmd_scale, cur = apply(theta, names, ship0)
+    thr = ship.thrusters
+    lo = jnp.concatenate([-thr.az_rev, -thr.tun_max[None]])
+    hi = jnp.concatenate([thr.az_max, thr.tun_max[None]])
+    thrust_in = pb.thrust_in * cmd_scale
+    if pb.feedback:
+        alphas, thrusts = pb.alpha_in, thrust_in
+    else:  # the actuators, once over every piece, restarted (steady) at each piece's first set-points
+        def act(s, inp):
+            a_c, F_c, reset = inp
+            s = ThrusterState(jnp.where(reset, a_c, s.alpha), jnp.where(reset, jnp.clip(F_c, lo, hi), s.thrust))
+            return actuate(thr, s, a_c, F_c, pb.dt), (s.alpha, s.thrust)
+
+        _, (alphas, thrusts) = jax.lax.scan(act, ThrusterState(pb.alpha_in[0], thrust_in[0]),
+                                            (pb.alpha_in, thrust_in, pb.reset))
+    seg_a, seg_F = alphas[pb.seg_idx], thrusts[pb.seg_idx]
+    seg_ws, seg_wt = pb.wind_speed[pb.seg_idx], pb.wind_towards[pb.seg_idx]
+    zero = jnp.zeros((), jnp.float32)
+
+    def segment(x0, a, F, ws, wt):
+        def body(x, inp):
+            a_k, F_k, ws_k, wt_k = inp
+            eta, nu = x[:3], x[3:]
+            tau = thrust_force(thr, ThrusterState(a_k, F_k), nu[0])
+            tau_w = wind_force(ship.vessel, Environment(zero, zero, ws_k, wt_k), eta[2], nu)
+            eta, nu = hull_rk4(ship.vessel, eta, nu, tau + tau_w, cur[0], cur[1], pb.dt)
+            x = jnp.concatenate([eta, nu])
+            return x, x
+
+        _, xs = jax.lax.scan(body, x0, (a, F, ws, wt))
+        return jnp.concatenate([x0[None], xs])
+
+    return jax.vmap(segment)(X0, seg_a, seg_F, seg_ws, seg_wt)
+
+
+def _outputs(theta, X0, pb: Problem, names, ship0: Ship):
+    """Raw residuals ŷ − y (K, M, 6; heading wrapped; 0 where not measured) and segment ends (K, 6)."""
+    traj = _trajectories(theta, X0, pb, names, ship0)
+    take = jax.vmap(lambda tr, i: tr[i])
+    x_a, x_b = take(traj, pb.meas_i), take(traj, pb.meas_i + 1)
+    f = pb.meas_f[..., None]
+    pred = (1.0 - f) * x_a + f * x_b
+    d = pred - pb.meas_y
+    d = d.at[..., 2].set(wrap_angle(d[..., 2]))
+    return d * pb.meas_mask, traj[:, -1, :]
+
+
+@partial(jax.jit, static_argnames=("names",))
+def _eval(theta, X0, pb, names, ship0):
+    return _outputs(theta, X0, pb, names, ship0)
+
+
+@partial(jax.jit, static_argnames=("names",))
+def _linearise(theta, X0, pb, names, ship0):
+    p = theta.shape[0]
+    t_theta = jnp.concatenate([jnp.eye(p, dtype=theta.dtype), jnp.zeros((6, p), theta.dtype)])
+    t_X = jnp.concatenate([jnp.zeros((p,) + X0.shape, X0.dtype),
+                           jnp.broadcast_to(jnp.eye(6, dtype=X0.dtype)[:, None, :], (6,) + X0.shape)])
+    f = lambda th, x: _outputs(th, x, pb, names, ship0)  # noqa: E731
+    (res, xend), (dres, dxend) = jax.vmap(lambda a, b: jax.jvp(f, (theta, X0), (a, b)), out_axes=((None, None), 0))(t_theta, t_X)
+    return res, xend, dres, dxend
+
+
+def _prior_sigma(names):
+    return np.array([1.0 if PARAMETERS[n].log_scaled else 1.0 for n in names])
+
+
+def _cost(res, xend, theta, X0, pb: Problem, w, names):
+    link = np.asarray(pb.link, float)
+    d = (np.asarray(xend, float)[:-1] - np.asarray(X0, float)[1:]) / CONTINUITY_SIGMA * link[:-1, None]
+    r = np.asarray(res, float) * w
+    return float(np.sum(r * r) + np.sum(d * d) + np.sum((np.asarray(theta, float) / _prior_sigma(names)) ** 2))
+
+
+def _normal_equations(res, xend, dres, dxend, theta, X0, pb: Problem, w, names):
+    """H = JᵀJ and g = Jᵀr over z = [θ, X_1 … X_K] (float64), from the forward-mode Jacobian."""
+    p = len(names)
+    K = X0.shape[0]
+    n = p + 6 * K
+    res, dres = np.asarray(res, float) * w, np.asarray(dres, float) * w
+    dxend, xend, X0 = np.asarray(dxend, float), np.asarray(xend, float), np.asarray(X0, float)
+    Kr = res.reshape(K, -1)
+    J = dres.reshape(p + 6, K, -1).transpose(1, 2, 0)  # (K, R, p+6)
+    Jt, Jx = J[..., :p], J[..., p:]
+    H = np.zeros((n, n))
+    g = np.zeros(n)
+    H[:p, :p] = np.einsum("kri,krj->ij", Jt, Jt)
+    g[:p] = np.einsum("kri,kr->i", Jt, Kr)
+    Htx = np.einsum("kri,krj->kij", Jt, Jx)
+    Hxx = np.einsum("kri,krj->kij", Jx, Jx)
+    gx = np.einsum("kri,kr->ki", Jx, Kr)
+    for k in range(K):
+        sl = slice(p + 6 * k, p + 6 * k + 6)
+        H[:p, sl] = Htx[k]
+        H[sl, :p] = Htx[k].T
+        H[sl, sl] = Hxx[k]
+        g[sl] = gx[k]
+    link = np.asarray(pb.link, float)
+    E = dxend.transpose(1, 2, 0)  # (K, 6 outputs, p+6 tangents)
+    Wc = 1.0 / CONTINUITY_SIGMA
+    for k in range(K - 1):
+        if link[k] == 0:
+            continue
+        a, b = slice(p + 6 * k, p + 6 * k + 6), slice(p + 6 * (k + 1), p + 6 * (k + 2))
+        idx = np.r_[np.arange(p), np.arange(a.start, a.stop), np.arange(b.start, b.stop)]
+        Jl = np.concatenate([E[k] * Wc[:, None], -np.diag(Wc)], axis=1)  # (6, p+12)
+        dl = (xend[k] - X0[k + 1]) * Wc
+        H[np.ix_(idx, idx)] += Jl.T @ Jl
+        g[idx] += Jl.T @ dl
+    ps = _prior_sigma(names)
+    H[np.arange(p), np.arange(p)] += 1.0 / ps**2
+    g[:p] += np.asarray(theta, float) / ps**2
+    return H, g
+
+
+@dataclass
+class IdentifyResult:
+    """What :func:`identify` found.  ``estimate``/``nominal`` SI values per parameter;
+    ``se_rel`` relative standard errors (absolute, m/s, for the current); ``ci95`` intervals;
+    ``correlation`` (p, p); ``identified`` per parameter with ``advice`` where not; ``sigma``
+    the channels' re-estimated noise and ``rms`` their residual RMS (SI, headings in rad);
+    ``spec`` the fitted ``[ship]`` table (:class:`ShipSpec`); ``theta`` the log-factors."""
+
+    names: tuple
+    theta: np.ndarray
+    estimate: dict
+    nominal: dict
+    se_rel: dict
+    ci95: dict
+    correlation: np.ndarray
+    identified: dict
+    advice: dict
+    sigma: dict
+    rms: dict
+    spec: ShipSpec
+    ship: Ship
+    iterations: int
+    cost_history: list
+    converged: bool
+    runtime_s: float
+    compile_s: float
+    n_measurements: int
+    n_segments: int
+    condition_number: float
+    X0: np.ndarray = field(repr=False, default=None)
+    problem: Problem = field(repr=False, default=None)
+
+    def to_json(self) -> dict:
+        return {
+            "parameters": {n: {"estimate": self.estimate[n], "nominal": self.nominal[n], "unit": PARAMETERS[n].unit,
+                               "relative_standard_error" if PARAMETERS[n].log_scaled else "standard_error": self.se_rel[n],
+                               "ci95": list(self.ci95[n]), "identified": self.identified[n], "advice": self.advice.get(n)}
+                           for n in self.names},
+            "correlation": {"names": list(self.names), "matrix": np.round(self.correlation, 4).tolist()},
+            "condition_number": self.condition_number,
+            "noise_sigma": self.sigma, "residual_rms": self.rms,
+            "iterations": self.iterations, "converged": self.converged, "cost_history": self.cost_history,
+            "runtime_s": self.runtime_s, "compile_s": self.compile_s,
+            "n_measurements": self.n_measurements, "n_segments": self.n_segments,
+        }
+
+
+def _channel_weights(sigma):
+    return (1.0 / np.asarray(sigma, float))[None, None, :]
+
+
+def identify(logs, params=DEFAULT_PARAMS, ship: Ship | None = None, base_spec: ShipSpec | None = None,
+             opts: IdentifyOptions = IdentifyOptions(), theta0=None, progress=None) -> IdentifyResult:
+    """Fit ``params`` (names of :data:`berthjax.ship_parameters.PARAMETERS`) of the nominal
+    ``ship`` (default :meth:`Ship.default`; ``base_spec`` its ``[ship]`` table, for the fitted
+    table) to one or more :class:`~berthjax.shiplog.ManoeuvreLog` by Levenberg–Marquardt on the
+    multiple-shooting loss (module docstring).  ``progress(iteration, cost, lam)`` is called
+    after each accepted step.  Returns an :class:`IdentifyResult`."""
+    from .ship_parameters import DEFAULT_SPEC
+
+    names = check_names(params)
+    logs = [logs] if isinstance(logs, ManoeuvreLog) else list(logs)
+    if not logs:
+        raise ValueError("identify: no logs given")
+    ship = Ship.default() if ship is None else ship
+    base_spec = DEFAULT_SPEC if base_spec is None else base_spec
+    pb = build_problem(logs, opts)
+    if pb.feedback:
+        dead = [n for n in names if n in ("azimuth_lag", "tunnel_lag", "azimuth_slew")]
+        if dead:
+            raise ValueError(f"identify: {dead[0]!r} cannot be fitted from thruster feedback (it needs the set-points)")
+    p = len(names)
+    theta = np.zeros(p) if theta0 is None else np.asarray(theta0, float)
+    X0 = np.asarray(pb.X0, float)
+    w = _channel_weights(opts.sigma)
+    t_start = time.perf_counter()
+    lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
+    jax.block_until_ready(lin)
+    compile_s = time.perf_counter() - t_start
+    t_fit = time.perf_counter()
+    cost = _cost(lin[0], lin[1], theta, X0, pb, w, names)
+    history = [cost]
+    lam, converged, it = 1e-3, False, 0
+    for it in range(1, opts.max_iter + 1):
+        H, g = _normal_equations(*lin, theta, X0, pb, w, names)
+        D = np.maximum(np.diag(H), 1e-12 * np.diag(H).max())
+        accepted = False
+        for _ in range(12):
+            try:
+                delta = -np.linalg.solve(H + lam * np.diag(D), g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            th_new = theta + delta[:p]
+            X_new = X0 + delta[p:].reshape(X0.shape)
+            res, xend = _eval(jnp.asarray(th_new, jnp.float32), jnp.asarray(X_new, jnp.float32), pb, names, ship)
+            c_new = _cost(res, xend, th_new, X_new, pb, w, names) if np.all(np.isfinite(np.asarray(res))) else math.inf
+            if c_new < cost:
+                accepted = True
+                break
+            lam *= 4.0
+        if not accepted:
+            converged = True  # no step lowers the cost: a (local) minimum at float32 resolution
+            break
+        rel = (cost - c_new) / max(cost, 1e-30)
+        theta, X0, cost = th_new, X_new, c_new
+        history.append(cost)
+        lam = max(lam / 3.0, 1e-9)
+        lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
+        if progress is not None:
+            progress(it, cost, lam)
+        if rel < opts.tol and np.max(np.abs(delta[:p])) < 1e-4:
+            converged = True
+            break
+    # noise re-estimated per channel, then the covariance at the optimum
+    res = np.asarray(lin[0], float)
+    mask = np.asarray(pb.meas_mask, float)
+    n_meas = int(mask.sum())
+    n_par = p + X0.size
+    dof = max(n_meas - n_par, 1) / max(n_meas, 1)
+    sig = np.array([math.sqrt(np.sum(res[..., c] ** 2) / (mask[..., c].sum() * dof)) if mask[..., c].sum() > 0 else opts.sigma[c]
+                    for c in range(6)])
+    sig = np.maximum(sig, 1e-6 * np.asarray(opts.sigma))
+    H, _ = _normal_equations(*lin, theta, X0, pb, _channel_weights(sig), names)
+    try:
+        cov = np.linalg.inv(H)[:p, :p]
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(H)[:p, :p]
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    corr = cov / np.outer(se, se) if np.all(se > 0) else np.eye(p)
+    ev, evec = np.linalg.eigh(corr)
+    cond = float(ev.max() / max(ev.min(), 1e-300))
+    weak = set()
+    if cond > COND_LIMIT:
+        weak |= {names[i] for i in np.nonzero(np.abs(evec[:, 0]) > 0.3)[0]}
+    est = values(theta, names, ship)
+    from .ship_parameters import nominal_values
+
+    nom = nominal_values(names, ship)
+    se_d, ci, ok, advice = {}, {}, {}, {}
+    for i, n in enumerate(names):
+        if PARAMETERS[n].log_scaled:
+            se_d[n] = float(se[i])
+            ci[n] = (est[n] * math.exp(-1.96 * se[i]), est[n] * math.exp(1.96 * se[i]))
+            ok[n] = bool(se[i] <= SE_LIMIT and n not in weak)
+        else:
+            se_d[n] = float(se[i])
+            ci[n] = (est[n] - 1.96 * se[i], est[n] + 1.96 * se[i])
+            ok[n] = bool(se[i] <= 0.02 and n not in weak)  # 2 cm/s
+        if not ok[n]:
+            why = (f"relative standard error {se[i]:.0%}" if PARAMETERS[n].log_scaled else f"standard error {se[i]:.3f} m/s")
+            if n in weak:
+                why += f"; confounded with {', '.join(m for m in weak if m != n) or 'the others'} (condition {cond:.1e})"
+            advice[n] = f"not identified by these logs ({why}); record a '{PARAMETERS[n].manoeuvre}' trial"
+    spec = fitted_spec(theta, names, ship, base_spec)
+    fitted_ship, _, _ = apply(jnp.asarray(theta, jnp.float32), names, ship)
+    rms = {CHANNELS[c]: (float(math.sqrt(np.sum(res[..., c] ** 2) / mask[..., c].sum())) if mask[..., c].sum() else None)
+           for c in range(6)}
+    return IdentifyResult(
+        names=names, theta=theta, estimate=est, nominal=nom, se_rel=se_d, ci95=ci, correlation=corr, identified=ok,
+        advice=advice, sigma={CHANNELS[c]: float(sig[c]) for c in range(6)}, rms=rms, spec=spec, ship=fitted_ship,
+        iterations=it, cost_history=history, converged=converged, runtime_s=time.perf_counter() - t_fit + compile_s,
+        compile_s=compile_s, n_measurements=n_meas, n_segments=int(X0.shape[0]), condition_number=cond, X0=X0, problem=pb)
+
+
+def predict(log: ManoeuvreLog, ship: Ship, opts: IdentifyOptions = IdentifyOptions(), current=(0.0, 0.0)):
+    """Simulate ``ship`` through a whole log in one shot from the log's first state (validation on
+    held-out manoeuvres): returns (t (n,), η̂ (n, 3)) at the log's sample times, NaN past a gap."""
+    opts = IdentifyOptions(**{**opts.__dict__, "segment_s": max(log.duration_s + opts.dt, 10 * opts.dt)})
+    pb = build_problem([log], opts)
+    names = ("current_north", "current_east")
+    traj = np.asarray(_jit_traj(jnp.asarray(current, jnp.float32), pb.X0, pb, names, ship), float)
+    t0 = float(np.asarray(pb.seg_t0)[0])
+    tq = log.t
+    k = (tq - t0) / pb.dt
+    out = np.full((len(tq), 3), np.nan)
+    seg = traj[0]
+    ok = k <= seg.shape[0] - 1
+    for c in range(3):
+        out[ok, c] = np.interp(k[ok], np.arange(seg.shape[0]), seg[:, c])
+    return tq, out
+
+
+@partial(jax.jit, static_argnames=("names",))
+def _jit_traj(theta, X0, pb, names, ship0):
+    return _trajectories(theta, X0, pb, names, ship0)
