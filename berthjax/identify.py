@@ -115,6 +115,7 @@ class Problem:
     X0: jnp.ndarray  # (K, 6) initial guess of each segment's state
     seg_t0: jnp.ndarray  # (K,) start time of each segment (s, log time)
     seg_log: jnp.ndarray  # (K,) index of the log
+    current: jnp.ndarray  # (2,) a known current [V_N, V_E] (m/s) added to any fitted one
     dt: float = static_field(default=0.1)
     feedback: bool = static_field(default=False)
 
@@ -219,12 +220,13 @@ def build_problem(logs: list[ManoeuvreLog], opts: IdentifyOptions) -> Problem:
         wind_speed=f32(cat("ws")), wind_towards=f32(cat("wt")), seg_idx=jnp.asarray(np.stack(segs), jnp.int32),
         meas_i=jnp.asarray(mi), meas_f=f32(mf), meas_y=f32(my), meas_mask=f32(mm), link=f32(link),
         X0=f32(np.concatenate(X0s)), seg_t0=f32(np.asarray(seg_t0)), seg_log=jnp.asarray(seg_log, jnp.int32),
-        dt=dt, feedback=feedback)
+        current=jnp.zeros(2, jnp.float32), dt=dt, feedback=feedback)
 
 
 def _trajectories(theta, X0, pb: Problem, names, ship0: Ship):
     """Each segment's trajectory (K, S+1, 6) from its initial state X0 under θ."""
     ship, cmd_scale, cur = apply(theta, names, ship0)
+    cur = cur + pb.current
     thr = ship.thrusters
     lo = jnp.concatenate([-thr.az_rev, -thr.tun_max[None]])
     hi = jnp.concatenate([thr.az_max, thr.tun_max[None]])
@@ -339,6 +341,52 @@ def _normal_equations(res, xend, dres, dxend, theta, X0, pb: Problem, w, names):
     return H, g
 
 
+def _levenberg_marquardt(pb: Problem, names, ship: Ship, theta, X0, w, opts: IdentifyOptions, progress=None):
+    """Minimise the multiple-shooting loss over z = [θ, X] (Marquardt-scaled LM, float64 steps).
+    Returns (θ, X, linearisation at the optimum, cost history, converged, iterations, compile s, fit s)."""
+    p = len(names)
+    t_start = time.perf_counter()
+    lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
+    jax.block_until_ready(lin)
+    compile_s = time.perf_counter() - t_start
+    t_fit = time.perf_counter()
+    cost = _cost(lin[0], lin[1], theta, X0, pb, w, names)
+    history = [cost]
+    lam, converged, it = 1e-3, False, 0
+    for it in range(1, opts.max_iter + 1):
+        H, g = _normal_equations(*lin, theta, X0, pb, w, names)
+        D = np.maximum(np.diag(H), 1e-12 * np.diag(H).max())
+        accepted = False
+        for _ in range(12):
+            try:
+                delta = -np.linalg.solve(H + lam * np.diag(D), g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            th_new = theta + delta[:p]
+            X_new = X0 + delta[p:].reshape(X0.shape)
+            res, xend = _eval(jnp.asarray(th_new, jnp.float32), jnp.asarray(X_new, jnp.float32), pb, names, ship)
+            c_new = _cost(res, xend, th_new, X_new, pb, w, names) if np.all(np.isfinite(np.asarray(res))) else math.inf
+            if c_new < cost:
+                accepted = True
+                break
+            lam *= 4.0
+        if not accepted:
+            converged = True  # no step lowers the cost: a (local) minimum at float32 resolution
+            break
+        rel = (cost - c_new) / max(cost, 1e-30)
+        theta, X0, cost = th_new, X_new, c_new
+        history.append(cost)
+        lam = max(lam / 3.0, 1e-9)
+        lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
+        if progress is not None:
+            progress(it, cost, lam)
+        if rel < opts.tol and (p == 0 or np.max(np.abs(delta[:p])) < 1e-4):
+            converged = True
+            break
+    return theta, X0, lin, history, converged, it, compile_s, time.perf_counter() - t_fit
+
+
 @dataclass
 class IdentifyResult:
     """What :func:`identify` found.  ``estimate``/``nominal`` SI values per parameter;
@@ -370,6 +418,15 @@ class IdentifyResult:
     condition_number: float
     X0: np.ndarray = field(repr=False, default=None)
     problem: Problem = field(repr=False, default=None)
+    nominal_ship: Ship = field(repr=False, default=None)
+
+    def segment_trajectories(self):
+        """The fitted multiple-shooting trajectories: (t (K, S+1), x (K, S+1, 6), log index (K,))."""
+        pb = self.problem
+        traj = np.asarray(_jit_traj(jnp.asarray(self.theta, jnp.float32), jnp.asarray(self.X0, jnp.float32), pb, self.names,
+                                    self.nominal_ship), float)
+        t = np.asarray(pb.seg_t0, float)[:, None] + pb.dt * np.arange(traj.shape[1])[None, :]
+        return t, traj, np.asarray(pb.seg_log)
 
     def to_json(self) -> dict:
         return {
@@ -412,47 +469,9 @@ def identify(logs, params=DEFAULT_PARAMS, ship: Ship | None = None, base_spec: S
             raise ValueError(f"identify: {dead[0]!r} cannot be fitted from thruster feedback (it needs the set-points)")
     p = len(names)
     theta = np.zeros(p) if theta0 is None else np.asarray(theta0, float)
-    X0 = np.asarray(pb.X0, float)
     w = _channel_weights(opts.sigma)
-    t_start = time.perf_counter()
-    lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
-    jax.block_until_ready(lin)
-    compile_s = time.perf_counter() - t_start
-    t_fit = time.perf_counter()
-    cost = _cost(lin[0], lin[1], theta, X0, pb, w, names)
-    history = [cost]
-    lam, converged, it = 1e-3, False, 0
-    for it in range(1, opts.max_iter + 1):
-        H, g = _normal_equations(*lin, theta, X0, pb, w, names)
-        D = np.maximum(np.diag(H), 1e-12 * np.diag(H).max())
-        accepted = False
-        for _ in range(12):
-            try:
-                delta = -np.linalg.solve(H + lam * np.diag(D), g)
-            except np.linalg.LinAlgError:
-                lam *= 10.0
-                continue
-            th_new = theta + delta[:p]
-            X_new = X0 + delta[p:].reshape(X0.shape)
-            res, xend = _eval(jnp.asarray(th_new, jnp.float32), jnp.asarray(X_new, jnp.float32), pb, names, ship)
-            c_new = _cost(res, xend, th_new, X_new, pb, w, names) if np.all(np.isfinite(np.asarray(res))) else math.inf
-            if c_new < cost:
-                accepted = True
-                break
-            lam *= 4.0
-        if not accepted:
-            converged = True  # no step lowers the cost: a (local) minimum at float32 resolution
-            break
-        rel = (cost - c_new) / max(cost, 1e-30)
-        theta, X0, cost = th_new, X_new, c_new
-        history.append(cost)
-        lam = max(lam / 3.0, 1e-9)
-        lin = _linearise(jnp.asarray(theta, jnp.float32), jnp.asarray(X0, jnp.float32), pb, names, ship)
-        if progress is not None:
-            progress(it, cost, lam)
-        if rel < opts.tol and np.max(np.abs(delta[:p])) < 1e-4:
-            converged = True
-            break
+    theta, X0, lin, history, converged, it, compile_s, fit_s = _levenberg_marquardt(pb, names, ship, theta,
+                                                                                     np.asarray(pb.X0, float), w, opts, progress)
     # noise re-estimated per channel, then the covariance at the optimum
     res = np.asarray(lin[0], float)
     mask = np.asarray(pb.meas_mask, float)
@@ -500,26 +519,25 @@ def identify(logs, params=DEFAULT_PARAMS, ship: Ship | None = None, base_spec: S
     return IdentifyResult(
         names=names, theta=theta, estimate=est, nominal=nom, se_rel=se_d, ci95=ci, correlation=corr, identified=ok,
         advice=advice, sigma={CHANNELS[c]: float(sig[c]) for c in range(6)}, rms=rms, spec=spec, ship=fitted_ship,
-        iterations=it, cost_history=history, converged=converged, runtime_s=time.perf_counter() - t_fit + compile_s,
-        compile_s=compile_s, n_measurements=n_meas, n_segments=int(X0.shape[0]), condition_number=cond, X0=X0, problem=pb)
+        iterations=it, cost_history=history, converged=converged, runtime_s=fit_s + compile_s,
+        compile_s=compile_s, n_measurements=n_meas, n_segments=int(X0.shape[0]), condition_number=cond, X0=X0, problem=pb,
+        nominal_ship=ship)
 
 
 def predict(log: ManoeuvreLog, ship: Ship, opts: IdentifyOptions = IdentifyOptions(), current=(0.0, 0.0)):
-    """Simulate ``ship`` through a whole log in one shot from the log's first state (validation on
-    held-out manoeuvres): returns (t (n,), η̂ (n, 3)) at the log's sample times, NaN past a gap."""
-    opts = IdentifyOptions(**{**opts.__dict__, "segment_s": max(log.duration_s + opts.dt, 10 * opts.dt)})
-    pb = build_problem([log], opts)
-    names = ("current_north", "current_east")
-    traj = np.asarray(_jit_traj(jnp.asarray(current, jnp.float32), pb.X0, pb, names, ship), float)
-    t0 = float(np.asarray(pb.seg_t0)[0])
-    tq = log.t
-    k = (tq - t0) / pb.dt
-    out = np.full((len(tq), 3), np.nan)
-    seg = traj[0]
-    ok = k <= seg.shape[0] - 1
-    for c in range(3):
-        out[ok, c] = np.interp(k[ok], np.arange(seg.shape[0]), seg[:, c])
-    return tq, out
+    """Validation on a held-out log: the trajectory of ``ship`` in the ``current`` (V_N, V_E, m/s)
+    driven by the log's inputs, from the initial state that fits the log best with every parameter
+    held fixed (the same multiple-shooting loss, states only: one continuous trajectory, no state
+    taken from a single noisy sample).  Returns (t (n,), η̂ (n, 3)) at the log's sample times."""
+    opts = IdentifyOptions(**{**opts.__dict__, "segment_s": max(log.duration_s + 2 * opts.dt, 10 * opts.dt)})
+    pb = build_problem([log], opts)  # one segment per gap-free piece: single shooting
+    pb = pb.replace(current=jnp.asarray(current, jnp.float32))
+    w = _channel_weights(opts.sigma)
+    _, X0, *_ = _levenberg_marquardt(pb, (), ship, np.zeros(0), np.asarray(pb.X0, float), w, opts)
+    traj = np.asarray(_jit_traj(jnp.zeros(0, jnp.float32), jnp.asarray(X0, jnp.float32), pb, (), ship), float)
+    t = np.asarray(pb.seg_t0, float)[:, None] + pb.dt * np.arange(traj.shape[1])[None, :]
+    out = np.column_stack([np.interp(log.t, t.ravel(), traj[..., c].ravel()) for c in range(3)])
+    return log.t, out
 
 
 @partial(jax.jit, static_argnames=("names",))

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 
 from .errors import ScenarioError
 
-__all__ = ["ShipSpec", "parse_ship_table", "ship_table", "HULL_FIELDS"]
+__all__ = ["ShipSpec", "parse_ship_table", "ship_table", "HULL_FIELDS", "load_ship_file", "water_current"]
 
 _PARTICULARS = {"name", "length", "beam", "draught", "block_coefficient", "mass", "frontal_windage_area",
                 "lateral_windage_area", "thrusters", "hull"}
@@ -172,3 +172,45 @@ def ship_table(spec: ShipSpec) -> str:
         if vals:
             out += ["", f"[{table}]"] + [line(k, v) for k, v in sorted(vals.items())]
     return "\n".join(out) + "\n"
+
+
+def load_ship_file(path: str) -> ShipSpec:
+    """Read a ship file: a TOML file with a ``[ship]`` table (as ``berthjax identify`` writes) and
+    optionally a ``[water]`` table (``current_north``, ``current_east`` in m/s, the sea-trial truth
+    files' current), which is ignored here.  One :class:`ScenarioError` line on any fault."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except FileNotFoundError:
+        raise ScenarioError(f"ship file not found: {path}") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a ship file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot be read ({e})") from None
+    unknown = sorted(set(raw) - {"ship", "water"})
+    if unknown:
+        raise ScenarioError(f"{path}: unknown key {unknown[0]!r} (a ship file holds [ship] and optionally [water])")
+    if "ship" not in raw:
+        raise ScenarioError(f"{path}: no [ship] table")
+    return parse_ship_table(path, raw["ship"])
+
+
+def water_current(path: str) -> tuple[float, float]:
+    """The ``[water]`` current (V_N, V_E) in m/s of a ship file (0, 0 without one)."""
+    import tomllib
+
+    with open(path, "rb") as f:
+        raw = tomllib.load(f).get("water", {})
+    if not isinstance(raw, dict) or set(raw) - {"current_north", "current_east"}:
+        raise ScenarioError(f"{path}: [water] holds only 'current_north' and 'current_east'")
+    vals = []
+    for k in ("current_north", "current_east"):
+        v = raw.get(k, 0.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > 5.0:
+            raise ScenarioError(f"{path}: 'water.{k}' must be a number within ±5 m/s, got {v!r}")
+        vals.append(float(v))
+    return vals[0], vals[1]

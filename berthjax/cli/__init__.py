@@ -1,5 +1,5 @@
 """Command-line interface: a thin layer over the library, one module per command (``run``,
-``demo``, ``plan``, ``tune``, ``montecarlo``, ``bench``, ``scenarios``), each parsing its flags,
+``demo``, ``plan``, ``tune``, ``montecarlo``, ``bench``, ``scenarios``, ``record``, ``identify``), each parsing its flags,
 calling the library and writing its outputs.
 
 Every user error (unknown scenario, unwritable output, bad flag) is one line on stderr and exit
@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, demo, montecarlo, plan, run, scenarios, tune
+from . import bench, demo, identify, montecarlo, plan, record, run, scenarios, tune
 from .common import UserError
 
 __all__ = ["main", "build_parser", "UserError"]
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
     p.add_argument("--version", action="version", version=f"berthjax {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
-    for command in (run, demo, plan, tune, montecarlo, bench, scenarios):
+    for command in (run, demo, plan, tune, montecarlo, bench, scenarios, record, identify):
         command.register(sub)
     return p
 
