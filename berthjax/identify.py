@@ -63,6 +63,7 @@ DEFAULT_SIGMA = (0.5, 0.5, math.radians(0.2), 0.05, 0.05, math.radians(0.02))  #
 CONTINUITY_SIGMA = np.array([0.01, 0.01, 1e-4, 1e-3, 1e-3, 1e-5])  # m, m, rad, m/s, m/s, rad/s
 SE_LIMIT = 0.10  # a relative standard error above this: not identified
 COND_LIMIT = 1e6
+MAX_STEP = 0.5  # largest change of a log-factor (or of the current, m/s) in one LM step
 
 
 @dataclass(frozen=True)
@@ -363,6 +364,8 @@ def _levenberg_marquardt(pb: Problem, names, ship: Ship, theta, X0, w, opts: Ide
             except np.linalg.LinAlgError:
                 lam *= 10.0
                 continue
+            if p and np.max(np.abs(delta[:p])) > MAX_STEP:  # a trust region on θ: at most ×e^0.5 per step
+                delta = delta * (MAX_STEP / np.max(np.abs(delta[:p])))
             th_new = theta + delta[:p]
             X_new = X0 + delta[p:].reshape(X0.shape)
             res, xend = _eval(jnp.asarray(th_new, jnp.float32), jnp.asarray(X_new, jnp.float32), pb, names, ship)
@@ -486,8 +489,9 @@ def identify(logs, params=DEFAULT_PARAMS, ship: Ship | None = None, base_spec: S
         cov = np.linalg.inv(H)[:p, :p]
     except np.linalg.LinAlgError:
         cov = np.linalg.pinv(H)[:p, :p]
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    corr = cov / np.outer(se, se) if np.all(se > 0) else np.eye(p)
+    dvar = np.diag(cov)
+    se = np.where(np.isfinite(dvar) & (dvar > 0), np.sqrt(np.abs(dvar)), np.inf)
+    corr = cov / np.outer(se, se) if np.all(np.isfinite(se)) and np.all(se > 0) else np.eye(p)
     ev, evec = np.linalg.eigh(corr)
     cond = float(ev.max() / max(ev.min(), 1e-300))
     weak = set()
