@@ -6,16 +6,19 @@ The plant (hull, thrusters, allocation) lives in small modules:
 :mod:`berthjax.environment`, and :mod:`berthjax.simulate` ties them into a
 pure, jittable, differentiable step and ``lax.scan`` rollout.  Controllers follow one protocol,
 :mod:`berthjax.control` (``init``/``step`` over pytrees), and close the loop through
-:func:`berthjax.control.run`.
+:func:`berthjax.control.run`.  System identification — fitting the ship to logged manoeuvres —
+is :mod:`berthjax.identify` (logs: :mod:`berthjax.shiplog`; sea trials that record them:
+:mod:`berthjax.sea_trials`).
 """
 
-from . import control
+from . import control, identify, sea_trials, shiplog
 from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
 from .compilation_cache import enable_compilation_cache
 from .control import Controller, Observation
 from .dp import DPGains
 from .environment import Environment
 from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step, to_numpy
+from .shiplog import ManoeuvreLog, read_log, write_log
 from .thrusters import ThrusterParams, ThrusterState
 from .vessel import VesselParams
 
@@ -27,6 +30,12 @@ __all__ = [
     "DPGains",
     "Observation",
     "control",
+    "identify",
+    "sea_trials",
+    "shiplog",
+    "ManoeuvreLog",
+    "read_log",
+    "write_log",
     "Environment",
     "PlantState",
     "Ship",

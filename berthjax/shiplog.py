@@ -166,7 +166,7 @@ def read_log(source, name: str | None = None) -> ManoeuvreLog:
             raise LogError(f"{where}: not a text (UTF-8) CSV file") from None
         except OSError as e:
             raise LogError(f"{where}: cannot be read ({e.strerror})") from None
-    meta, rows, header, header_line = {}, [], None, 0
+    meta, rows, header = {}, [], None
     for lineno, line in enumerate(io.StringIO(text), start=1):
         s = line.strip()
         if not s:
@@ -178,7 +178,6 @@ def read_log(source, name: str | None = None) -> ManoeuvreLog:
             continue
         cells = next(csv.reader([s]))
         if header is None:
-            header_line = lineno
             header = _parse_header(where, cells)
             continue
         if len(cells) != len(header):

@@ -13,7 +13,7 @@ from berthjax import identify as idf
 from berthjax import sea_trials as st
 from berthjax import ship_parameters as sp
 from berthjax.cli import main
-from berthjax.shiplog import LogError, ManoeuvreLog, pieces, read_log, write_log
+from berthjax.shiplog import LogError, pieces, read_log, write_log
 from berthjax.ship_spec import load_ship_file, parse_ship_table, ship_table
 from berthjax.simulate import Ship
 from berthjax.vessel import hull_derivative
