@@ -28,6 +28,8 @@ A scenario file (every key optional except where a pose is needed)::
                                  # open-water encounter (berthjax.encounter): the own ship sails from [start]
                                  # (default the origin, heading north, 4 m/s) along its heading for `duration`;
                                  # with a map, the mission's transit and approach give way to it (SB-MPC)
+    [ship]                       # the own ship (berthjax.ship_spec: particulars, [ship.thrusters], [ship.hull]);
+                                 # or `ship = "fitted.toml"`: a ship file, e.g. from `berthjax identify`
 
 Every error — missing or unreadable file, bad TOML, unknown key, wrong type,
 non-finite number — raises :class:`ScenarioError` with one line naming the
@@ -41,14 +43,14 @@ import json
 import math
 import os
 import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from . import shipped
 from .errors import ScenarioError
 from .montecarlo_spec import MonteCarloSpec
-from .ship_spec import ShipSpec, parse_ship_table
+from .ship_spec import ShipSpec, load_ship_file, parse_ship_table, ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
            "shipped_scenarios", "check_duration", "check_guidance_every", "resolve_gains", "check_seed", "MAX_STEPS", "SEED_MAX"]
@@ -302,7 +304,12 @@ def load_scenario(source) -> MissionSpec:
         t = _table(w, "model", raw["model"], _MODEL)
         spec.model = {k: _num(w, f"model.{k}", v, positive=True) for k, v in t.items()}
     if "ship" in raw:
-        spec.ship = parse_ship_table(w, raw["ship"])
+        if isinstance(raw["ship"], str):  # a ship file (as `berthjax identify` writes), relative to this file
+            ref = raw["ship"]
+            full = os.path.join(os.path.dirname(os.path.abspath(path)), ref) if is_file else ref
+            spec.ship = load_ship_file(full)
+        else:
+            spec.ship = parse_ship_table(w, raw["ship"])
     if "montecarlo" in raw:
         spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
     if "planner" in raw:
@@ -438,13 +445,7 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
     for pts in spec.polygons:
         out += ["\n[[obstacles]]", 'shape = "polygon"', f"points = {_toml_value([[float(a), float(b)] for a, b in pts])}"]
     if spec.ship is not None:
-        ship = asdict(spec.ship)
-        thr = ship.pop("thrusters")
-        out.append("\n[ship]")
-        out += [f"{k} = {_toml_value(v if isinstance(v, str) else float(v))}" for k, v in ship.items() if v is not None]
-        if thr:
-            out.append("\n[ship.thrusters]")
-            out += [f"{k} = {_toml_value(float(v))}" for k, v in thr.items()]
+        out.append("\n" + ship_table(spec.ship).rstrip("\n"))
     for ship in spec.traffic:
         out.append("\n[[traffic]]")
         out += [f"{k} = {_toml_value(float(ship[k]))}" for k in ("north", "east", "course_deg", "speed", "length", "beam")]

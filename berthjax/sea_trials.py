@@ -205,7 +205,7 @@ def record(trial: str, truth: TrialTruth | None = None, nominal: Ship | None = N
              float(duration))))
     if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
         raise ValueError(f"sea trial {trial}: the simulated ship diverged (check the true ship's parameters)")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng([seed, TRIALS.index(trial)])  # one seed, independent noise per trial
     g = lambda shape, s: rng.normal(0.0, s, shape) if s > 0 else np.zeros(shape)  # noqa: E731
     eta_m = eta + np.column_stack([g(n, noise.position), g(n, noise.position), g(n, math.radians(noise.heading_deg))])
     nu_m = nu + np.column_stack([g(n, noise.speed), g(n, noise.speed), g(n, math.radians(noise.yaw_rate_deg_s))])

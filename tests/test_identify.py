@@ -190,3 +190,27 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, needle):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert not (tmp_path / "x.csv").exists() and not (tmp_path / "fit.txt").exists()
+
+
+def test_a_fitted_ship_file_sails_in_a_scenario(tmp_path):
+    """`ship = "fitted.toml"` in a scenario file: the mission's plant is the identified ship, and the
+    scenario writes back (spec_to_toml) with its [ship.hull] table."""
+    from berthjax.scenario_file import load_scenario, spec_to_toml
+    from berthjax.ship_spec import ShipSpec
+
+    spec = ShipSpec(length=294.0, beam=37.9, draught=6.0, mass=44e6, hull={"sway_damping": 7.0e5, "yaw_added_mass": 1.5e11},
+                    thrusters={"tunnel_half_speed": 1.8})
+    (tmp_path / "fitted.toml").write_text("# from identify\n" + ship_table(spec))
+    (tmp_path / "m.toml").write_text('name = "m"\nmap = "port"\nship = "fitted.toml"\n')
+    sc = load_scenario(str(tmp_path / "m.toml"))
+    ship = sc.build_ship()
+    assert float(ship.vessel.D22) == pytest.approx(7.0e5) and float(ship.vessel.A66) == pytest.approx(1.5e11)
+    assert float(ship.thrusters.tun_u_half) == pytest.approx(1.8)
+    again = load_scenario(spec_to_toml(sc))
+    assert again.ship == sc.ship
+    (tmp_path / "bad.toml").write_text('name = "m"\nship = "nowhere.toml"\n')
+    with pytest.raises(ValueError, match="ship file not found"):
+        load_scenario(str(tmp_path / "bad.toml"))
+    (tmp_path / "bad2.toml").write_text("[ship]\nlength = 294.0\nbeam = 37.9\ndraught = 6.0\nmass = 4.4e7\n[ship.hull]\nwarp = 1.0\n")
+    with pytest.raises(ValueError, match="ship.hull.warp"):
+        load_ship_file(str(tmp_path / "bad2.toml"))
