@@ -13,7 +13,7 @@ from berthjax import identify as idf
 from berthjax import sea_trials as st
 from berthjax import ship_parameters as sp
 from berthjax.cli import main
-from berthjax.shiplog import LogError, pieces, read_log, write_log
+from berthjax.shiplog import LogError, ManoeuvreLog, pieces, read_log, write_log
 from berthjax.ship_spec import load_ship_file, parse_ship_table, ship_table
 from berthjax.simulate import Ship
 from berthjax.vessel import hull_derivative
@@ -214,3 +214,22 @@ def test_a_fitted_ship_file_sails_in_a_scenario(tmp_path):
     (tmp_path / "bad2.toml").write_text("[ship]\nlength = 294.0\nbeam = 37.9\ndraught = 6.0\nmass = 4.4e7\n[ship.hull]\nwarp = 1.0\n")
     with pytest.raises(ValueError, match="ship.hull.warp"):
         load_ship_file(str(tmp_path / "bad2.toml"))
+
+
+def test_irregular_sampling_and_dropouts_still_identify():
+    """A log thinned at random (irregular intervals, 1–3 s) with heading dropouts: the model compares
+    at the logged times (interpolated on its grid) and recovers the parameter."""
+    names = ("D22", "tunnel_half_speed")
+    _, truth = _truth(names, (0.8, 1.2))
+    full = st.record("sway-step", truth, duration=600.0, seed=4)
+    rng = np.random.default_rng(0)
+    keep = np.sort(np.unique(np.concatenate([[0, len(full) - 1], rng.choice(len(full), size=len(full) // 2, replace=False)])))
+    eta = full.eta[keep].copy()
+    eta[rng.random(len(keep)) < 0.1, 2] = np.nan
+    eta[0, 2] = full.eta[0, 2]
+    thin = ManoeuvreLog(t=full.t[keep], eta=eta, nu=full.nu[keep], cmd_alpha=full.cmd_alpha[keep],
+                        cmd_thrust=full.cmd_thrust[keep], name="thin")
+    tc = st.record("turning-circle", truth, duration=300.0, seed=5)
+    res = idf.identify([thin, tc], names)
+    assert res.estimate["D22"] / res.nominal["D22"] == pytest.approx(0.8, rel=0.05)
+    assert res.estimate["tunnel_half_speed"] / res.nominal["tunnel_half_speed"] == pytest.approx(1.2, rel=0.05)

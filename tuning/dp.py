@@ -139,6 +139,7 @@ class DPTuneConfig:
     clip: float = 1.0
     checkpoint_path: str | None = None
     checkpoint_every: int = 5
+    ship_id: str = "seed ship"  # which plant is tuned (a resumed run must tune the same one)
 
 
 def _optimizer(lr: float, steps: int, clip: float):

@@ -18,6 +18,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         raise UserError(str(e)) from None
     _check_output(args.out, "out")
+    if args.ship and args.what != "dp":
+        raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
     if args.what == "pathfollow":
         return _tune_pathfollow(args)
     if args.what == "vpm":
@@ -45,12 +47,22 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     from ..environment import Environment
 
-    ship = Ship.default()
+    ship, ship_id = Ship.default(), "seed ship"
+    if args.ship:  # e.g. the ship `berthjax identify` fitted
+        import hashlib
+
+        from ..ship_spec import load_ship_file
+
+        try:
+            ship = load_ship_file(args.ship).build(args.ship)
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
+        ship_id = hashlib.sha256(open(args.ship, "rb").read()).hexdigest()[:16]
     ckpt = args.checkpoint or (args.out + ".ckpt.json")
     _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
-    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt)
+    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt, ship_id=ship_id)
     theta0 = theta_from(DPGains.pole_placement(ship.vessel, 0.05), RefModelParams.thesis())
     t0 = time.perf_counter()
     tty = sys.stderr.isatty()
@@ -219,6 +231,7 @@ def register(sub) -> None:
     t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields); "
                                             "pathfollow tunes on the thesis's three paths")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--ship", help="tune dp for this ship (a ship file, e.g. from berthjax identify; default the seed's ship)")
     t.add_argument("--method", choices=("adam", "random"), default="adam",
                    help="vpm only: Adam through the rollouts (default) or random search with --steps draws")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
