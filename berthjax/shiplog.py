@@ -41,6 +41,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,6 +77,8 @@ _CMD = ("alpha_port_cmd", "alpha_stbd_cmd", "thrust_port_cmd", "thrust_stbd_cmd"
 _FB = ("alpha_port", "alpha_stbd", "thrust_port", "thrust_stbd", "thrust_tunnel")
 _DROPOUT_OK = set(_ETA) | set(_NU)
 MIN_ROWS = 10
+MAX_BYTES = 512 * 2**20  # a log file is read whole; larger ones are refused before reading
+MAX_ROWS = 2_000_000  # 23 days at 1 Hz; a larger file is refused before it is parsed
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,8 @@ def read_log(source, name: str | None = None) -> ManoeuvreLog:
     else:
         where = str(source)
         try:
+            if os.path.getsize(source) > MAX_BYTES:
+                raise LogError(f"{where}: larger than {MAX_BYTES // 2**20} MiB (split the log)")
             with open(source, encoding="utf-8") as f:
                 text = f.read()
         except FileNotFoundError:
@@ -183,6 +188,8 @@ def read_log(source, name: str | None = None) -> ManoeuvreLog:
         if len(cells) != len(header):
             raise LogError(f"{where}: line {lineno}: {len(cells)} fields, the header has {len(header)}")
         rows.append((lineno, cells))
+        if len(rows) > MAX_ROWS:
+            raise LogError(f"{where}: more than {MAX_ROWS:,} data rows (split the log)")
     if header is None:
         raise LogError(f"{where}: empty (no header line)")
     if len(rows) < MIN_ROWS:

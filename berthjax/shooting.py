@@ -34,6 +34,7 @@ from .vessel import wind_force
 __all__ = ["IdentifyOptions", "Problem", "build_problem", "DEFAULT_SIGMA", "CHANNELS"]
 
 CHANNELS = ("north", "east", "heading", "u", "v", "r")
+MAX_GRID_STEPS = 500_000  # model steps over all logs (14 h at dt = 0.1 s): bounds the Jacobian's memory (~0.2 GB)
 DEFAULT_SIGMA = (0.5, 0.5, math.radians(0.2), 0.05, 0.05, math.radians(0.02))  # m, m, rad, m/s, m/s, rad/s
 
 
@@ -172,6 +173,9 @@ def build_problem(logs: list[ManoeuvreLog], opts: IdentifyOptions) -> Problem:
             del first
     if not segs:
         raise ValueError("identify: the logs hold no interval longer than one model step")
+    if g_off > MAX_GRID_STEPS:
+        raise ValueError(f"identify: the logs span {g_off:,} model steps of dt = {dt} s, more than {MAX_GRID_STEPS:,} "
+                         f"(fit fewer or shorter logs, or a larger dt)")
     K = len(segs)
     M = max(1, max(len(m[0]) for m in meas))
     mi, mf = np.zeros((K, M), np.int32), np.zeros((K, M))
