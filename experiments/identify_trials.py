@@ -7,7 +7,8 @@ heading, 0.05 m/s speed log, 0.02 °/s gyro, 0.5° azimuth and 2 % thrust feedba
 exact), fits the parameters (:func:`berthjax.identify.identify`, set-points through the actuator
 model) and records: the error of each estimate, whether its 95 % interval covers the truth, the
 fit's wall time, and — for the fitted against the true ship — the turning radius at 4 m/s, the
-crash-stop head reach and the 100 m DP sway step's 95 % rise time and overshoot.
+crash-stop head reach and time, and the 100 m DP sway step (95 % rise time, and the largest
+difference between the two sway responses over the 30 minutes as a fraction of the step).
 
     python experiments/identify_trials.py --trials 50 --out experiments/out/identify_trials.json
     python experiments/identify_trials.py --trials 20 --set extended --out experiments/out/identify_trials_extended.json
@@ -49,7 +50,7 @@ def manoeuvre_metrics(ship, cmd_scale=(1.0, 1.0, 1.0)) -> dict:
     y = sw.eta[half, 1]
     rise = float(sw.t[half][np.nonzero(y >= 95.0)[0][0]]) if (y >= 95.0).any() else None
     return {"turning_radius_m": tc["turning_radius_m"], "crash_stop_reach_m": reach,
-            "crash_stop_time_s": float(cs.t[k1] - cs.t[k0]), "sway_rise_95_s": rise, "sway_overshoot_m": float(y.max() - 100.0)}
+            "crash_stop_time_s": float(cs.t[k1] - cs.t[k0]), "sway_rise_95_s": rise}, sw.eta[:, 1]
 
 
 def one_trial(i: int, names, trials, seed: int, metrics: bool) -> dict:
@@ -79,9 +80,12 @@ def one_trial(i: int, names, trials, seed: int, metrics: bool) -> dict:
                                 "relative_se": res.se_rel[n], "covered": bool(lo <= f <= hi), "identified": res.identified[n]}
     if metrics:
         fitted_cs = tuple(float(c) for c in sp.apply(jnp.asarray(res.theta, jnp.float32), names, nominal)[1])
-        mt, mf = manoeuvre_metrics(ship, truth.cmd_scale), manoeuvre_metrics(res.ship, fitted_cs)
+        (mt, yt), (mf, yf) = manoeuvre_metrics(ship, truth.cmd_scale), manoeuvre_metrics(res.ship, fitted_cs)
         out["manoeuvres"] = {k: {"true": mt[k], "fitted": mf[k],
                                  "relative_difference": (mf[k] / mt[k] - 1.0) if mt[k] and mf[k] is not None else None} for k in mt}
+        # the whole DP step response: the largest difference between the two sway curves, over the step
+        d = float(np.max(np.abs(yf - yt)))
+        out["manoeuvres"]["sway_response_max_difference"] = {"true": 0.0, "fitted": d, "relative_difference": d / 100.0}
     return out
 
 
