@@ -50,3 +50,16 @@ def test_readme_user_dp_law_flies_the_mission(capsys):
     res = namespace["res"]
     assert res["status"] == "berthed" and res["berth_position_error_m"] < 0.5, res
     assert "berthed after" in capsys.readouterr().out
+
+
+def test_readme_identification_block_runs(capsys):
+    """The README's identification block: three parameters of a hidden ship recovered within 2 %."""
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "bj.identify.identify" in b]
+    assert len(blocks) == 1
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    fit = namespace["fit"]
+    for n, f in zip(namespace["names"], (0.8, 1.25, 0.85)):
+        assert fit.estimate[n] / fit.nominal[n] == pytest.approx(f, rel=0.02), n
+    assert "× nominal" in capsys.readouterr().out
