@@ -11,18 +11,37 @@ is :mod:`berthjax.identify` (logs: :mod:`berthjax.shiplog`; sea trials that reco
 :mod:`berthjax.sea_trials`).
 """
 
-from . import control, identify, sea_trials, shiplog
-from .allocation import Allocation, allocate, max_yaw_moment, pseudo_inverse
-from .compilation_cache import enable_compilation_cache
-from .control import Controller, Observation
-from .dp import DPGains
-from .environment import Environment
-from .simulate import PlantState, Ship, StepReport, astype, rollout, rollout_open_loop, step, to_numpy
-from .shiplog import ManoeuvreLog, read_log, write_log
-from .thrusters import ThrusterParams, ThrusterState
-from .vessel import VesselParams
+import importlib
 
 __version__ = "0.1.0"
+
+# Names are imported on first use (PEP 562): `import berthjax` — and so every `berthjax` command —
+# does not import JAX until something needs it; `berthjax plan` (numpy, OpenCV, numba) never does.
+_SUBMODULES = ("control", "identify", "sea_trials", "shiplog")
+_NAMES = {
+    "Allocation": "allocation", "allocate": "allocation", "max_yaw_moment": "allocation", "pseudo_inverse": "allocation",
+    "enable_compilation_cache": "compilation_cache", "Controller": "control", "Observation": "control", "DPGains": "dp",
+    "Environment": "environment", "PlantState": "simulate", "Ship": "simulate", "StepReport": "simulate", "astype": "simulate",
+    "rollout": "simulate", "rollout_open_loop": "simulate", "step": "simulate", "to_numpy": "simulate",
+    "ManoeuvreLog": "shiplog", "read_log": "shiplog", "write_log": "shiplog",
+    "ThrusterParams": "thrusters", "ThrusterState": "thrusters", "VesselParams": "vessel",
+}
+
+
+def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _NAMES:
+        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'berthjax' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
 
 __all__ = [
     "Allocation",

@@ -285,14 +285,38 @@ def _astar(wpad, sr, sc, sd, gr, gc, dirs, cells, ncell, length, turn, heading_a
 
 
 class SearchResult:
-    """Cells of the path (N, 2) [row, col], its cost (m-equivalent), nodes expanded, runtime (s)."""
+    """Cells of the path (N, 2) [row, col], its cost (m-equivalent), nodes expanded, runtime (s) of
+    the search alone, and ``compile_s``: the one-off cost of numba compiling the search loop (or
+    loading it from its disk cache) in this process, 0 after the first search."""
 
-    def __init__(self, cells, cost, expanded, runtime_s):
+    def __init__(self, cells, cost, expanded, runtime_s, compile_s=0.0):
         self.cells, self.cost, self.expanded, self.runtime_s = cells, cost, expanded, runtime_s
+        self.compile_s = compile_s
 
     @property
     def found(self) -> bool:
         return len(self.cells) > 0
+
+
+_WARM = False
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the search loop on a 6×6 grid, once per process;
+    returns the seconds it took (0 when already done), so a search's runtime is the search alone."""
+    global _WARM
+    if _WARM:
+        return 0.0
+    import time
+
+    t0 = time.perf_counter()
+    tab = direction_tables(8)
+    w = np.ones((6, 6))
+    w[0, :] = w[-1, :] = w[:, 0] = w[:, -1] = np.inf
+    _astar(w, 1, 1, -1, 4, 4, tab.dirs, tab.cells, tab.ncell, tab.length, tab.turn_table(0.0, 1.0, None), False, 1.0,
+           np.zeros((6, 6)))
+    _WARM = True
+    return time.perf_counter() - t0
 
 
 MAX_STATES = 120_000_000
@@ -308,6 +332,7 @@ def search(free: np.ndarray, weight: np.ndarray, start: tuple[int, int], goal: t
     """
     import time
 
+    compile_s = warm_up()
     tab = direction_tables(k)
     free_u8 = np.ascontiguousarray(free, dtype=np.bool_)
     weight = np.ascontiguousarray(weight, dtype=np.float64)
@@ -338,7 +363,7 @@ def search(free: np.ndarray, weight: np.ndarray, start: tuple[int, int], goal: t
         htab = np.hypot(rr - gr, cc - gc) * float(resolution)
     cells, cost, expanded, _ = _astar(wpad, sr, sc, sd, gr, gc, tab.dirs, tab.cells, tab.ncell, tab.length, turn,
                                       heading_aware, float(resolution), htab)
-    return SearchResult(cells - P, float(cost), int(expanded), time.perf_counter() - t0)
+    return SearchResult(cells - P, float(cost), int(expanded), time.perf_counter() - t0, compile_s)
 
 
 def path_cost(cells: np.ndarray, weight: np.ndarray, k: int, turn_penalty: float, resolution: float,

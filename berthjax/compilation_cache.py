@@ -7,6 +7,7 @@ A mission program takes 10–20 s to compile on 2 CPU cores; with the cache on, 
 from __future__ import annotations
 
 import os
+import sys
 
 __all__ = ["enable_compilation_cache", "default_cache_dir"]
 
@@ -27,10 +28,16 @@ def enable_compilation_cache(path: str | None = None, min_compile_time_s: float 
         return None
     try:
         os.makedirs(path, exist_ok=True)
-        import jax
+        if "jax" not in sys.modules:
+            # JAX reads these when it is first imported: a command that never needs JAX (`berthjax
+            # plan`) does not pay the second of importing it just to configure its cache
+            os.environ["JAX_COMPILATION_CACHE_DIR"] = path
+            os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = repr(float(min_compile_time_s))
+        else:
+            import jax
 
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_time_s))
+            jax.config.update("jax_compilation_cache_dir", path)
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_time_s))
     except (OSError, AttributeError, ValueError):
         return None
     return path

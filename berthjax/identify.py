@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .ship_parameters import PARAMETERS, apply, check_names, fitted_spec, values
+from .ship_parameters import DEFAULT_PARAMS, PARAMETERS, apply, check_names, fitted_spec, values
 from .ship_spec import ShipSpec
 from .shiplog import ManoeuvreLog
 from .shooting import CHANNELS, DEFAULT_SIGMA, IdentifyOptions, Problem, _eval, _jit_traj, _linearise, build_problem
@@ -52,8 +52,6 @@ from .simulate import Ship
 __all__ = ["IdentifyOptions", "IdentifyResult", "identify", "Problem", "build_problem", "predict", "DEFAULT_PARAMS", "DEFAULT_SIGMA",
            "CHANNELS"]
 
-# the default fit: what a turning circle, a zig-zag and a DP box determine together
-DEFAULT_PARAMS = ("A22", "A66", "D22", "D66", "Cd2d", "tunnel_half_speed")
 CONTINUITY_SIGMA = np.array([0.01, 0.01, 1e-4, 1e-3, 1e-3, 1e-5])  # m, m, rad, m/s, m/s, rad/s
 SE_LIMIT = 0.10  # a relative standard error above this: not identified
 COND_LIMIT = 1e6

@@ -51,17 +51,7 @@ from .uncertainty import N_GUST
 __all__ = ["MonteCarloSpec", "default_block", "sample_spec", "run_montecarlo", "MonteCarloResult", "summarise", "worst_samples", "device_mesh",
            "METRICS"]
 
-SMALL_BLOCK, LARGE_BLOCK, LARGE_BLOCK_FROM = 32, 256, 4096
-
-
-def default_block(samples: int) -> int:
-    """``montecarlo``'s default block: 32 missions side by side, 256 for studies of 4,096 samples
-    or more.  A block of 256 runs ~2× the vessel-steps per core of a block of 32 on XLA:CPU (each
-    of the step's ~400 kernels then has 256 missions to work on; ``berthjax bench``), but a study
-    pads to whole blocks per device and a worst case replays as a padded block, so small
-    studies keep the small block.  Depends on the sample count only — never on the chunk or the
-    device count, which must not change the results."""
-    return LARGE_BLOCK if samples >= LARGE_BLOCK_FROM else SMALL_BLOCK
+from .montecarlo_spec import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block  # noqa: E402,F401 (re-exported)
 
 
 def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float,

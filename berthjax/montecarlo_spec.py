@@ -77,3 +77,16 @@ class MonteCarloSpec:
 
     def as_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+SMALL_BLOCK, LARGE_BLOCK, LARGE_BLOCK_FROM = 32, 256, 4096
+
+
+def default_block(samples: int) -> int:
+    """``montecarlo``'s default block: 32 missions side by side, 256 for studies of 4,096 samples
+    or more.  A block of 256 runs ~2× the vessel-steps per core of a block of 32 on XLA:CPU (each
+    of the step's ~400 kernels then has 256 missions to work on; ``berthjax bench``), but a study
+    pads to whole blocks per device and a worst case replays as a padded block, so small
+    studies keep the small block.  Depends on the sample count only — never on the chunk or the
+    device count, which must not change the results."""
+    return LARGE_BLOCK if samples >= LARGE_BLOCK_FROM else SMALL_BLOCK

@@ -111,6 +111,7 @@ class PlanResult:
     nodes_expanded: int
     runtime_s: float
     costmap_s: float
+    compile_s: float
     min_clearance_m: float
     min_turn_radius_m: float
     smooth_ok: bool
@@ -126,6 +127,7 @@ class PlanResult:
             "length_m": self.length_m,
             "nodes_expanded": self.nodes_expanded,
             "runtime_s": self.runtime_s,
+            "compile_s": self.compile_s,
             "costmap_s": self.costmap_s,
             "min_clearance_m": self.min_clearance_m,
             "min_turn_radius_m": self.min_turn_radius_m if math.isfinite(self.min_turn_radius_m) else None,
@@ -215,6 +217,6 @@ def plan(m: HarbourMap, start: Pose | None = None, goal: tuple[float, float] | N
     clearance = float(np.min(raw_dist[r, c]) - 0.5 * m.resolution)
     gn, ge = m.to_world(res.cells[:, 0], res.cells[:, 1])
     return PlanResult(path=path, mask=mask, grid_path=np.column_stack([gn, ge]), cost=cost, length_m=length,
-                      nodes_expanded=res.expanded, runtime_s=res.runtime_s, costmap_s=cm.seconds,
+                      nodes_expanded=res.expanded, runtime_s=res.runtime_s, costmap_s=cm.seconds, compile_s=res.compile_s,
                       min_clearance_m=clearance, min_turn_radius_m=(1.0 / kmax) if kmax > 0 else math.inf,
                       smooth_ok=ok, start=start, goal=(float(goal[0]), float(goal[1])), options=opts)

@@ -38,6 +38,7 @@ from .allocation import allocate, max_yaw_moment, pseudo_inverse
 from .dp import DPGains, dp_control
 from .environment import Environment
 from .reference_model import RefModelParams, ref_model_init, ref_model_matrices, ref_model_step
+from .ship_parameters import TRIALS
 from .shiplog import ManoeuvreLog
 from .simulate import PlantState, Ship, step_setpoints
 from .thrusters import ThrusterState
@@ -45,7 +46,6 @@ from .vessel import damping_force
 
 __all__ = ["TRIALS", "SensorNoise", "record", "TrialTruth"]
 
-TRIALS = ("turning-circle", "zig-zag", "crash-stop", "dp-box", "sway-step")
 KP_SURGE, KI_SURGE = 2.0e6, 0.01  # thesis Table 8.1 (surge PI)
 SPEED = 4.0  # m/s, the seed's cruise speed
 ZIGZAG_DEG = 20.0

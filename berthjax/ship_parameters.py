@@ -18,14 +18,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import jax.numpy as jnp
 import numpy as np
 
 from .ship_spec import HULL_FIELDS, ShipSpec
-from .simulate import Ship
 
-__all__ = ["Parameter", "PARAMETERS", "check_names", "apply", "fitted_spec", "DEFAULT_SPEC", "nominal_values"]
+if TYPE_CHECKING:  # the catalogue is read by the CLI's help without importing JAX
+    from .simulate import Ship
+
+__all__ = ["TRIALS", "DEFAULT_PARAMS", "Parameter", "PARAMETERS", "check_names", "apply", "fitted_spec", "DEFAULT_SPEC", "nominal_values"]
+
+
+# the sea trials of berthjax.sea_trials, named here so that the catalogue can say which one excites
+# a parameter (and the CLI can list them) without importing the simulator
+TRIALS = ("turning-circle", "zig-zag", "crash-stop", "dp-box", "sway-step")
+# the default fit: what a turning circle, a zig-zag and a DP box determine together
+DEFAULT_PARAMS = ("A22", "A66", "D22", "D66", "Cd2d", "tunnel_half_speed")
 
 
 @dataclass(frozen=True)
@@ -92,6 +101,10 @@ def apply(theta, names: tuple[str, ...], ship0: Ship):
     thrust limits times the efficiencies), ``cmd_scale`` (3,) the efficiencies [port, starboard,
     tunnel] that multiply logged thrust set-points or feedback, and ``current`` (2,) [V_N, V_E] m/s.
     Pure and differentiable in θ (jit/vmap/grad)."""
+    import jax.numpy as jnp
+
+    from .simulate import Ship
+
     vessel, thr = ship0.vessel, ship0.thrusters
     e_az = jnp.ones((), thr.az_max.dtype)
     e_t = jnp.ones((), thr.az_max.dtype)
@@ -142,6 +155,8 @@ def fitted_spec(theta, names, ship0: Ship, base: ShipSpec = DEFAULT_SPEC, name: 
     """The ``[ship]`` table of the ship at θ: ``base``'s particulars, the fitted hull figures in
     ``[ship.hull]``, and lags, half speed, turning rate and efficiency-scaled thrust ratings in
     ``[ship.thrusters]`` (the current is the water's, not the ship's: it is not in the table)."""
+    import jax.numpy as jnp
+
     ship, _, _ = apply(jnp.asarray(theta, jnp.float32), tuple(names), ship0)
     hull = dict(base.hull)
     thr = dict(base.thrusters)

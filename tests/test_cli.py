@@ -155,3 +155,15 @@ def test_gains_by_shipped_name_and_bad_demo_duration(tmp_path, cli):
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "vpm_tuned" in err
     rc, _, err = cli(["demo", "--duration", "nan", "--out-dir", "o"], tmp_path)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--duration" in err and not (tmp_path / "o").exists()
+
+
+def test_plan_does_not_import_jax_and_times_the_search_alone(tmp_path):
+    """`berthjax plan` is numpy + OpenCV + numba: JAX is never imported; plan.json's runtime_s is
+    the search alone, compile_s numba's one-off compile or cache load."""
+    out = tmp_path / "plan.json"
+    code = ("import sys; from berthjax.cli import main; rc = main(['plan', 'port', '--out', sys.argv[1]]); "
+            "assert rc == 0; assert 'jax' not in sys.modules, sorted(m for m in sys.modules if m.startswith('jax'))[:3]")
+    r = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert res["runtime_s"] > 0 and res["compile_s"] >= 0

@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
     p.add_argument("--version", action="version", version=f"berthjax {__version__}")
-    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     for command in (run, demo, plan, tune, montecarlo, bench, scenarios, record, identify):
         command.register(sub)
     return p

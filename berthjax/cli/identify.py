@@ -12,9 +12,9 @@ from .common import UserError, _atomic_write, _check_output, _json_clean
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from ..identify import DEFAULT_PARAMS, IdentifyOptions
     from ..scenario_file import ScenarioError
-    from ..ship_parameters import PARAMETERS, check_names
+    from ..ship_parameters import DEFAULT_PARAMS, PARAMETERS, check_names
+    from ..shooting import IdentifyOptions
     from ..shiplog import LogError, read_log
 
     for opt in ("out", "plot", "report"):
@@ -99,8 +99,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def register(sub) -> None:
     """Add ``berthjax identify`` and its flags to the subcommand parsers."""
-    from ..identify import DEFAULT_PARAMS
-    from ..ship_parameters import PARAMETERS
+    from ..ship_parameters import DEFAULT_PARAMS, PARAMETERS
 
     p = sub.add_parser("identify", help="fit the ship's parameters to logged manoeuvres (system identification)")
     p.add_argument("logs", nargs="+", help="manoeuvring logs (CSV; see berthjax.shiplog for the columns)")

@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from ..montecarlo import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block
+from ..montecarlo_spec import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block
 from .common import UserError, _atomic_write, _check_output, _json_clean, _resolve_scenario, _write_json, _set_cpu_devices, _write_rows_csv, _write_dir
 
 

@@ -32,7 +32,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     out = _json_clean(res.to_json())
     print(f"plan on {m.name}: {res.length_m:.0f} m, cost {res.cost:.1f}, {res.nodes_expanded} nodes expanded, "
-          f"search {res.runtime_s:.3f} s, cost map {res.costmap_s:.3f} s, min clearance {res.min_clearance_m:.1f} m, "
+          f"search {res.runtime_s:.3f} s (+ {res.compile_s:.2f} s numba compiling or loading it), cost map {res.costmap_s:.3f} s, min clearance {res.min_clearance_m:.1f} m, "
           f"min radius {res.min_turn_radius_m:.0f} m" + ("" if res.smooth_ok else "  WARNING: smoothed path leaves free space"),
           file=sys.stderr)
     if not res.smooth_ok:

@@ -12,7 +12,7 @@ from .common import UserError, _atomic_write, _check_output, _parse_floats
 
 def cmd_record(args: argparse.Namespace) -> int:
     from ..scenario_file import ScenarioError, check_seed
-    from ..sea_trials import TRIALS
+    from ..ship_parameters import TRIALS
 
     if args.trial not in TRIALS:
         raise UserError(f"unknown sea trial {args.trial!r} (known: {', '.join(TRIALS)})")
@@ -83,7 +83,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def register(sub) -> None:
     """Add ``berthjax record`` and its flags to the subcommand parsers."""
-    from ..sea_trials import TRIALS
+    from ..ship_parameters import TRIALS
 
     r = sub.add_parser("record", help="run a sea trial (turning circle, zig-zag, crash stop, DP box, sway step) and write its log")
     r.add_argument("trial", help=f"the manoeuvre: {', '.join(TRIALS)}")
