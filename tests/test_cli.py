@@ -167,3 +167,36 @@ def test_plan_does_not_import_jax_and_times_the_search_alone(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res["runtime_s"] > 0 and res["compile_s"] >= 0
+
+
+@pytest.mark.parametrize("argv", [
+    ["demo", "--out", "r.json", "--plot", "m.png", "--animate", "m.gif", "--no-ta", "--gains", "vpm_tuned", "--duration", "30", "-q"],
+    ["run", "demo", "--out", "r.json", "--plot", "m.png", "--animate", "m.gif", "--no-ta", "--gains", "g.toml", "--duration", "30", "-q"],
+    ["montecarlo", "demo", "--samples", "4", "--out", "mc.json", "--plot", "mc.png", "--no-ta", "--gains", "g.toml", "--seed", "1",
+     "--duration", "30", "-q"],
+    ["tune", "dp", "--seed", "1", "-q"],
+    ["plan", "port", "--out", "p.json", "--plot", "p.png", "-q"],
+    ["record", "zig-zag", "--out", "z.csv", "--seed", "1", "--duration", "60", "-q"],
+    ["identify", "z.csv", "--out", "f.toml", "--plot", "f.png", "-q"],
+])
+def test_one_flag_vocabulary(argv):
+    """--out, --plot, --animate, --no-ta, --gains, --seed, --duration, -q mean the same on every
+    command they apply to (parsing only)."""
+    from berthjax.cli import build_parser
+
+    args = build_parser().parse_args(argv)
+    assert args.quiet is True
+    if "--out" in argv:
+        assert args.out == argv[argv.index("--out") + 1]
+
+
+def test_demo_writes_where_its_flags_say(tmp_path, capsys):
+    """demo --out/--plot beside --out-dir; -q prints nothing; no empty default folder is left."""
+    out, plot = tmp_path / "r.json", tmp_path / "fig.png"
+    rc = main(["demo", "--duration", "20", "--out", str(out), "--plot", str(plot), "--no-animation", "-q",
+               "--out-dir", str(tmp_path / "unused")])
+    assert rc == 1  # 20 s is a timeout, not a berth
+    assert json.loads(out.read_text())["status"] == "timeout"
+    assert plot.exists() and (tmp_path / "fig-berthing.png").exists()
+    assert not (tmp_path / "unused").exists()
+    assert capsys.readouterr().err == ""

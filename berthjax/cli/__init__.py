@@ -48,6 +48,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"berthjax: error: a command is required ({commands}; 'berthjax COMMAND -h' for its flags)",
                   file=sys.stderr)
             return 2
+        if getattr(args, "quiet", False):  # -q: no progress or summaries on stderr (errors still reach it, below)
+            import contextlib
+            import os
+
+            with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+                return args.func(args)
         return args.func(args)
     except UserError as e:
         print(f"berthjax: error: {e}", file=sys.stderr)

@@ -36,4 +36,5 @@ def register(sub) -> None:
     b.add_argument("--repeats", type=int, default=3, help="timed repeats per case (median; default 3)")
     b.add_argument("--devices", type=int, help="CPU only: split the host into this many JAX devices (default: cores, ≤ 8)")
     b.add_argument("--quick", action="store_true", help="tiny horizons and batches (checks the command, numbers meaningless)")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
     b.set_defaults(func=cmd_bench)

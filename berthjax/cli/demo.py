@@ -9,7 +9,7 @@ import sys
 import time
 
 from .run import _mission
-from .common import UserError, _atomic_write, _result_json, _Progress
+from .common import UserError, _atomic_write, _check_output, _result_json, _Progress
 
 
 DEMO_SCENARIO = "demo"
@@ -29,6 +29,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
     parent = os.path.dirname(os.path.abspath(out_dir)) or "."
     if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
         raise UserError(f"--out-dir: cannot create {out_dir} (parent not writable)")
+    outputs = {"out": args.out or os.path.join(out_dir, "result.json"), "plot": args.plot or os.path.join(out_dir, "mission.png"),
+               "animate": None if args.no_animation else (args.animate or os.path.join(out_dir, "mission.gif"))}
+    for opt in ("out", "plot", "animate"):
+        if getattr(args, opt) is not None:  # the defaults' folder is created below
+            _check_output(getattr(args, opt), opt)
+    stem, ext = os.path.splitext(outputs["plot"])
+    outputs["berthing"] = stem.replace("mission", "berthing") + ext if os.path.basename(stem) == "mission" else stem + "-berthing" + ext
+    if args.gains is not None:
+        from ..scenario_file import ScenarioError, resolve_gains
+
+        try:
+            args.gains = resolve_gains(args.gains)
+        except ScenarioError as e:
+            raise UserError(str(e)) from None
     if args.duration is not None:  # before the banner: a bad flag is one line
         from ..scenario_file import ScenarioError, check_duration, load_scenario
 
@@ -37,21 +51,24 @@ def cmd_demo(args: argparse.Namespace) -> int:
         except ScenarioError as e:
             raise UserError(str(e)) from None
     t0 = time.perf_counter()
-    print("berthjax demo: planning on the shipped port, then the whole mission (transit with unforeseen obstacles, "
-          "approach, DP berthing) with thrust allocation", file=sys.stderr)
-    prep, res = _mission(shipped[DEMO_SCENARIO], False, None, _Progress("  mission", enabled=True), args.duration)
+    say = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, file=sys.stderr, **k))  # noqa: E731
+    say("berthjax demo: planning on the shipped port, then the whole mission (transit with unforeseen obstacles, "
+        "approach, DP berthing) " + ("with ideal actuators" if args.no_ta else "with thrust allocation"))
+    prep, res = _mission(shipped[DEMO_SCENARIO], args.no_ta, args.gains,
+                         None if args.quiet else _Progress("  mission", enabled=True), args.duration)
     sim_wall = time.perf_counter() - t0
-    os.makedirs(out_dir, exist_ok=True)
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
     out = _result_json(metrics)
-    files = {"result.json": lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"),
-             "mission.png": lambda tmp: plotting.plot_mission(prep, res, tmp),
-             "berthing.png": lambda tmp: plotting.plot_berthing(prep, res, tmp)}
-    if not args.no_animation:
-        files["mission.gif"] = lambda tmp: plotting.animate_mission(prep, res, tmp)
-    for name, writer in files.items():
-        print(f"  writing {os.path.join(out_dir, name)}", file=sys.stderr, flush=True)
-        _atomic_write(os.path.join(out_dir, name), writer)
+    files = {outputs["out"]: lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"),
+             outputs["plot"]: lambda tmp: plotting.plot_mission(prep, res, tmp),
+             outputs["berthing"]: lambda tmp: plotting.plot_berthing(prep, res, tmp)}
+    if outputs["animate"] is not None:
+        files[outputs["animate"]] = lambda tmp: plotting.animate_mission(prep, res, tmp)
+    if any(os.path.dirname(os.path.abspath(p)) == os.path.abspath(out_dir) for p in files):
+        os.makedirs(out_dir, exist_ok=True)
+    for path, writer in files.items():
+        say(f"  writing {path}", flush=True)
+        _atomic_write(path, writer)
     total = time.perf_counter() - t0
     rows = [("status", out["status"]), ("collided", out["collided"]),
             ("min hull clearance [m]", out["min_clearance_m"]),
@@ -72,19 +89,27 @@ def cmd_demo(args: argparse.Namespace) -> int:
             return f"{v:.2f}"
         return "-" if v is None else str(v)
 
+    if args.quiet:
+        return 0 if out["status"] == "berthed" else 1
     w = max(len(r[0]) for r in rows)
     print(f"\nberthjax demo — {prep.spec.name} on {prep.harbour.name if prep.harbour else 'open water'}")
     for k, v in rows:
         print(f"  {k:<{w}}  {fmt(v)}")
-    print(f"  outputs in {os.path.abspath(out_dir)}/")
+    print(f"  outputs: {', '.join(os.path.abspath(p) for p in files)}")
     return 0 if out["status"] == "berthed" else 1
 
 
 def register(sub) -> None:
     """Add ``berthjax demo`` and its flags to the subcommand parsers."""
     d = sub.add_parser("demo", help="the main job: plan and run the whole berthing mission on the shipped port")
-    d.add_argument("--out-dir", default="berthjax-out", help="output directory (default ./berthjax-out)")
+    d.add_argument("--out-dir", default="berthjax-out", help="output directory for the outputs not given below (default ./berthjax-out)")
+    d.add_argument("--out", help="result.json path (default OUT_DIR/result.json)")
+    d.add_argument("--plot", help="mission figure (PNG/PDF/SVG; default OUT_DIR/mission.png; the berthing figure goes beside it)")
+    d.add_argument("--animate", help="animation (GIF; default OUT_DIR/mission.gif)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    d.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation (the thesis's 'without TA')")
+    d.add_argument("--gains", help="gains TOML file (from 'berthjax tune') or a shipped gains file's name")
+    d.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     d.add_argument("--duration", type=float, help="stop the mission after this many simulated seconds (default: the "
                    "scenario's 5400 s; a shorter one ends 'timeout', exit status 1)")
     d.set_defaults(func=cmd_demo)

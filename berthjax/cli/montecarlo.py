@@ -247,4 +247,5 @@ def register(sub) -> None:
     mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")
     mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")
     mc.add_argument("--plot", help="write the outcome figure (PNG) here")
+    mc.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
     mc.set_defaults(func=cmd_montecarlo)

@@ -62,4 +62,5 @@ def register(sub) -> None:
     pl.add_argument("--margin", type=float, help="obstacle dilation / safety margin (m)")
     pl.add_argument("--out", help="write plan.json here (default: print it)")
     pl.add_argument("--plot", help="write a figure (PNG) here")
+    pl.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
     pl.set_defaults(func=cmd_plan)

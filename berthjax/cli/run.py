@@ -54,10 +54,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         enc = _encounter_file(target)
         if enc is not None:
             return _run_encounter_file(enc, args)
-        prep, res = _mission(target, args.no_ta, args.gains, _Progress(prep_label(target)))
+        prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target)), args.duration)
         metrics = {k: v for k, v in res.items() if k != "trajectory"}
         out = _result_json(metrics)
-        print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
+        if not args.quiet:
+            print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
         if args.out is None:
             print(json.dumps(out, indent=2))
         else:
@@ -69,6 +70,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.animate is not None:
             _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
         return 0 if out["status"] != "diverged" else 1
+    if args.duration is not None:
+        raise UserError(f"--duration applies to mission scenario files; the built-in '{target}' has its own (see 'berthjax scenarios')")
     if args.gains is not None and not target.startswith(("dp-step", "pf-", "vpm-")):
         raise UserError(f"--gains applies to mission scenarios and the dp-step, pf-* and vpm-* built-ins, not to '{target}'")
     if args.animate is not None:
@@ -101,7 +104,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     metrics = {k: v for k, v in res.items() if k != "trajectory"}
     metrics["wall_time_s"] = wall
     out = _result_json(metrics)
-    print(_summary(target, mode, out), file=sys.stderr if args.out is None else sys.stdout)
+    if not args.quiet:
+        print(_summary(target, mode, out), file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
     else:
@@ -137,7 +141,7 @@ def _encounter_file(path: str):
 def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     from ..encounter import encounter
 
-    for opt, what in (("gains", "--gains"), ("animate", "--animate")):
+    for opt, what in (("gains", "--gains"), ("animate", "--animate"), ("duration", "--duration")):
         if getattr(args, opt) is not None:
             raise UserError(f"{what} does not apply to an encounter file ({spec.path})")
     st = spec.start or {}
@@ -154,8 +158,9 @@ def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     metrics.update(scenario=spec.name, wall_time_s=time.perf_counter() - t0)
     out = _result_json(metrics)
     cpa = out.get("min_cpa_m")
-    print(f"{spec.name} ({mode}): {out['status']}; min_cpa_m = {cpa:.3g}, compliant = {out['compliant']}" if cpa is not None
-          else f"{spec.name} ({mode}): {out['status']}", file=sys.stderr if args.out is None else sys.stdout)
+    if not args.quiet:
+        print(f"{spec.name} ({mode}): {out['status']}; min_cpa_m = {cpa:.3g}, compliant = {out['compliant']}" if cpa is not None
+              else f"{spec.name} ({mode}): {out['status']}", file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
     else:
@@ -177,4 +182,6 @@ def register(sub) -> None:
     r.add_argument("--out", help="write result.json here (default: print it)")
     r.add_argument("--plot", help="write a figure (PNG) here")
     r.add_argument("--animate", help="write an animation (GIF) of a mission here")
+    r.add_argument("--duration", type=float, help="stop a mission scenario after this many simulated seconds (default: its own)")
+    r.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (and result.json when --out is not given)")
     r.set_defaults(func=cmd_run)

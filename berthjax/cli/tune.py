@@ -17,6 +17,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         check_seed("--seed", args.seed)
     except ScenarioError as e:
         raise UserError(str(e)) from None
+    if args.out is None:
+        args.out = f"tune-{args.what}.toml"
     _check_output(args.out, "out")
     if args.ship and args.what != "dp":
         raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
@@ -236,5 +238,6 @@ def register(sub) -> None:
                    help="vpm only: Adam through the rollouts (default) or random search with --steps draws")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
-    t.add_argument("--out", required=True, help="gains TOML to write (for 'berthjax run ... --gains')")
+    t.add_argument("--out", help="gains TOML to write (for 'berthjax run ... --gains'; default ./tune-WHAT.toml)")
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
     t.set_defaults(func=cmd_tune)
