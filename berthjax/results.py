@@ -10,7 +10,7 @@ __all__ = ["RESULT_FIELDS", "json_clean", "result_json"]
 
 RESULT_FIELDS = ("status", "collided", "min_clearance_m", "duration_s", "cross_track_rms_m", "cross_track_max_m",
                  "max_heading_deviation_deg", "berth_position_error_m", "berth_heading_error_deg", "time_to_berth_s",
-                 "turning_radius_m")
+                 "turning_radius_m", "max_lateral_speed_near_berth_m_s")
 
 
 def json_clean(obj):

@@ -364,6 +364,13 @@ def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
         "berth_position_error_m": pos_err if finite else None,
         "berth_heading_error_deg": head_err if finite else None,
         "time_to_berth_s": float(m.t_berth) if status == M.BERTHED else None,
+        # the DP target's sway-speed limit is scored within 5 m of the berth (None: never that close)
+        "max_lateral_speed_near_berth_m_s": float(m.max_v_near_berth) if float(m.max_v_near_berth) >= 0 else None,
+        # what "berthed" meant in this run (MissionParams; a scenario's [mission] table can tighten it)
+        "berth_tolerance": {k: float(f"{v:.6g}") for k, v in (
+            ("position_m", float(prep.params.berth_position)), ("heading_deg", math.degrees(float(prep.params.berth_heading))),
+            ("speed_m_s", float(prep.params.berth_speed)), ("yaw_rate_deg_s", math.degrees(float(prep.params.berth_yaw_rate))),
+            ("dwell_s", float(prep.params.berth_dwell)))},
         "turning_radius_m": None,
         "phase_times_s": phase_times,
         "path_length_m": float(np.sum(np.hypot(*np.diff(prep.plan_points, axis=0).T))),

@@ -200,3 +200,21 @@ def test_demo_writes_where_its_flags_say(tmp_path, capsys):
     assert plot.exists() and (tmp_path / "fig-berthing.png").exists()
     assert not (tmp_path / "unused").exists()
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+def test_a_sway_step_scenario_file_reports_its_tolerance_and_sway_speed(tmp_path):
+    """A DP sway step written as a scenario file: result.json says which berthing tolerance ended it
+    and the largest sway speed within 5 m of the berth; a [mission] table tightens the tolerance to
+    the DP target (0.1 m, 0.1°) and the mission then ends within it."""
+    base = ('name = "sway"\nduration = 1500.0\nstart_phase = "berth"\n[start]\nnorth = 0.0\neast = 0.0\nheading_deg = 0.0\n'
+            '[berth]\nnorth = 0.0\neast = 100.0\nheading_deg = 0.0\n')
+    for extra, tol in (("", 0.5), ("[mission]\nberth_position = 0.1\nberth_heading = 0.0017453\n", 0.1)):
+        f, out = tmp_path / "s.toml", tmp_path / "r.json"
+        f.write_text(base + extra)
+        assert main(["run", str(f), "--out", str(out), "-q"]) == 0
+        r = json.loads(out.read_text())
+        assert r["status"] == "berthed"
+        assert r["berth_tolerance"]["position_m"] == pytest.approx(tol)
+        assert r["berth_position_error_m"] <= tol
+        assert r["max_lateral_speed_near_berth_m_s"] is not None and 0 < r["max_lateral_speed_near_berth_m_s"] <= 0.1

@@ -17,7 +17,7 @@ from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, step
 from ..vessel import damping_force, wind_force
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import _traffic_clearance
 from .guidance import _guidance, _no_guidance
 from .parts import named
@@ -73,7 +73,7 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         land_d=jnp.asarray(land_d, dt), land_n=jnp.asarray(land_n, dt), hull_d_c=d_c.astype(dt), hull_d_p=d_p.astype(dt),
         min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
-        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32),
+        sailed=z, vpm_steps=jnp.asarray(0, jnp.int32), max_v_near_berth=jnp.asarray(-1.0, dt),
         traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
                                                                 jnp.asarray(jnp.inf, dt)),
         dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0))
@@ -204,7 +204,9 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
         t_end=jnp.where(status != RUNNING, t1, m.t_end),
         t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
-        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32), traffic=ts, dp_state=dp_state)
+        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
+        max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
+        traffic=ts, dp_state=dp_state)
     # a terminated mission is frozen (only the step counter moves)
     m_out = _where(running, new, m.replace(k=m.k + 1))
     x_out = _where(running & finite, x1, x)

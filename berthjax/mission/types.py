@@ -26,6 +26,7 @@ from ..vpm import Circles, Polygons, VPMParams
 
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
+NEAR_BERTH_M = 5.0  # m: "near the berth", where the sway speed is scored (the DP target: |v| <= 0.1 m/s there)
 
 
 PHASES = ("transit", "approach", "berth", "done")
@@ -274,7 +275,8 @@ class MissionState:
     Metrics: min_clearance (m), max_heading_dev (rad, while DP is active), sum_e2 (m²·steps) and
     max_abs_e (m) of the cross-track error while following the path, n_follow (steps),
     t_enter (4,) time each phase was entered (s, −1 = never), t_end (s, −1 = running),
-    t_berth (s, −1 = not berthed), sailed (m), vpm_steps.
+    t_berth (s, −1 = not berthed), sailed (m), vpm_steps, max_v_near_berth: the largest sway speed
+    |v| (m/s) within :data:`NEAR_BERTH_M` of the final berth pose (−1 = never that close).
     """
 
     k: jnp.ndarray
@@ -303,6 +305,7 @@ class MissionState:
     t_berth: jnp.ndarray
     sailed: jnp.ndarray
     vpm_steps: jnp.ndarray
+    max_v_near_berth: jnp.ndarray
     traffic: "TrafficState | None" = None
     dp_state: Any = None
 
