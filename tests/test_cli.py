@@ -218,3 +218,28 @@ def test_a_sway_step_scenario_file_reports_its_tolerance_and_sway_speed(tmp_path
         assert r["berth_tolerance"]["position_m"] == pytest.approx(tol)
         assert r["berth_position_error_m"] <= tol
         assert r["max_lateral_speed_near_berth_m_s"] is not None and 0 < r["max_lateral_speed_near_berth_m_s"] <= 0.1
+
+
+@pytest.mark.slow
+def test_mission_gif_is_wide_and_quick(tmp_path):
+    """The mission GIF: 800 px wide, 120 frames, written by blitting in a few seconds (the issue's
+    bound: 20 s), with a progress callback per frame."""
+    import time
+
+    from PIL import Image
+
+    from berthjax import plotting
+    from berthjax.runner import prepare, run_mission
+    from berthjax.scenario_file import load_scenario, shipped_scenarios
+
+    spec = load_scenario(shipped_scenarios()["demo"])
+    spec.duration = 120.0
+    prep = prepare(spec)
+    res = run_mission(prep)
+    calls = []
+    t0 = time.perf_counter()
+    plotting.animate_mission(prep, res, str(tmp_path / "m.gif"), progress=lambda i, n: calls.append((i, n)))
+    assert time.perf_counter() - t0 < 20.0
+    im = Image.open(tmp_path / "m.gif")
+    assert im.size[0] >= 800 and im.n_frames == 120
+    assert calls[-1] == (120, 120)

@@ -81,26 +81,36 @@ def _resolve_scenario(name: str) -> tuple[str, str]:
 
 
 class _Progress:
-    """A one-line progress bar on stderr (only drawn on a terminal or when forced)."""
+    """A progress bar on stderr with elapsed time and ETA: redrawn in place on a terminal; off one
+    (a log file, CI), one line per 10 % so the log stays short.  ``enabled=False`` draws nothing."""
 
-    def __init__(self, label: str, enabled: bool | None = None):
+    def __init__(self, label: str, enabled: bool | None = None, unit: str = "s"):
         self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.enabled = True if enabled is None else enabled
+        self.tty = sys.stderr.isatty()
         self.t0 = time.perf_counter()
         self.drawn = False
+        self.next_decile = 0
+        self.unit = unit
 
-    def __call__(self, t: float, total: float, phase: str) -> None:
+    def __call__(self, t: float, total: float, phase: str = "") -> None:
         if not self.enabled:
             return
         frac = min(1.0, t / total) if total > 0 else 1.0
+        if not self.tty:
+            if frac * 10 < self.next_decile and frac < 1.0:
+                return
+            self.next_decile = int(frac * 10) + 1
+        el = time.perf_counter() - self.t0
+        eta = f"ETA {el / frac * (1 - frac):4.0f} s" if 0.02 <= frac < 1.0 else ("done" if frac >= 1.0 else "ETA   …")
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        end = "\r" if sys.stderr.isatty() else "\n"
-        print(f"{self.label} [{bar}] t = {t:5.0f}/{total:.0f} s  {phase:9s} ({time.perf_counter() - self.t0:4.1f} s wall)",
-              end=end, file=sys.stderr, flush=True)
+        what = f"t = {t:5.0f}/{total:.0f} s" if self.unit == "s" else f"{int(t)}/{int(total)} {self.unit}"
+        print(f"{self.label} [{bar}] {what}  {phase:9s} ({el:4.1f} s elapsed, {eta})", end="\r" if self.tty else "\n",
+              file=sys.stderr, flush=True)
         self.drawn = True
 
     def close(self) -> None:
-        if self.drawn and sys.stderr.isatty():
+        if self.drawn and self.tty:
             print(file=sys.stderr)
 
 

@@ -62,13 +62,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     files = {outputs["out"]: lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"),
              outputs["plot"]: lambda tmp: plotting.plot_mission(prep, res, tmp),
              outputs["berthing"]: lambda tmp: plotting.plot_berthing(prep, res, tmp)}
+    gif_bar = None if args.quiet else _Progress("  writing the GIF", enabled=True, unit="frames")
     if outputs["animate"] is not None:
-        files[outputs["animate"]] = lambda tmp: plotting.animate_mission(prep, res, tmp)
+        files[outputs["animate"]] = lambda tmp: plotting.animate_mission(prep, res, tmp, progress=gif_bar)
     if any(os.path.dirname(os.path.abspath(p)) == os.path.abspath(out_dir) for p in files):
         os.makedirs(out_dir, exist_ok=True)
     for path, writer in files.items():
         say(f"  writing {path}", flush=True)
         _atomic_write(path, writer)
+    if gif_bar is not None:
+        gif_bar.close()
     total = time.perf_counter() - t0
     rows = [("status", out["status"]), ("collided", out["collided"]),
             ("min hull clearance [m]", out["min_clearance_m"]),

@@ -32,6 +32,9 @@ def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress
     except (ScenarioError, MapError, PlanError) as e:
         raise UserError(str(e)) from None
     ideal = True if no_ta else (not spec.thrust_allocation)
+    if progress is not None and progress.enabled:
+        print(f"{progress.label.strip()}: compiling the mission program (or loading it from the compilation cache) …",
+              file=sys.stderr, flush=True)
     res = run_mission(prep, ideal=ideal, progress=progress)
     if progress is not None:
         progress.close()
@@ -54,7 +57,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         enc = _encounter_file(target)
         if enc is not None:
             return _run_encounter_file(enc, args)
-        prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target)), args.duration)
+        prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target), enabled=sys.stderr.isatty()), args.duration)
         metrics = {k: v for k, v in res.items() if k != "trajectory"}
         out = _result_json(metrics)
         if not args.quiet:
@@ -68,7 +71,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.plot is not None:
             _atomic_write(args.plot, lambda tmp: plotting.plot_mission(prep, res, tmp))
         if args.animate is not None:
-            _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp))
+            bar = None if args.quiet else _Progress("  writing the GIF", enabled=sys.stderr.isatty(), unit="frames")
+            _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp, progress=bar))
+            if bar is not None:
+                bar.close()
         return 0 if out["status"] != "diverged" else 1
     if args.duration is not None:
         raise UserError(f"--duration applies to mission scenario files; the built-in '{target}' has its own (see 'berthjax scenarios')")
