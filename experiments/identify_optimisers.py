@@ -4,8 +4,8 @@
 One hidden ship (six parameters ±30 %), the three 30-minute trials of the identification study;
 both start from the nominal ship and the log's segment states.  Adam works on scaled variables
 (log-factors as they are, each segment state divided by its measurement σ) with the gradient of
-the loss by reverse mode (``jax.value_and_grad``), learning rate 0.02 (the best of 0.005, 0.02 and
-0.05 tried).  Reported: loss and worst parameter error against wall time, for both.
+the loss by reverse mode (``jax.value_and_grad``), learning rate 0.05 (the best of 0.005, 0.02 and
+0.05 tried: after 60 s they reached losses of 4.5·10⁶, 1.4·10⁵ and 6.7·10⁴ against LM's 3.2·10⁴).  Reported: loss and worst parameter error against wall time, for both.
 
     python experiments/identify_optimisers.py --out experiments/out/identify_optimisers.json
 """
@@ -23,7 +23,7 @@ import numpy as np
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="experiments/out/identify_optimisers.json")
-    ap.add_argument("--lr", type=float, default=0.02)
+    ap.add_argument("--lr", type=float, default=0.05)
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args()
     from berthjax.compilation_cache import enable_compilation_cache
