@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, demo, identify, montecarlo, plan, record, run, scenarios, tune
+from . import bench, demo, identify, map, montecarlo, plan, record, run, scenarios, tune
 from .common import UserError
 
 __all__ = ["main", "build_parser", "UserError"]
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="berthjax", description="Differentiable simulator and auto-tuner for automated berthing.")
     p.add_argument("--version", action="version", version=f"berthjax {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
-    for command in (run, demo, plan, tune, montecarlo, bench, scenarios, record, identify):
+    for command in (run, demo, plan, tune, montecarlo, bench, scenarios, record, identify, map):
         command.register(sub)
     return p
 
