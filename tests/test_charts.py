@@ -8,7 +8,7 @@ import shlex
 import numpy as np
 import pytest
 
-from berthjax.charts import ChartError, LocalProjection, import_chart
+from berthjax.charts import LocalProjection, import_chart
 from berthjax.cli import main
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
