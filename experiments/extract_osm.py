@@ -22,7 +22,7 @@ def main():
     args = ap.parse_args()
     import osmium
 
-    from berthjax.charts import _osm_classify
+    from berthjax.chart_sources import _osm_classify
 
     ways, used = [], set()
 
