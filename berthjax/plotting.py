@@ -334,14 +334,64 @@ def quay_distances(prep, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
+def _phase_bands(ax, t, ph):
+    """Light bands behind a time plot, one colour per mission phase."""
+    if len(t) == 0:
+        return
+    change = np.nonzero(np.diff(ph))[0]
+    starts = np.concatenate([[0], change + 1])
+    ends = np.concatenate([change + 1, [len(t) - 1]])
+    for a, b in zip(starts, ends):
+        ax.axvspan(t[a], t[b], color=_PHASE_COLOURS[int(ph[a])], alpha=0.07, lw=0)
+
+
+def _actuator_panels(axes, prep, tr, t, ph, sl=slice(None)):
+    """Azimuth angles; thrusts as a fraction of their limits with saturation marked; commanded vs
+    produced τ.  ``axes``: three axes; ``sl``: the time window."""
+    thr = prep.ship.thrusters
+    x = tr.x
+    alpha = np.degrees(np.unwrap(np.asarray(x.thr.alpha, float), axis=0))[sl]  # continuous through ±180°
+    F = np.asarray(x.thr.thrust, float)[sl]
+    tt, pp = t[sl], ph[sl]
+    a0, a1, a2 = axes
+    a0.plot(tt, alpha[:, 0], lw=1, label="port azimuth α₁")
+    a0.plot(tt, alpha[:, 1], lw=1, label="starboard azimuth α₂")
+    a0.set_ylabel("azimuth angle [deg]")
+    a0.legend(fontsize=7, loc="best")
+    ahead = np.asarray(thr.az_max, float)
+    astern = np.asarray(thr.az_rev, float)
+    tun = float(thr.tun_max)
+    frac = np.column_stack([np.where(F[:, i] >= 0, F[:, i] / ahead[i], F[:, i] / max(astern[i], 1e-9)) for i in range(2)]
+                           + [F[:, 2] / tun])
+    for i, lab in enumerate(("port azimuth", "starboard azimuth", "tunnel (bollard)")):
+        a1.plot(tt, frac[:, i], lw=1, label=lab)
+        sat = np.abs(frac[:, i]) >= 0.98
+        if sat.any():
+            a1.plot(tt[sat], frac[sat, i], "|", ms=4, color=f"C{i}")
+    a1.axhline(1.0, color="k", lw=0.5, ls=":")
+    a1.axhline(-1.0, color="k", lw=0.5, ls=":")
+    a1.set_ylabel("thrust / limit (| : saturated)")
+    a1.legend(fontsize=7, loc="best")
+    tc, tp = np.asarray(tr.tau_cmd, float)[sl], np.asarray(tr.tau, float)[sl]
+    L = float(prep.ship.vessel.L)
+    for i, lab, scale in ((0, "X", 1e-6), (1, "Y", 1e-6), (2, "N / L", 1e-6 / L)):
+        a2.plot(tt, tc[:, i] * scale, "--", lw=0.8, color=f"C{i}", label=f"{lab} commanded")
+        a2.plot(tt, tp[:, i] * scale, lw=1, color=f"C{i}", label=f"{lab} produced")
+    a2.set_ylabel("τ [MN]")
+    a2.legend(fontsize=6, loc="best", ncol=3)
+    for a in axes:
+        _phase_bands(a, tt, pp)
+
+
 def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
-    """Harbour, planned path, trajectory coloured by phase with hull outlines, obstacles; and the
-    speed, cross-track error and hull clearance over time."""
+    """Harbour, planned path, trajectory coloured by phase with time-stamped hull outlines,
+    obstacles; and over time, on bands coloured by phase: speed, cross-track error, hull clearance,
+    azimuth angles, thrusts against their limits (saturation marked) and commanded vs produced τ."""
     plt = _plt()
     tr, t, eta, ph = _mission_arrays(prep, result)
     L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
-    fig = plt.figure(figsize=(14, 7.5))
-    ax = fig.add_axes([0.05, 0.08, 0.52, 0.84])
+    fig = plt.figure(figsize=(15, 11))
+    ax = fig.add_axes([0.05, 0.06, 0.52, 0.88])
     if prep.harbour is not None:
         draw_map(ax, prep.harbour)
     ax.plot(prep.plan_points[:, 1], prep.plan_points[:, 0], "--", color="0.4", lw=1.0, label="planned path")
@@ -355,9 +405,12 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
             n_ = np.where(sel, eta[:, 0], np.nan)
             ax.plot(e_, n_, color=_PHASE_COLOURS[i], lw=1.6, label=name)
     every = max(1, len(t) // 25)
-    for k in list(range(0, len(t), every)) + [len(t) - 1]:
+    for j, k in enumerate(list(range(0, len(t), every)) + [len(t) - 1]):
         o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
         ax.fill(o[:, 0], o[:, 1], fc="none", ec=_PHASE_COLOURS[int(ph[k])], lw=0.6)
+        if j % 3 == 0 or k == len(t) - 1:  # time stamps on every third outline and the last
+            ax.annotate(f"{t[k]:.0f} s", (eta[k, 1], eta[k, 0]), textcoords="offset points", xytext=(6, -8), fontsize=6,
+                        color=_PHASE_COLOURS[int(ph[k])])
     tg = getattr(prep.world, "traffic", None)
     if tg is not None:  # other ships: their tracks, and their hulls at the own hull outlines' times (dashed)
         lims = ax.get_xlim(), ax.get_ylim()
@@ -388,7 +441,7 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
     ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f", min hull clearance {clr:.1f} m" if clr is not None else "")
                            + (f", min CPA to traffic {cpa_:.0f} m" if cpa_ is not None else "")), fontsize=9)
     nu = np.asarray(tr.x.nu, float)
-    axes = [fig.add_axes([0.63, 0.08 + 0.3 * i, 0.35, 0.24]) for i in (2, 1, 0)]
+    axes = [fig.add_axes([0.63, 0.06 + 0.152 * i, 0.35, 0.125]) for i in (5, 4, 3, 2, 1, 0)]
     axes[0].plot(t, nu[:, 0], lw=1, label="u")
     axes[0].plot(t, nu[:, 1], lw=1, label="v")
     u_d = np.where(np.asarray(tr.phase) <= 1, np.asarray(tr.u_d), np.nan)
@@ -400,13 +453,12 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
     cl = np.asarray(tr.clearance, float)
     axes[2].semilogy(t, np.maximum(cl, 0.1), lw=1)
     axes[2].set_ylabel("hull clearance [m]")
-    axes[2].set_xlabel("t [s]")
+    _actuator_panels(axes[3:], prep, tr, t, ph)
+    axes[5].set_xlabel("t [s] (bands: transit, approach, berth, done)")
     for a in axes:
         a.grid(alpha=0.3)
-        for i in range(1, 4):
-            te = float(np.asarray(r.get("_t_enter", [-1] * 4))[i]) if "_t_enter" in r else -1
-            if te > 0:
-                a.axvline(te, color=_PHASE_COLOURS[i], lw=0.6, ls=":")
+    for a in axes[:3]:
+        _phase_bands(a, t, ph)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -421,8 +473,8 @@ def plot_berthing(prep, result: dict, path: str, title: str = "") -> None:
     if not sel.any():
         sel = np.ones_like(ph, bool)
     k0 = int(np.argmax(sel))
-    fig = plt.figure(figsize=(14, 6.5))
-    ax = fig.add_axes([0.05, 0.1, 0.45, 0.82])
+    fig = plt.figure(figsize=(15, 11))
+    ax = fig.add_axes([0.05, 0.06, 0.45, 0.88])
     bf = prep.berth_final
     span = 1.3 * L
     if prep.harbour is not None:
@@ -436,39 +488,56 @@ def plot_berthing(prep, result: dict, path: str, title: str = "") -> None:
     for k in pick:
         o = hull_outline(eta[k, 0], eta[k, 1], eta[k, 2], L, B)
         ax.fill(o[:, 0], o[:, 1], fc="none", ec=_PHASE_COLOURS[int(ph[k])], lw=0.8)
+        ax.annotate(f"{t[k]:.0f} s", (eta[k, 1], eta[k, 0]), fontsize=6, color=_PHASE_COLOURS[int(ph[k])])
     o = hull_outline(bf[0], bf[1], bf[2], L, B)
     ax.plot(o[:, 0], o[:, 1], "k--", lw=0.8, label="$P_b^f$")
     _draw_obstacles(ax, prep.spec)
-    ax.legend(fontsize=7)
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    handles, labels = [], []
+    for h, lab in zip(*ax.get_legend_handles_labels()):  # only what is in view
+        try:
+            ext = h.get_path().transformed(h.get_transform() - ax.transData).get_extents() if hasattr(h, "get_path") else None
+        except (AttributeError, ValueError):
+            ext = None
+        if ext is None or (ext.x1 >= x0 and ext.x0 <= x1 and ext.y1 >= y0 and ext.y0 <= y1):
+            handles.append(h)
+            labels.append(lab)
+    ax.legend(handles, labels, fontsize=7)
     r = {k: v for k, v in result.items() if k != "trajectory"}
     pe, he = r.get("berth_position_error_m"), r.get("berth_heading_error_deg")
     ax.set_title(title or (f"berthing ({r['status']}): position error {pe:.2f} m, heading error {he:.2f}°"
                            if pe is not None and he is not None else f"berthing ({r['status']})"), fontsize=9)
     bow, stern = quay_distances(prep, eta)
     tt = t[k0:]
-    a1 = fig.add_axes([0.57, 0.7, 0.4, 0.24])
+    panels = [fig.add_axes([0.57, 0.06 + 0.152 * i, 0.4, 0.125]) for i in (5, 4, 3, 2, 1, 0)]
+    a1 = panels[0]
     a1.plot(tt, bow[k0:], lw=1, label="bow corner")
     a1.plot(tt, stern[k0:], lw=1, label="stern corner")
     a1.set_ylabel("distance to quay [m]")
     a1.set_yscale("symlog", linthresh=1.0)
     a1.axhline(0.0, color="k", lw=0.6)
     a1.legend(fontsize=7)
-    a2 = fig.add_axes([0.57, 0.4, 0.4, 0.24])
+    a2 = panels[1]
     eta_d = np.asarray(tr.eta_d, float)
     dev = np.degrees((eta[:, 2] - eta_d[:, 2] + np.pi) % (2 * np.pi) - np.pi)
     a2.plot(tt, np.where(ph[k0:] >= 1, dev[k0:], np.nan), lw=1, label="ψ − ψ_d")
     a2.plot(tt, np.degrees((eta[k0:, 2] - bf[2] + np.pi) % (2 * np.pi) - np.pi), lw=1, label="ψ − ψ_b")
     a2.set_ylabel("heading [deg]")
-    a2.set_ylim(-15, 15)
+    lim = np.nanmax(np.abs(np.concatenate([np.where(ph[k0:] >= 1, dev[k0:], np.nan), [1.0]])))
+    a2.set_ylim(-1.1 * lim, 1.1 * lim)  # never clipped
     a2.legend(fontsize=7)
-    a3 = fig.add_axes([0.57, 0.1, 0.4, 0.24])
+    a3 = panels[2]
     nu = np.asarray(tr.x.nu, float)
     a3.plot(tt, nu[k0:, 0], lw=1, label="u")
     a3.plot(tt, nu[k0:, 1], lw=1, label="v")
     a3.set_ylabel("speed [m/s]")
-    a3.set_xlabel("t [s]")
     a3.legend(fontsize=7)
-    for a in (a1, a2, a3):
+    _actuator_panels(panels[3:], prep, tr, t, ph, slice(k0, None))
+    panels[5].set_xlabel("t [s] (bands: approach, berth, done)")
+    for a in panels[:3]:
+        _phase_bands(a, tt, ph[k0:])
+    for a in panels:
         a.grid(alpha=0.3)
     fig.savefig(path, dpi=100)
     plt.close(fig)
