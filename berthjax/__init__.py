@@ -17,7 +17,8 @@ __version__ = "0.1.0"
 
 # Names are imported on first use (PEP 562): `import berthjax` — and so every `berthjax` command —
 # does not import JAX until something needs it; `berthjax plan` (numpy, OpenCV, numba) never does.
-_SUBMODULES = ("control", "identify", "sea_trials", "shiplog")
+_SUBMODULES = ("control", "identify", "sea_trials", "shiplog", "mission", "montecarlo", "runner", "scenario_file", "charts",
+               "path_following", "avoidance", "dp", "reference_model", "vessel", "thrusters", "allocation", "simulate")
 _NAMES = {
     "Allocation": "allocation", "allocate": "allocation", "max_yaw_moment": "allocation", "pseudo_inverse": "allocation",
     "enable_compilation_cache": "compilation_cache", "Controller": "control", "Observation": "control", "DPGains": "dp",
@@ -50,6 +51,11 @@ __all__ = [
     "Observation",
     "control",
     "identify",
+    "mission",
+    "montecarlo",
+    "runner",
+    "scenario_file",
+    "charts",
     "sea_trials",
     "shiplog",
     "ManoeuvreLog",

@@ -80,6 +80,13 @@ def _resolve_scenario(name: str) -> tuple[str, str]:
     raise UserError(f"unknown scenario '{name}' (known: {', '.join(known)}; or a scenario .toml file)")
 
 
+def _elapsed_eta(t0: float, frac: float) -> str:
+    """'12 s elapsed, ETA 30 s' for a task started at perf_counter() t0 and ``frac`` done."""
+    el = time.perf_counter() - t0
+    eta = f"ETA {el / frac * (1 - frac):.0f} s" if 0.02 <= frac < 1.0 else ("done" if frac >= 1.0 else "ETA …")
+    return f"{el:.0f} s elapsed, {eta}"
+
+
 class _Progress:
     """A progress bar on stderr with elapsed time and ETA: redrawn in place on a terminal; off one
     (a log file, CI), one line per 10 % so the log stays short.  ``enabled=False`` draws nothing."""

@@ -90,7 +90,8 @@ class _MCProgress:
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
         end = "\r" if sys.stderr.isatty() else "\n"
         print(f"{self.label} [{bar}] samples {p['chunk_start']}+{p['chunk_size']}/{p['samples']}  t = {p['t']:5.0f}/"
-              f"{p['duration']:.0f} s  running {p['running']:4d}  ({p['elapsed']:.1f} s wall)", end=end, file=sys.stderr, flush=True)
+              f"{p['duration']:.0f} s  running {p['running']:4d}  ({p['elapsed']:.1f} s elapsed, "
+              f"{'ETA %.0f s' % (p['elapsed'] / frac * (1 - frac)) if 0.02 <= frac < 1 else ('done' if frac >= 1 else 'ETA …')})", end=end, file=sys.stderr, flush=True)
         self.drawn = True
 
     def close(self) -> None:

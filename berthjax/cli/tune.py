@@ -7,7 +7,7 @@ import os
 import sys
 import time
 
-from .common import UserError, _atomic_write, _check_output
+from .common import UserError, _atomic_write, _check_output, _elapsed_eta
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -72,7 +72,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     def progress(k, loss, rec):
         bar = "#" * int(30 * k / args.steps) + "-" * (30 - int(30 * k / args.steps))
         print(f"tune dp [{bar}] {k}/{args.steps} loss {loss:.3f}  max |psi - psi_d| {rec['max_heading_dev_deg']:.3f} deg  "
-              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+              f"({_elapsed_eta(t0, k / args.steps)})", end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     theta, history = tune_dp(ship, theta0, cfg, resume=args.resume, progress=progress)
     if tty:
@@ -117,7 +117,7 @@ def _tune_pathfollow(args: argparse.Namespace) -> int:
         bar = "#" * int(30 * (k + 1) / steps) + "-" * (30 - int(30 * (k + 1) / steps))
         los = rec["los"]
         print(f"tune pathfollow [{bar}] {k + 1}/{steps} loss {loss:.3f}  Σe² circle {rec['sum_e2']['pf-circle']:.3g} m²  "
-              f"Δ {los['delta']:.0f} m K1 {los['K1']:.4f} kκ {los['k_kappa']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              f"Δ {los['delta']:.0f} m K1 {los['K1']:.4f} kκ {los['k_kappa']:.2f}  ({_elapsed_eta(t0, (k + 1) / steps)})",
               end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     los, hist = tune_pathfollow(ship, steps=steps, cases=cases, on_step=progress)
@@ -167,7 +167,7 @@ def _tune_vpm(args: argparse.Namespace) -> int:
         bar = "#" * int(30 * k / steps) + "-" * (30 - int(30 * k / steps))
         p = rec["params"]
         print(f"tune vpm [{bar}] {k}/{steps} loss {loss:.3f}  collisions {rec['collisions']}/{batch}  max dev {rec['max_dev_m']:.0f} m  "
-              f"A_o {p['A_o']:.0f} A_r {p['A_r']:.0f} A_w0 {p['A_w0']:.3f} T {p['horizon']:.2f}  ({time.perf_counter() - t0:.0f} s)",
+              f"A_o {p['A_o']:.0f} A_r {p['A_r']:.0f} A_w0 {p['A_w0']:.3f} T {p['horizon']:.2f}  ({_elapsed_eta(t0, k / steps)})",
               end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     try:
@@ -205,7 +205,7 @@ def _tune_vpm_random(args, cfg, ship, t0, tty) -> int:
     def progress(k, loss, rec, best):
         bar = "#" * int(30 * k / cfg.steps) + "-" * (30 - int(30 * k / cfg.steps))
         print(f"tune vpm (random) [{bar}] {k}/{cfg.steps} loss {loss:.3f}  best {rec['best_loss']:.3f}  "
-              f"({time.perf_counter() - t0:.0f} s)", end="\r" if tty else "\n", file=sys.stderr, flush=True)
+              f"({_elapsed_eta(t0, k / cfg.steps)})", end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     best, trace = random_search(fields, float("inf"), seed=cfg.seed, ship=ship, pass_margin=cfg.pass_margin, max_evals=cfg.steps,
                                 progress=progress)
