@@ -122,6 +122,17 @@ def _number(where: str, key: str, v, table: str = "ship") -> float:
     return x
 
 
+def _sub_table(where: str, raw: dict, name: str, allowed: set) -> dict:
+    """``[ship.NAME]``: a table of known keys, each a number within its bounds."""
+    t = raw.get(name, {})
+    if not isinstance(t, dict):
+        raise ScenarioError(f"{where}: [ship.{name}] must be a table")
+    unknown = sorted(set(t) - allowed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key 'ship.{name}.{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
+    return {k: _number(where, k, v, f"ship.{name}") for k, v in t.items()}
+
+
 def parse_ship_table(where: str, raw) -> ShipSpec:
     """Check a ``[ship]`` table (unknown keys, types, bounds, exactly one of Cb and mass) and return
     its :class:`ShipSpec`; every error is one :class:`ScenarioError` line naming the file and key."""
@@ -139,20 +150,8 @@ def parse_ship_table(where: str, raw) -> ShipSpec:
     if not isinstance(name, str) or not name or "\n" in name:
         raise ScenarioError(f"{where}: 'ship.name' must be a one-line string, got {name!r}")
     vals = {k: _number(where, k, v) for k, v in raw.items() if k not in ("name", "thrusters", "hull")}
-    thr = raw.get("thrusters", {})
-    if not isinstance(thr, dict):
-        raise ScenarioError(f"{where}: [ship.thrusters] must be a table")
-    unknown = sorted(set(thr) - _THRUSTERS)
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key 'ship.thrusters.{unknown[0]}' (allowed: {', '.join(sorted(_THRUSTERS))})")
-    thr_vals = {k: _number(where, k, v, "ship.thrusters") for k, v in thr.items()}
-    hull = raw.get("hull", {})
-    if not isinstance(hull, dict):
-        raise ScenarioError(f"{where}: [ship.hull] must be a table")
-    unknown = sorted(set(hull) - _HULL)
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key 'ship.hull.{unknown[0]}' (allowed: {', '.join(sorted(_HULL))})")
-    hull_vals = {k: _number(where, k, v, "ship.hull") for k, v in hull.items()}
+    thr_vals = _sub_table(where, raw, "thrusters", _THRUSTERS)
+    hull_vals = _sub_table(where, raw, "hull", _HULL)
     spec = ShipSpec(name=name, thrusters=thr_vals, hull=hull_vals, **vals)
     spec.build(where)  # a ship the model rejects (Cb outside [0.3, 1], …) is an error here, naming the file
     return spec

@@ -123,35 +123,32 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
     xp = xp_of(state.eta, tau_cmd)
     u = state.nu[0]
     if ideal:
-        tau = tau_cmd
-        report = StepReport(tau_cmd, tau_cmd, tau_cmd, xp.ones_like(u))
-        thr = state.thr
-    else:
-        al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr, P)
-        tau = thrust_force(ship.thrusters, state.thr, u)
-        thr = actuate(ship.thrusters, state.thr, al.alpha_c, al.thrust_c, dt)
-        report = StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
-    if thrust_scale is not None:
-        tau = tau * thrust_scale
-        report = report.replace(tau=tau)
-    tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
+        tau = tau_cmd if thrust_scale is None else tau_cmd * thrust_scale
+        report = StepReport(tau_cmd, tau_cmd, tau, xp.ones_like(u))
+        return PlantState(*_hull_step(ship.vessel, state.eta, state.nu, tau, env, dt), state.thr), report
+    al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr, P)
+    x, tau = step_setpoints(ship, state, al.alpha_c, al.thrust_c, env, dt, thrust_scale)
+    return x, StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
+
+
+def _hull_step(vessel: VesselParams, eta, nu, tau, env: Environment, dt):
+    """The hull over one step under the held force τ, the wind load at the step's start, the current."""
+    tau_wind = wind_force(vessel, env, eta[2], nu)
     c_n, c_e = current_ned(env)
-    eta, nu = hull_rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
-    return PlantState(eta, nu, thr), report
+    return hull_rk4(vessel, eta, nu, tau + tau_wind, c_n, c_e, dt)
 
 
-def step_setpoints(ship: Ship, state: PlantState, alpha_c, thrust_c, env: Environment, dt=0.1):
+def step_setpoints(ship: Ship, state: PlantState, alpha_c, thrust_c, env: Environment, dt=0.1, thrust_scale=None):
     """Advance the plant one step under thruster *set-points* instead of a commanded τ: azimuth
     angles ``alpha_c`` (2,) in rad and thrusts ``thrust_c`` (3,) in N ([port, starboard, tunnel]),
-    as a ship's log records them.  The same physics as :func:`step` after its allocation: the force
-    the actuators produce now, held over dt; the actuators advance exactly; RK4 for the hull.
-    Returns ``(state, tau)`` with τ (N, N, N·m) the thrusters' force over the step."""
+    as a ship's log records them — :func:`step` after its allocation: the force the actuators
+    produce now, held over dt (times ``thrust_scale`` when given); the actuators advance exactly;
+    RK4 for the hull.  Returns ``(state, tau)`` with τ (N, N, N·m) the force that acted."""
     tau = thrust_force(ship.thrusters, state.thr, state.nu[0])
     thr = actuate(ship.thrusters, state.thr, alpha_c, thrust_c, dt)
-    tau_wind = wind_force(ship.vessel, env, state.eta[2], state.nu)
-    c_n, c_e = current_ned(env)
-    eta, nu = hull_rk4(ship.vessel, state.eta, state.nu, tau + tau_wind, c_n, c_e, dt)
-    return PlantState(eta, nu, thr), tau
+    if thrust_scale is not None:
+        tau = tau * thrust_scale
+    return PlantState(*_hull_step(ship.vessel, state.eta, state.nu, tau, env, dt), thr), tau
 
 
 def _split(tree):
