@@ -20,7 +20,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for opt in ("out", "plot", "report"):
         _check_output(getattr(args, opt), opt)
     try:
-        names = check_names(args.params.split(",")) if args.params else DEFAULT_PARAMS
+        names = check_names(args.params.split(",")) if args.params is not None else DEFAULT_PARAMS
         opts = IdentifyOptions(dt=args.dt, segment_s=args.segment, use=args.use, max_iter=args.max_iter).check()
     except ValueError as e:
         raise UserError(str(e)) from None

@@ -54,7 +54,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             true_spec = load_ship_file(args.true_ship)
             truth = TrialTruth(true_spec.build(args.true_ship), current=tuple(np.add(current, water_current(args.true_ship))))
         else:
-            names = check_names(args.params.split(",")) if args.params else ()
+            names = check_names(args.params.split(",")) if args.params is not None else ()
             rng = np.random.default_rng(args.seed + 7919)
             f = args.perturb or 0.0
             theta = np.array([rng.uniform(-f, f) if n.startswith("current") else math.log(rng.uniform(1 - f, 1 + f)) for n in names])
