@@ -9,10 +9,11 @@ speed U_t), with β the relative bearing of T from O's bow and β_t that of O fr
 * **Rule 13, overtaking**: O is more than 22.5° abaft T's beam (|β_t| > 112.5°) and faster — O is
   the give-way ship; **being overtaken**: T is more than 22.5° abaft O's beam (|β| > 112.5°) and
   faster — O stands on;
-* **Rule 14, head-on**: nearly reciprocal courses (|Δχ| > 180° − ``head_on``) with T nearly ahead
-  (|β| < ``head_on``) — both give way, each altering to starboard (port-to-port passing);
+* **Rule 14, head-on**: nearly reciprocal courses (|Δχ| > 180° − ``head_on``) with either ship
+  nearly ahead of the other (|β| or |β_t| < ``head_on``) — both give way, each altering to starboard (port-to-port passing);
 * **Rule 15, crossing**: otherwise, T on O's starboard side (0 < β ≤ 112.5°) — O gives way and
-  passes astern of T by altering to starboard; T on O's port side — O stands on;
+  passes astern of T by altering to starboard; T on O's port side — O stands on (where the
+  sides do not single out one ship, :func:`classify` decides so that both ships agree);
 * **Rule 17, stand-on**: keep course and speed until the give-way ship evidently fails to act —
   here, when the CPA has shrunk below ``d_emergency`` within ``t_emergency`` s; then O acts too,
   to starboard (17(c): not to port for a ship on its own port side).
@@ -65,21 +66,38 @@ class ColregsParams:
 
 def classify(p: ColregsParams, p_own, chi_own, u_own, p_t, chi_t, u_t, t_cpa, d_cpa):
     """Encounter code (int32, one of the module's constants) for one target; broadcasts over
-    targets.  Angles in rad, positions in m, speeds in m/s."""
+    targets.  Angles in rad, positions in m, speeds in m/s.
+
+    The classification of a pair agrees from both ships' sides (``classify`` with the ships
+    swapped gives the counterpart: overtaking ↔ overtaken, head-on ↔ head-on, give way ↔ stand on,
+    safe ↔ safe), exactly, in floating point — every quantity it uses is computed symmetrically:
+
+    * head-on (Rule 14) needs nearly reciprocal courses and the other ship nearly ahead *from
+      either side* (14(c): when in doubt, assume head-on), not only from the own ship's;
+    * in a crossing (Rule 15) the ship that has the other on its starboard side (0 < β ≤ 112.5°)
+      gives way; where that does not single one out — both have the other to starboard, or both
+      to port, which near-reciprocal courses allow — the ship that has the other more nearly
+      ahead (smaller |β|) gives way, and an exact tie is treated as head-on (both alter to starboard).
+    """
     rel = p_t - p_own
     rng = jnp.sqrt(jnp.sum(rel * rel, axis=-1) + 1e-12)
     beta = wrap_angle(safe_atan2(rel[..., 1], rel[..., 0]) - chi_own)
     beta_t = wrap_angle(safe_atan2(-rel[..., 1], -rel[..., 0]) - chi_t)
-    dchi = wrap_angle(chi_t - chi_own)
+    d = chi_t - chi_own
+    dchi = 0.5 * (jnp.abs(wrap_angle(d)) + jnp.abs(wrap_angle(-d)))  # |Δχ|, the same sum from either side
     abaft = math.radians(112.5)
     risk = (rng <= p.range_max) & (d_cpa < p.d_safe) & (t_cpa > 0.0)
     overtaking = (jnp.abs(beta_t) > abaft) & (u_own > u_t)
     overtaken = (jnp.abs(beta) > abaft) & (u_t > u_own)
-    head_on = (jnp.abs(dchi) > jnp.pi - p.head_on) & (jnp.abs(beta) < p.head_on)
-    starboard = (beta > 0.0) & (beta <= abaft)
+    starboard = (beta > 0.0) & (beta <= abaft)  # the target on the own ship's starboard side
+    starboard_t = (beta_t > 0.0) & (beta_t <= abaft)  # the own ship on the target's
+    ambiguous = starboard == starboard_t
+    tie = ambiguous & (jnp.abs(beta) == jnp.abs(beta_t))
+    head_on = ((dchi > jnp.pi - p.head_on) & ((jnp.abs(beta) < p.head_on) | (jnp.abs(beta_t) < p.head_on))) | tie
+    gives_way = jnp.where(ambiguous, jnp.abs(beta) < jnp.abs(beta_t), starboard)
     code = jnp.where(overtaking, OVERTAKING,
                      jnp.where(overtaken, OVERTAKEN,
-                               jnp.where(head_on, HEAD_ON, jnp.where(starboard, CROSSING_GIVE_WAY, CROSSING_STAND_ON))))
+                               jnp.where(head_on, HEAD_ON, jnp.where(gives_way, CROSSING_GIVE_WAY, CROSSING_STAND_ON))))
     return jnp.where(risk, code, SAFE).astype(jnp.int32)
 
 

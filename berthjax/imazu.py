@@ -1,13 +1,16 @@
 """The 22 Imazu encounter situations, scaled to this ship and harbour speeds.
 
 Imazu (1987) proposed 22 standard situations for testing collision avoidance: one (cases 1–4),
-two (5–12) or three (13–22) target ships on courses that, if no one manoeuvres, bring every
+two (5–11) or three (12–22) target ships on courses that, if no one manoeuvres, bring every
 ship to the same point at the same time.  The original paper (in Japanese) is hard to obtain
 and later transcriptions disagree in places; berthjax follows the version used by Sawada,
 Sato & Majima (2021), "Automatic ship collision avoidance using deep reinforcement learning with
 LSTM in continuous action spaces", J. Mar. Sci. Technol. 26, with the target courses as
-transcribed from that paper in the open-source TUD_RL environments (github.com/MarWaltz/TUD_RL,
-``tud_rl/envs/_envs/Imazu.py``; facts only, no code taken):
+transcribed from that paper in the open-source TUD_RL environments (github.com/MarWaltz/TUD_RL;
+facts only, no code taken) in the transcription's later form, ``tud_rl/envs/_envs/MMG_Imazu.py``
+(revision 92a34ba), which supersedes the earlier ``Imazu.py`` in one case: **case 12 has three
+targets, on courses 180°, 315° and 350°** (the earlier form listed two, 315° and 350°), so that
+cases 1–4 have one target, 5–11 two and 12–22 three:
 
 * the own ship heads north (000°); every target's course (deg, clockwise from north) is listed
   below; targets marked *slow* are overtaken (same course as, or close to, the own ship's, at
@@ -49,7 +52,7 @@ IMAZU: dict[int, tuple[tuple[float, bool], ...]] = {
     9: ((330.0, False), (270.0, False)),
     10: ((270.0, False), (15.0, False)),
     11: ((90.0, False), (330.0, False)),
-    12: ((315.0, False), (350.0, False)),
+    12: ((180.0, False), (315.0, False), (350.0, False)),  # the later transcription (module docstring)
     13: ((180.0, False), (10.0, False), (45.0, False)),
     14: ((350.0, False), (315.0, False), (270.0, False)),
     15: ((0.0, True), (315.0, False), (270.0, False)),

@@ -137,7 +137,8 @@ def test_imazu_cases_converge_on_one_point():
 
     assert sorted(IMAZU) == list(range(1, 23))
     counts = [len(IMAZU[k]) for k in range(1, 23)]
-    assert counts == [1] * 4 + [2] * 8 + [3] * 10  # Imazu: 4 single, 8 two-ship and 10 three-ship situations
+    assert counts == [1] * 4 + [2] * 7 + [3] * 11  # 4 single, 7 two-ship, 11 three-ship situations (case 12 as later transcribed)
+    assert [c for c, _ in IMAZU[12]] == [180.0, 315.0, 350.0]
     meet = np.array([4.0 * IMAZU_T_MEET_S, 0.0])
     for k in IMAZU:
         t = Targets.from_lists(imazu_case(k))
@@ -281,3 +282,41 @@ def test_encounter_montecarlo_is_reproducible_and_chunk_independent():
         assert a[k] == b[k]
     assert set(a) >= {"collision_free_rate", "cpa_at_least_L_rate", "compliant_rate", "by_rule", "min_cpa_m", "runtime_s",
                       "vessel_steps_per_s", "devices", "worst_cases"}
+
+
+_COUNTERPART = {C.SAFE: C.SAFE, C.OVERTAKING: C.OVERTAKEN, C.OVERTAKEN: C.OVERTAKING, C.HEAD_ON: C.HEAD_ON,
+                C.CROSSING_GIVE_WAY: C.CROSSING_STAND_ON, C.CROSSING_STAND_ON: C.CROSSING_GIVE_WAY}
+
+
+def test_classification_agrees_from_both_ships_sides_over_random_pairs():
+    """Of random pairs — most of them risky, many nearly head-on — every one is classified as the
+    counterpart of itself from the other ship's side (no pair where both stand on or both give way)."""
+    rng = np.random.default_rng(11)
+    n = 20000
+    pa = rng.uniform(-3000, 3000, (n, 2)).astype(np.float32)
+    # the target placed along the own ship's course ± 40° in half the pairs (near head-on), anywhere in the rest
+    chi_a = rng.uniform(-math.pi, math.pi, n).astype(np.float32)
+    bearing = np.where(rng.random(n) < 0.5, chi_a + rng.uniform(-0.7, 0.7, n), rng.uniform(-math.pi, math.pi, n))
+    dist = rng.uniform(300, 5000, n)
+    pb = (pa + dist[:, None] * np.stack([np.cos(bearing), np.sin(bearing)], -1)).astype(np.float32)
+    chi_b = np.where(rng.random(n) < 0.5, chi_a + math.pi + rng.uniform(-0.5, 0.5, n), rng.uniform(-math.pi, math.pi, n))
+    chi_b = ((chi_b + math.pi) % (2 * math.pi) - math.pi).astype(np.float32)
+    ua, ub = rng.uniform(0.5, 6, n).astype(np.float32), rng.uniform(0.5, 6, n).astype(np.float32)
+    ub = np.where(rng.random(n) < 0.1, ua, ub)  # equal speeds in some
+
+    @jax.jit
+    def codes(pa, chi_a, ua, pb, chi_b, ub):
+        def one(p_o, chi_o, u_o, p_t, chi_t, u_t):
+            v_o = u_o * jnp.stack([jnp.cos(chi_o), jnp.sin(chi_o)])
+            v_t = u_t * jnp.stack([jnp.cos(chi_t), jnp.sin(chi_t)])
+            r, v = p_t - p_o, v_t - v_o  # the CPA of the pair as traffic.cpa computes it, from this ship's side
+            t_cpa = jnp.maximum(-jnp.sum(r * v) / jnp.maximum(jnp.sum(v * v), 1e-9), 0.0)
+            q = r + v * t_cpa
+            return C.classify(P, p_o, chi_o, u_o, p_t, chi_t, u_t, t_cpa, jnp.sqrt(jnp.sum(q * q)))
+        return jax.vmap(one)(pa, chi_a, ua, pb, chi_b, ub), jax.vmap(one)(pb, chi_b, ub, pa, chi_a, ua)
+
+    a, b = (np.asarray(c) for c in codes(pa, chi_a, ua, pb, chi_b, ub))
+    risky = a != C.SAFE
+    assert risky.sum() > 4000 and (a == C.HEAD_ON).sum() > 300 and (a == C.CROSSING_GIVE_WAY).sum() > 500
+    bad = np.flatnonzero(np.vectorize(_COUNTERPART.get)(a) != b)
+    assert bad.size == 0, f"{bad.size} inconsistent pairs, e.g. {[(C.ENCOUNTERS[a[i]], C.ENCOUNTERS[b[i]]) for i in bad[:3]]}"
