@@ -44,24 +44,43 @@ import numpy as np
 
 from . import mission as M
 from .montecarlo_spec import _REL_KEYS, MonteCarloSpec
-from .runner import Prepared, apply_values, mission_values, stack_values
+from .replan import ReplanOptions
+from .runner import Prepared, apply_values, mission_values, replans, stack_values
 from .scenario_file import MissionSpec
 from .uncertainty import N_GUST
 
-__all__ = ["MonteCarloSpec", "default_block", "sample_spec", "run_montecarlo", "MonteCarloResult", "summarise", "worst_samples", "device_mesh",
+__all__ = ["MonteCarloSpec", "default_block", "field_source", "sample_spec", "run_montecarlo", "MonteCarloResult", "summarise", "worst_samples", "device_mesh",
            "METRICS"]
 
 from .montecarlo_spec import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block  # noqa: E402,F401 (re-exported)
 
 
+def field_source(prep: Prepared, mc: MonteCarloSpec) -> Callable | None:
+    """The random unforeseen-obstacle fields of a study with ``mc.random_obstacles`` > 0: a function
+    of a generator drawing 1…N circles near the prepared mission's route
+    (:func:`berthjax.obstacle_fields.draw_field`); None when the study draws none."""
+    if mc.random_obstacles <= 0:
+        return None
+    if prep.harbour is None or prep.spec.start_phase != "transit":
+        raise ValueError(f"{prep.spec.path}: random obstacles need a harbour mission that starts in transit")
+    from .costmap import distance_to_obstacles
+    from .obstacle_fields import draw_field
+
+    dist = distance_to_obstacles(prep.harbour.free, prep.harbour.resolution)
+    route, goal = prep.plan_points, prep.berth_initial[:2]
+    return lambda rng: draw_field(rng, prep.harbour, route, route[0], goal, n_obstacles=(1, mc.random_obstacles), land_distance=dist)
+
+
 def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float,
-                block: int | None = None, start_speed: float | None = None) -> MissionSpec:
+                block: int | None = None, start_speed: float | None = None, fields: Callable | None = None) -> MissionSpec:
     """Sample ``i`` of the study with seed ``seed``: a complete mission spec.
 
     ``start_xy``, ``berth_xy``: the nominal start and berth positions (m), ``L``: ship length (m) —
     a jittered obstacle is re-drawn (up to 20 times, else left where it was) while it comes
     within L/2 + 50 m of either.  ``start_speed``: the nominal start speed (m/s); the speed jitter
-    is clipped so the sample never starts going astern."""
+    is clipped so the sample never starts going astern.  ``fields`` (:func:`field_source`): adds
+    the sample's random obstacle field, drawn from a generator of its own
+    (``default_rng([seed, i, 1])``, so that the other draws are those of a study without it)."""
     rng = np.random.default_rng([int(seed), int(i)])
     u = lambda r: float(rng.uniform(r[0], r[1]))  # noqa: E731
     env = dict(base.environment)
@@ -98,6 +117,10 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
         c = a.mean(axis=0)
         j = jitter(c, float(np.max(np.hypot(*(a - c).T))))
         polygons.append([[p[0] + float(j[0]), p[1] + float(j[1])] for p in pts])
+    if fields is not None and mc.random_obstacles > 0:
+        fld = fields(np.random.default_rng([int(seed), int(i), 1]))
+        circles += list(fld.circles)
+        polygons += [[list(v) for v in p] for p in fld.polygons]
     return replace(base, name=f"{base.name}-mc{seed}-{i:06d}", block=base.block if block is None else int(block), environment=env, model=model, start_offset=off,
                    circles=circles, polygons=polygons,
                    description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
@@ -140,6 +163,8 @@ class MonteCarloResult:
     runtime_s: float
     tracks: dict                # sample → (T, 3) array of η every segment
     track_dt: float
+    passable: np.ndarray | None = None  # bool per sample: its obstacle field leaves a route (random-obstacle studies)
+    stop_reasons: list | None = None    # per sample: why it stopped ('' = it did not)
 
 
 def _sample_params(s: MissionSpec) -> dict:
@@ -188,9 +213,25 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     t0 = time.perf_counter()
     phase0 = int(prep.m0.phase)
     guidance = M.needs_guidance(prep.m0)  # a study that starts in DP never computes path following
+    fields = field_source(prep, mc)
+    replan = replans(prep) or fields is not None  # as berthjax run flies each sample (runner.run_mission)
+    judge = fields is not None
+    passable_ = np.zeros(samples, bool) if judge else None
+    reasons: list = [""] * samples
+    if replan:
+        from .obstacle_fields import ObstacleField, passable as is_passable
+        from .planner import PlannerOptions
+        from .replan import run_batch
+
+        opts = PlannerOptions.for_map(prep.harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+        goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
     for c0 in range(0, samples, C):
         ids = list(range(c0, min(samples, c0 + C)))
-        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block, start_pose.speed) for i in ids]
+        specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block, start_pose.speed, fields) for i in ids]
+        if judge:
+            for i, s in zip(ids, specs):
+                fld = ObstacleField(tuple(tuple(c) for c in s.circles), tuple(tuple(map(tuple, p)) for p in s.polygons))
+                passable_[i] = is_passable(prep.harbour, fld, start_pose, goal, opts)
         for i, s in zip(ids, specs):
             for k, v in _sample_params(s).items():
                 params.setdefault(k, np.full(samples, np.nan))[i] = v
@@ -200,21 +241,31 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
         m = M.init_batch(prep.ship, world, prep.gains, x0, n_total, phase0, block=block, mesh=mesh)
         carry = (x0, m, None)
         trk = []
-        done = 0
-        while done < n_total:
-            (x, m, rep), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, carry[0], carry[1], carry[2], n_steps=seg,
-                                              dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh,
-                                              guidance=guidance)
-            carry = (x, m, rep)
-            done += seg
+
+        def seen(done, x, m):  # after each segment: the track sample and the progress line
             st = _to_host(m.status)[: len(ids)]
             trk.append(_to_host(x.eta)[: len(ids)])
             if progress is not None:
                 progress({"chunk_start": c0, "chunk_size": len(ids), "samples": samples, "t": min(done, n_total) * dt,
                           "duration": n_total * dt, "running": int(np.sum(st == M.RUNNING)),
                           "elapsed": time.perf_counter() - t0})
-            if not np.any(st == M.RUNNING):
-                break
+            return st
+
+        if replan:  # re-planning round sensed obstacles, stopping where none is left (berthjax.replan)
+            carry, _, log = run_batch(prep.ship, world, prep.gains, prep.params, x0, m, n_total, dt, prep.harbour, goal, opts, ideal=ideal,
+                                      block=block, mesh=mesh, on_segment=seen)
+            for j, i in enumerate(ids):
+                reasons[i] = log.reasons[j]
+        else:
+            done = 0
+            while done < n_total:
+                (x, m, rep), _ = M.simulate_batch(prep.ship, world, prep.gains, prep.params, carry[0], carry[1], carry[2], n_steps=seg,
+                                                  dt=jnp.float32(dt), ideal=ideal, record=False, block=block, mesh=mesh,
+                                                  guidance=guidance)
+                carry = (x, m, rep)
+                done += seg
+                if not np.any(seen(done, x, m) == M.RUNNING):
+                    break
         x, m = jax.tree_util.tree_map(_to_host, (carry[0], carry[1]))
         k = len(ids)
         sl = slice(c0, c0 + k)
@@ -240,7 +291,8 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
                 n_fail_tracked += int(failed and i >= keep_tracks)
                 tracks[i] = tr[j]
     return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, block=block, status=status, metrics=met, params=params,
-                            steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks, track_dt=seg * dt)
+                            steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks,
+                            track_dt=(ReplanOptions().segment_s if replan else seg * dt), passable=passable_, stop_reasons=reasons)
 
 
 def _pct(a: np.ndarray) -> dict:
@@ -266,6 +318,7 @@ def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, idea
                               "for berth_dwell seconds, with no hull contact on the way",
         "status_counts": counts,
         "collisions": counts["collided"],
+        **_obstacle_summary(res),
         "percentiles": {k: _pct(v) for k, v in res.metrics.items()},
         "duration_s": float(spec.duration),
         "thrust_allocation": not ideal,
@@ -280,11 +333,32 @@ def summarise(res: MonteCarloResult, mc: MonteCarloSpec, spec: MissionSpec, idea
     }
 
 
+def _obstacle_summary(res: MonteCarloResult) -> dict:
+    """mc.json's judgement of a random-obstacle study: how many samples had a passage, and how many
+    of those berthed; how many of the others stopped (the right answer there); the stop reasons."""
+    if res.passable is None:
+        return {}
+    ok = res.passable
+    st = res.status
+    reasons: dict = {}
+    for r in res.stop_reasons or []:
+        if r:
+            key = r.split(" obstacle ")[0] if " obstacle " in r else r
+            reasons[key] = reasons.get(key, 0) + 1
+    return {"passable": int(ok.sum()), "berthed_among_passable": int(np.sum(ok & (st == M.BERTHED))),
+            "berthed_among_passable_rate": float(np.mean(st[ok] == M.BERTHED)) if ok.any() else None,
+            "stopped_among_impassable": int(np.sum(~ok & (st == M.STOPPED))), "impassable": int((~ok).sum()),
+            "stop_reasons": reasons}
+
+
 def worst_samples(res: MonteCarloResult, k: int) -> list[int]:
-    """The ``k`` worst samples: failures first (collided, diverged, timeout; least clearance first),
-    then berthed ones by their largest heading deviation under DP."""
-    order = {M.COLLIDED: 0, M.DIVERGED: 1, M.RUNNING: 2, M.BERTHED: 3}
+    """The ``k`` worst samples: failures first (collided, diverged, timeout; least clearance first;
+    then samples that stopped although their field was passable), then berthed ones by their
+    largest heading deviation under DP."""
+    ok = res.passable if res.passable is not None else np.ones(res.samples, bool)
+    order = {M.COLLIDED: 0, M.DIVERGED: 1, M.RUNNING: 2, M.STOPPED: 3, M.BERTHED: 5}
+    order = {i: (4 if (int(res.status[i]) == M.STOPPED and not ok[i]) else order[int(res.status[i])]) for i in range(res.samples)}
     clear = np.nan_to_num(res.metrics["min_clearance_m"], nan=1e9)
     dev = np.nan_to_num(res.metrics["max_heading_deviation_deg"], nan=0.0)
-    keys = sorted(range(res.samples), key=lambda i: (order[int(res.status[i])], clear[i] if res.status[i] != M.BERTHED else -dev[i], i))
+    keys = sorted(range(res.samples), key=lambda i: (order[i], clear[i] if res.status[i] != M.BERTHED else -dev[i], i))
     return keys[: max(0, k)]

@@ -15,6 +15,7 @@ __all__ = ["MonteCarloSpec"]
 
 _RANGE_KEYS = ("current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std")
 _REL_KEYS = ("mass", "added_mass", "damping", "thrust")
+MAX_RANDOM_OBSTACLES = 8
 _STD_KEYS = ("start_position_std", "start_heading_std_deg", "start_speed_std", "obstacle_jitter_std")
 
 
@@ -28,7 +29,10 @@ class MonteCarloSpec:
     [1 − x, 1 + x] (``mass``, ``added_mass``, ``damping``, ``thrust``).  Standard deviations of
     normal jitter: ``start_position_std`` (m, per axis), ``start_heading_std_deg``,
     ``start_speed_std`` (m/s, transit starts only), ``obstacle_jitter_std`` (m, per axis, per
-    obstacle)."""
+    obstacle).  ``random_obstacles`` = N > 0 adds to every sample a random field of 1…N unforeseen
+    circles (radius 20–80 m within ±120 m of the planned route,
+    :func:`berthjax.obstacle_fields.draw_field`), drawn from the sample's own generator, and judges
+    each sample passable or not (``berthjax montecarlo --random-obstacles N``)."""
 
     current_speed: tuple = (0.0, 0.3)
     current_towards_deg: tuple = (0.0, 360.0)
@@ -43,6 +47,7 @@ class MonteCarloSpec:
     start_heading_std_deg: float = 2.0
     start_speed_std: float = 0.1
     obstacle_jitter_std: float = 25.0
+    random_obstacles: int = 0
 
     @staticmethod
     def keys() -> set[str]:
@@ -53,7 +58,11 @@ class MonteCarloSpec:
         """Check a ``[montecarlo]`` table (keys already checked); returns plain values."""
         out = {}
         for k, v in t.items():
-            if k in _RANGE_KEYS:
+            if k == "random_obstacles":
+                if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_RANDOM_OBSTACLES:
+                    raise ScenarioError(f"{where}: 'montecarlo.random_obstacles' must be an integer from 0 to {MAX_RANDOM_OBSTACLES}, got {v!r}")
+                out[k] = int(v)
+            elif k in _RANGE_KEYS:
                 vs = v if isinstance(v, list) else [v, v]
                 if len(vs) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in vs):
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a number or a [lo, hi] pair of finite numbers")

@@ -33,7 +33,7 @@ from .traffic import Targets
 from .uncertainty import N_GUST, Gusts, ModelError
 from .vpm import Circles, Polygons
 
-__all__ = ["Prepared", "prepare", "run_mission", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
+__all__ = ["Prepared", "prepare", "run_mission", "replans", "has_unforeseen_obstacles", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
 
 MAX_CIRCLES = 16
 MAX_POLYGONS = 4
@@ -281,13 +281,32 @@ def _concat(records):
     return jax.tree_util.tree_map(lambda *a: np.concatenate(a, axis=0), *records)
 
 
+def has_unforeseen_obstacles(prep: Prepared) -> bool:
+    """Whether the prepared mission's world holds obstacles the planner did not know about."""
+    w = prep.world
+    return bool(np.any(np.asarray(w.circles.mask))) or (w.polygons is not None and bool(np.any(np.asarray(w.polygons.mask))))
+
+
+def replans(prep: Prepared) -> bool:
+    """Whether :func:`run_mission` re-plans by default (:mod:`berthjax.replan`): a harbour mission in
+    transit with unforeseen obstacles."""
+    return prep.harbour is not None and prep.spec.start_phase == "transit" and has_unforeseen_obstacles(prep)
+
+
 def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 100.0, record: bool = True,
-                progress: Callable[[float, float, str], None] | None = None) -> dict:
-    """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``."""
+                progress: Callable[[float, float, str], None] | None = None, replan: bool | None = None) -> dict:
+    """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``.
+
+    ``replan`` (default :func:`replans`): re-plan round sensed obstacles between segments and stop
+    where no passage is left (:mod:`berthjax.replan`); False flies the mission's VPM alone."""
     spec = prep.spec
     ideal = (not spec.thrust_allocation) if ideal is None else ideal
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
+    if replan is None:
+        replan = replans(prep)
+    if replan:
+        return _run_replanning(prep, ideal, record, progress, n_total, dt)
     seg = max(1, int(round(segment_s / dt)))  # fixed, not min(n_total, ·): one compiled segment for every duration
     G = prep.params.guidance_every
     seg = -(-seg // G) * G  # whole guidance periods (steps past the end are frozen: k_stop)
@@ -324,10 +343,54 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
         r = jax.tree_util.tree_map(lambda a: a[:keep], r)
         traj = r
     out = result_metrics(prep, m, x, n_total * dt)
+    out["replans"] = 0
     out["wall_time_s"] = wall
     out["thrust_allocation"] = not ideal
     out["trajectory"] = traj
     return out
+
+
+def _run_replanning(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, dt: float) -> dict:
+    """:func:`run_mission` through :func:`berthjax.replan.run_batch` (a batch of one)."""
+    from .replan import run_batch
+
+    if prep.harbour is None:
+        raise ValueError(f"{prep.spec.path}: re-planning needs a harbour map")
+    spec = prep.spec
+    opts = PlannerOptions.for_map(prep.harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+    world1 = batch_world([prep.world])
+    x0 = expand(prep.x0)
+    m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)
+    goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+    prog = None
+    if progress is not None:
+        prog = lambda t, total: progress(t, total, "")  # noqa: E731
+    t_wall = time.perf_counter()
+    (x, m, _), recs, log = run_batch(prep.ship, world1, prep.gains, prep.params, x0, m0, n_total, dt, prep.harbour, goal, opts,
+                                     ideal=ideal, record=record, block=spec.block, progress=prog)
+    wall = time.perf_counter() - t_wall
+    x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (x, m)))
+    traj = None
+    if record:
+        r = _concat([jax.tree_util.tree_map(lambda a: a[0], rec) for rec in recs])
+        keep = min(len(r.t), n_total)
+        if int(m.status) != M.RUNNING:
+            keep = min(keep, int(round(float(m.t_end) / dt)))
+        traj = jax.tree_util.tree_map(lambda a: a[:keep], r)
+    out = result_metrics(prep, m, x, n_total * dt)
+    out["replans"] = int(log.replans[0])
+    out["replan_s"] = log.plan_s
+    out["wall_time_s"] = wall
+    out["thrust_allocation"] = not ideal
+    out["trajectory"] = traj
+    out["route"] = log.routes[0]
+    return out
+
+
+def _stop_reason(m, prep: Prepared) -> str:
+    from .replan import stop_reason_text
+
+    return stop_reason_text(int(m.stop_reason), int(m.stop_obstacle), int(np.asarray(prep.world.circles.mask).shape[-1]))
 
 
 def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
@@ -381,5 +444,6 @@ def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
         "environment": dict(prep.spec.environment),
         "obstacles": len(prep.spec.circles) + len(prep.spec.polygons),
         "traffic": len(prep.spec.traffic),
+        "stop_reason": _stop_reason(m, prep) if status == M.STOPPED else None,
         "min_cpa_m": (float(m.traffic.min_cpa) if m.traffic is not None and float(m.traffic.min_cpa) < 1e5 else None),
     }

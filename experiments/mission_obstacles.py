@@ -1,19 +1,29 @@
-"""Unforeseen-obstacle robustness: random obstacle fields on the planned path of each shipped mission,
-calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, one batch per case.
+"""Unforeseen-obstacle robustness: random obstacle fields on the planned route of each shipped harbour
+mission, calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, side by side for the
+avoidance methods on the same fields.
 
-    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror]
+    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm]
+        [--scenarios demo,kiel] [--polygons 0.3]
 
-Each field has 1–3 circles (radius 20–80 m) centred within ±120 m of a random point on the middle
-80 % of the planned path, none overlapping land or within 400 m of the start or of P_b^i.  With
-``--mirror`` the harbour is mirrored east–west (an "unseen" layout: nothing tuned on it).
+Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
+of the route; ``--polygons`` the fraction that are polygons), each classified *passable* or not by
+re-running the planner with the field burnt in (:func:`berthjax.obstacle_fields.passable`).
+Methods: ``replan`` — the mission default: re-plan round sensed obstacles between 30 s segments,
+stop where no passage is left (:mod:`berthjax.replan`), the mission's VPM underneath; ``vpm`` — the
+mission's harbour VPM alone (the method before re-planning).  With ``--mirror`` every harbour is
+mirrored east–west (an unseen layout: nothing was tuned on it).
+
+Writes experiments/out/mission_obstacles[_mirrored].json: per scenario × weather × method the
+status counts, berthed among passable, stopped among impassable, the 1st-percentile hull
+clearance to the unforeseen obstacles, and every failure's field (replayable).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
+import platform
 import sys
 import time
 
@@ -22,34 +32,56 @@ import jax.numpy as jnp
 import numpy as np
 
 from berthjax import mission as M
+from berthjax.costmap import distance_to_obstacles
 from berthjax.environment import Environment
-from berthjax.land import sample_sdf
-from berthjax.runner import MAX_CIRCLES, batch_world, expand, prepare
+from berthjax.maps import load_map
+from berthjax.obstacle_fields import draw_field, passable
+from berthjax.planner import PlannerOptions
+from berthjax.replan import run_batch
+from berthjax.runner import batch_world, expand, prepare
 from berthjax.scenario_file import load_scenario, shipped_scenarios
+from berthjax.vpm import Circles, Polygons
+
+WEATHER = {"calm": Environment.calm(), "weather": Environment.from_degrees(0.3, 45.0, 10.0, 200.0)}
 
 
-def random_fields(prep, n, rng):
-    pts = prep.plan_points
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-    fields = []
-    while len(fields) < n:
-        k = int(rng.integers(1, 4))
-        circles = []
-        for _ in range(200):
-            if len(circles) == k:
-                break
-            sq = rng.uniform(0.1, 0.9) * s[-1]
-            i = int(np.searchsorted(s, sq))
-            c = pts[min(i, len(pts) - 1)] + rng.uniform(-120, 120, 2)
-            r = float(rng.uniform(20, 80))
-            if float(sample_sdf(prep.world.land, jnp.float32(c[0]), jnp.float32(c[1]))) < r + 60.0:
-                continue
-            if min(np.hypot(*(c - pts[0])), np.hypot(*(c - prep.berth_initial[:2]))) < 400.0 + r:
-                continue
-            circles.append((float(c[0]), float(c[1]), r))
-        if len(circles) == k:
-            fields.append(circles)
-    return fields
+def field_world(world: M.MissionWorld, fld, env) -> M.MissionWorld:
+    """The world with the field's circles and polygons in its obstacle slots (circles K, polygons P)."""
+    c = world.circles
+    K = c.radii.shape[0]
+    cen = np.full((K, 2), 1e7, np.float32)
+    rad = np.ones(K, np.float32)
+    msk = np.zeros(K, bool)
+    for j, (n_, e_, r_) in enumerate(fld.circles):
+        cen[j], rad[j], msk[j] = (n_, e_), r_, True
+    w = world.replace(circles=Circles(jnp.asarray(cen), jnp.asarray(rad), jnp.asarray(msk)), env=env)
+    if world.polygons is not None and world.polygons.mask.shape[-1] > 0:
+        P, V = world.polygons.vmask.shape
+        verts = np.zeros((P, V, 2), np.float32)
+        vm = np.zeros((P, V), bool)
+        pm = np.zeros(P, bool)
+        for j, poly in enumerate(fld.polygons):
+            a = np.asarray(poly, np.float32)
+            verts[j, : len(a)], verts[j, len(a):], vm[j, : len(a)], pm[j] = a, a[-1], True, True
+        w = w.replace(polygons=Polygons(jnp.asarray(verts), jnp.asarray(vm), jnp.asarray(pm)))
+    return w
+
+
+def _obstacle_clearance(prep, worlds, records):
+    """Smallest hull clearance (m) to the unforeseen obstacles over each mission's record."""
+    from berthjax.collision import hull_circle_clearance, hull_polygon_clearance
+
+    L, B = prep.ship.vessel.L, prep.ship.vessel.B
+    eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)  # (N, T, 3)
+    out = []
+    for i, w in enumerate(worlds):
+        e = jnp.asarray(eta[i, ::10])
+        d = jax.vmap(lambda q: jnp.min(jnp.where(w.circles.mask, hull_circle_clearance(q, L, B, w.circles.centres, w.circles.radii), jnp.inf)))(e)
+        if w.polygons is not None and w.polygons.mask.shape[-1] > 0:
+            dp = jax.vmap(lambda q: jnp.min(jnp.where(w.polygons.mask, hull_polygon_clearance(q, L, B, w.polygons), jnp.inf)))(e)
+            d = jnp.minimum(d, dp)
+        out.append(float(jnp.min(d)))
+    return np.array(out)
 
 
 def main(argv=None) -> int:
@@ -57,48 +89,86 @@ def main(argv=None) -> int:
     ap.add_argument("--fields", type=int, default=32)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mirror", action="store_true")
+    ap.add_argument("--method", default="replan,vpm")
+    ap.add_argument("--scenarios", default="")
+    ap.add_argument("--weather", default="calm,weather")
+    ap.add_argument("--polygons", type=float, default=0.0, help="fraction of the obstacles that are polygons")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
-    rng = np.random.default_rng(a.seed)
-    report = {}
-    for name, path in shipped_scenarios().items():
-        spec = load_scenario(path)
+    methods = [s for s in a.method.split(",") if s]
+    names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
+    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed, "cases": {}}
+    for name in names:
+        spec = load_scenario(shipped_scenarios()[name])
         spec.circles = []
-        harbour = None
+        if a.polygons > 0:
+            spec.polygons = [[(1e7, 1e7), (1e7 + 1, 1e7), (1e7, 1e7 + 1)]]  # polygon slots in the world; filled per field
+        harbour = load_map(spec.map)
         if a.mirror:
-            from berthjax.maps import load_map
-
-            harbour = load_map(spec.map).mirrored()
+            harbour = harbour.mirrored()
         prep = prepare(spec, harbour=harbour)
-        fields = random_fields(prep, a.fields, rng)
-        for wname, env in (("calm", Environment.calm()), ("weather", Environment.from_degrees(0.3, 45.0, 10.0, 200.0))):
-            worlds = []
-            for f in fields:
-                c = prep.world.circles
-                cen = np.array(c.centres)
-                rad = np.array(c.radii)
-                msk = np.zeros(MAX_CIRCLES, bool)
-                for j, (n_, e_, r_) in enumerate(f):
-                    cen[j], rad[j], msk[j] = (n_, e_), r_, True
-                worlds.append(prep.world.replace(circles=c.replace(centres=jnp.asarray(cen), radii=jnp.asarray(rad),
-                                                                    mask=jnp.asarray(msk)), env=env))
-            n = int(round(spec.duration / spec.dt))
-            t0 = time.perf_counter()
-            (x, m, _), _ = jax.device_get(M.simulate_batch(prep.ship, batch_world(worlds), prep.gains, prep.params,
-                                                           expand(prep.x0, len(worlds)), expand(prep.m0, len(worlds)),
-                                                           n_steps=n, dt=jnp.float32(spec.dt)))
-            wall = time.perf_counter() - t0
-            st = [M.STATUSES[int(v)] if int(v) != M.RUNNING else "timeout" for v in m.status]
-            counts = {k: st.count(k) for k in sorted(set(st))}
-            key = f"{name}{' (mirrored)' if a.mirror else ''} / {wname}"
-            report[key] = {"counts": counts, "fields": len(fields), "wall_s": wall,
-                           "min_clearance_p5_m": float(np.percentile(np.asarray(m.min_clearance), 5)),
-                           "failures": [{"field": fields[i], "status": st[i]} for i in range(len(st)) if st[i] != "berthed"]}
-            print(f"{key}: {counts} over {len(fields)} random fields ({wall:.0f} s)", flush=True)
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out if not a.mirror else a.out.replace(".json", "_mirrored.json"), "w") as f:
-        json.dump(report, f, indent=1)
+        if a.polygons > 0:
+            prep.world = prep.world.replace(polygons=prep.world.polygons.replace(mask=jnp.zeros_like(prep.world.polygons.mask)))
+        opts = PlannerOptions.for_map(harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+        goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+        rng = np.random.default_rng([a.seed, sum(map(ord, name)), int(a.mirror)])
+        dist = distance_to_obstacles(harbour.free, harbour.resolution)
+        fields = [draw_field(rng, harbour, prep.plan_points, prep.plan_points[0], goal, polygon_fraction=a.polygons, land_distance=dist)
+                  for _ in range(a.fields)]
+        t0 = time.perf_counter()
+        ok = np.array([passable(harbour, f, prep.start_pose, goal, opts) for f in fields])
+        print(f"{name}{' (mirrored)' if a.mirror else ''}: {ok.sum()}/{len(fields)} fields passable ({time.perf_counter() - t0:.0f} s)", flush=True)
+        n = int(round(spec.duration / spec.dt))
+        for wname in a.weather.split(","):
+            worlds = [field_world(prep.world, f, WEATHER[wname]) for f in fields]
+            wb = batch_world(worlds)
+            x0, m0 = expand(prep.x0, len(worlds)), expand(prep.m0, len(worlds))
+            for method in methods:
+                t0 = time.perf_counter()
+                if method == "replan":
+                    (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
+                                                     record=True)
+                    replans, reasons = log.replans.tolist(), log.reasons
+                else:
+                    recs = []
+                    x, m, rep = x0, m0, None
+                    seg = 300
+                    for k in range(0, n, seg):
+                        (x, m, rep), rec = M.simulate_batch(prep.ship, wb, prep.gains, prep.params, x, m, rep, n_steps=seg, dt=jnp.float32(spec.dt),
+                                                            record=True)
+                        recs.append(jax.device_get(rec))
+                        if not bool(np.any(np.asarray(m.status) == M.RUNNING)):
+                            break
+                    replans, reasons = [0] * len(worlds), [""] * len(worlds)
+                wall = time.perf_counter() - t0
+                m = jax.device_get(m)
+                st = [M.outcome(v) for v in m.status]
+                clear = _obstacle_clearance(prep, worlds, recs)
+                counts = {k: st.count(k) for k in sorted(set(st))}
+                berthed_p = sum(1 for i in range(len(st)) if ok[i] and st[i] == "berthed")
+                stopped_i = sum(1 for i in range(len(st)) if not ok[i] and st[i] == "stopped")
+                key = f"{name}{' (mirrored)' if a.mirror else ''} / {wname} / {method}"
+                report["cases"][key] = {
+                    "counts": counts, "fields": len(fields), "passable": int(ok.sum()), "berthed_among_passable": berthed_p,
+                    "stopped_among_impassable": stopped_i, "wall_s": wall,
+                    "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
+                    "replans": int(np.sum(replans)),
+                    "failures": [{"field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
+                                  "obstacle_clearance_m": float(clear[i])}
+                                 for i in range(len(st)) if st[i] not in ("berthed",) and not (st[i] == "stopped" and not ok[i])]}
+                _write(a, report)
+                print(f"  {wname:7s} {method:6s}: {counts}; berthed {berthed_p}/{int(ok.sum())} passable, stopped {stopped_i}/"
+                      f"{int((~ok).sum())} impassable; obstacle clearance p1 {np.percentile(clear, 1):.0f} m, min {clear.min():.0f} m; "
+                      f"{int(np.sum(replans))} re-plans ({wall:.0f} s)", flush=True)
+    _write(a, report)
     return 0
+
+
+def _write(a, report) -> None:
+    out = a.out if not a.mirror else a.out.replace(".json", "_mirrored.json")
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    with open(out, "w") as f:
+        json.dump(report, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -57,7 +57,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     prep, res = _mission(shipped[DEMO_SCENARIO], args.no_ta, args.gains,
                          None if args.quiet else _Progress("  mission", enabled=True), args.duration)
     sim_wall = time.perf_counter() - t0
-    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
     out = _result_json(metrics)
     files = {outputs["out"]: lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"),
              outputs["plot"]: lambda tmp: plotting.plot_mission(prep, res, tmp),

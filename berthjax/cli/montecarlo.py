@@ -155,6 +155,20 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     except (ScenarioError, MapError, PlanError) as e:
         raise UserError(str(e)) from None
     mc = MonteCarloSpec.from_table(spec.montecarlo)
+    if args.random_obstacles is not None:
+        from dataclasses import replace as _replace
+
+        try:
+            MonteCarloSpec.validate_table("--random-obstacles", {"random_obstacles": args.random_obstacles})
+        except ScenarioError as e:
+            raise UserError(str(e).replace("'montecarlo.random_obstacles'", "it")) from None
+        mc = _replace(mc, random_obstacles=int(args.random_obstacles))
+    from ..montecarlo import field_source
+
+    try:
+        fields = field_source(prep, mc)
+    except ValueError as e:
+        raise UserError(str(e)) from None
     ideal = True if args.no_ta else (not spec.thrust_allocation)
     import jax
 
@@ -175,9 +189,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     worst_dir = f"{stem}-worst" if stem else None
     files = []
     for rank, i in enumerate(worst, 1):
-        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block, prep.start_pose.speed)
+        s = sample_spec(spec, mc, args.seed, i, start_xy, berth_xy, L, res.block, prep.start_pose.speed, fields)
+        if mc.random_obstacles:  # the replayed sample draws nothing: its field is in the file
+            s.montecarlo = {k: v for k, v in s.montecarlo.items() if k != "random_obstacles"}
         fname = f"worst-{rank:02d}-sample-{i:06d}.toml"
         entry = {"sample": i, "status": names[int(res.status[i])],
+                 **({"passable": bool(res.passable[i])} if res.passable is not None else {}),
+                 **({"stop_reason": res.stop_reasons[i]} if res.stop_reasons and res.stop_reasons[i] else {}),
                  **{k: (None if not np.isfinite(v[i]) else float(v[i])) for k, v in res.metrics.items()}}
         if worst_dir:
             entry["file"] = os.path.join(os.path.basename(worst_dir), fname)
@@ -244,6 +262,9 @@ def register(sub) -> None:
                     help="multi-rate guidance: path following, VPM and speed profile once every N steps, set-points held "
                          "in between (the scenario's [mission] guidance_every; default 1 = every step, the thesis's loop)")
     mc.add_argument("--no-ta", action="store_true", help="ideal actuators instead of thrust allocation")
+    mc.add_argument("--random-obstacles", type=int, metavar="N",
+                    help="add a random field of 1..N unforeseen circles (20-80 m, within 120 m of the route) to every sample and "
+                         "judge each sample passable or not (the [montecarlo] random_obstacles)")
     mc.add_argument("--gains", help="gains TOML file")
     mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")
     mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")

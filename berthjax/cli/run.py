@@ -11,7 +11,8 @@ import time
 from .common import UserError, _atomic_write, _check_output, _result_json, _resolve_scenario, _Progress, _write_json, _summary, prep_label
 
 
-def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None):
+def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None,
+             replan: bool | None = None):
     """Load, prepare and run a mission scenario file (``duration`` overrides its own, s); user errors
     become UserError."""
     from ..maps import MapError
@@ -35,7 +36,7 @@ def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress
     if progress is not None and progress.enabled:
         print(f"{progress.label.strip()}: compiling the mission program (or loading it from the compilation cache) …",
               file=sys.stderr, flush=True)
-    res = run_mission(prep, ideal=ideal, progress=progress)
+    res = run_mission(prep, ideal=ideal, progress=progress, replan=replan)
     if progress is not None:
         progress.close()
     return prep, res
@@ -57,8 +58,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         enc = _encounter_file(target)
         if enc is not None:
             return _run_encounter_file(enc, args)
-        prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target), enabled=sys.stderr.isatty()), args.duration)
-        metrics = {k: v for k, v in res.items() if k != "trajectory"}
+        prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target), enabled=sys.stderr.isatty()), args.duration,
+                             False if args.no_replan else None)
+        metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
         out = _result_json(metrics)
         if not args.quiet:
             print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
@@ -107,7 +109,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         res = run_scenario(target, ideal=args.no_ta)
     wall = time.perf_counter() - t0
-    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
     metrics["wall_time_s"] = wall
     out = _result_json(metrics)
     if not args.quiet:
@@ -160,7 +162,7 @@ def _run_encounter_file(spec, args: argparse.Namespace) -> int:
     ship = spec.build_ship()
     res = encounter(spec.traffic, duration=spec.duration, ideal=ideal, ship=ship, speed=speed, dt=spec.dt,
                     start=(float(st.get("north", 0.0)), float(st.get("east", 0.0)), float(st.get("heading_deg", 0.0))))
-    metrics = {k: v for k, v in res.items() if k != "trajectory"}
+    metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
     metrics.update(scenario=spec.name, wall_time_s=time.perf_counter() - t0)
     out = _result_json(metrics)
     cpa = out.get("min_cpa_m")
@@ -188,6 +190,8 @@ def register(sub) -> None:
     r.add_argument("--out", help="write result.json here (default: print it)")
     r.add_argument("--plot", help="write a figure (PNG) here")
     r.add_argument("--animate", help="write an animation (GIF) of a mission here")
+    r.add_argument("--no-replan", action="store_true",
+                   help="fly the mission's VPM alone round unforeseen obstacles: no re-planning, no stop (berthjax.replan)")
     r.add_argument("--duration", type=float, help="stop a mission scenario after this many simulated seconds (default: its own)")
     r.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (and result.json when --out is not given)")
     r.set_defaults(func=cmd_run)

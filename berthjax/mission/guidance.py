@@ -56,6 +56,9 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
     relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
+    # obstacles the path was re-planned round engage the VPM only as the last resort
+    relevant = (relevant[0] & (~m.planned_c | (hull_d_c < params.vpm_planned_clearance)),
+                relevant[1] & (~m.planned_p | (hull_d_p < params.vpm_planned_clearance)))
     half_b = 0.5 * ship.vessel.B  # and the VPM's course test (off at Table 8.2's values)
     polys = world.polygons if _has_polygons(world) else None
     relevant = (relevant[0] & course_relevance(vpm, eta[:2], chi, half_b, world.circles),

@@ -17,7 +17,7 @@ from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, step
 from ..vessel import damping_force, wind_force
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import _traffic_clearance
 from .guidance import _guidance, _no_guidance
 from .parts import named
@@ -74,6 +74,8 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         min_clearance=jnp.asarray(jnp.inf, dt), max_heading_dev=z, sum_e2=z, max_abs_e=z,
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32), max_v_near_berth=jnp.asarray(-1.0, dt),
+        stop=jnp.zeros((), bool), hold=x0.eta, stop_reason=jnp.asarray(STOP_NONE, jnp.int32), stop_obstacle=jnp.asarray(-1, jnp.int32),
+        planned_c=jnp.zeros(d_c.shape, bool), planned_p=jnp.zeros(d_p.shape, bool),
         traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
                                                                 jnp.asarray(jnp.inf, dt)),
         dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0))
@@ -133,6 +135,8 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         g = held
     else:
         g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
+    if guidance:  # a stop asked for: brake (the speed set-point 0) until DP takes over to hold
+        g = g._replace(u_d=jnp.where(m.stop, 0.0, g.u_d))
     idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts = g
     if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
         ts = ts.replace(min_cpa=m.traffic.min_cpa)
@@ -146,10 +150,14 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     handover = (following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
     c, s = trig.cos(eta[2]), trig.sin(eta[2])
     v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
+    # a stopping ship slow enough: DP holds it where it is
+    hold_now = following & m.stop & (jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12) < STOP_HOLD_SPEED)
+    handover = handover | hold_now
+    hold = jnp.where(hold_now, eta, m.hold)
     ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
     z0 = jnp.where(handover, 0.0, m.z)
     dp_on = m.dp_on | handover
-    target = jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial)
+    target = jnp.where(m.stop, hold, jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial))
     ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
     if gains.dp_law is None:  # the nonlinear PID (7.5)
         tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
@@ -186,10 +194,14 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     in_tol = (m.phase == BERTH) & (d_f <= params.berth_position) & (
         jnp.abs(wrap_angle(eta1[2] - world.berth_final[2])) <= params.berth_heading) & (speed1 <= params.berth_speed) & (
         jnp.abs(nu1[2]) <= params.berth_yaw_rate)
-    dwell = jnp.where(in_tol, m.dwell + dt, 0.0)
+    d_h = jnp.sqrt(jnp.sum((eta1[:2] - hold[:2]) ** 2) + 1e-12)
+    in_hold = m.stop & dp_on & (d_h <= STOP_HOLD_RADIUS) & (speed1 <= params.berth_speed) & (jnp.abs(nu1[2]) <= params.berth_yaw_rate)
+    dwell = jnp.where(in_tol | in_hold, m.dwell + dt, 0.0)
     berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
+    stopped = in_hold & (dwell >= params.berth_dwell - 0.5 * dt)
     phase = jnp.where(berthed, DONE, phase)
-    status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED, RUNNING)))
+    status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED,
+                                                                                    jnp.where(stopped, STOPPED, RUNNING))))
 
     running = (m.status == RUNNING) & (m.k < m.k_stop)
     dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
@@ -206,6 +218,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
         sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
         max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
+        stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p,
         traffic=ts, dp_state=dp_state)
     # a terminated mission is frozen (only the step counter moves)
     m_out = _where(running, new, m.replace(k=m.k + 1))

@@ -32,13 +32,22 @@ NEAR_BERTH_M = 5.0  # m: "near the berth", where the sway speed is scored (the D
 PHASES = ("transit", "approach", "berth", "done")
 
 
-RUNNING, BERTHED, COLLIDED, DIVERGED = 0, 1, 2, 3
+RUNNING, BERTHED, COLLIDED, DIVERGED, STOPPED = 0, 1, 2, 3, 4
 
 
-STATUSES = ("running", "berthed", "collided", "diverged")
-OUTCOMES = ("timeout", "berthed", "collided", "diverged")
+STATUSES = ("running", "berthed", "collided", "diverged", "stopped")
+OUTCOMES = ("timeout", "berthed", "collided", "diverged", "stopped")
 """A finished mission's outcome by its final status code (still running at the end = timeout): the
-``status`` of result.json and the Monte-Carlo status counts."""
+``status`` of result.json and the Monte-Carlo status counts.  ``stopped``: a stop was asked for
+(:attr:`MissionState.stop`, e.g. by the re-planner of :mod:`berthjax.replan` when no safe passage
+is left), and the ship braked and held its position with DP for ``berth_dwell`` s."""
+
+
+STOP_NONE, STOP_BLOCKED = 0, 1
+STOP_REASONS = ("", "passage blocked by obstacle {k}")
+"""Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based)."""
+STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed
+STOP_HOLD_RADIUS = 5.0  # m: the hold counts as held within this of the hold pose (and at berth_speed, berth_yaw_rate)
 
 
 def outcome(status) -> str:
@@ -104,6 +113,8 @@ class MissionParams:
             obstacle: repulsive (6.5) along the ray, and a rotor (6.18) towards whichever side of
             the hit point has more water.  The nearest-point repulsion alone reacts too late for
             a ship whose turning circle at 2 m/s is 200 m across.
+        vpm_planned_clearance: an obstacle the path was re-planned round (:attr:`MissionState.planned_c`)
+            engages the VPM only within this hull clearance (m): the VPM as the last resort.
         vpm_speed: speed limit while the VPM is in command (a slower ship turns on a tighter circle).
         vpm_waypoint_ahead: arc length from the ship's projection to the VPM's waypoint.  The thesis
             puts it one sensor range (1500 m) ahead, which is right in open water; in a harbour the
@@ -149,6 +160,7 @@ class MissionParams:
     vpm_trigger: jnp.ndarray
     vpm_activation: jnp.ndarray
     probe_distance: jnp.ndarray
+    vpm_planned_clearance: jnp.ndarray
     vpm_speed: jnp.ndarray
     vpm_waypoint_ahead: jnp.ndarray
     offtrack_distance: jnp.ndarray
@@ -174,7 +186,7 @@ class MissionParams:
             brake_speed=_f(1.5), brake_margin=_f(300.0), brake_cone=_f(d(30.0)),
             los_lookahead_time=_f(150.0), los_lookahead_min=_f(300.0), los_integral_time=_f(300.0), los_integral_limit=_f(150.0),
             land_margin=_f(150.0), sway_omega=_f(0.01), sway_speed=_f(2.5),
-            vpm_trigger=_f(37.9 / 2 + 60.0), vpm_activation=_f(800.0), probe_distance=_f(500.0), vpm_speed=_f(2.0), vpm_waypoint_ahead=_f(600.0), offtrack_distance=_f(150.0),
+            vpm_trigger=_f(37.9 / 2 + 60.0), vpm_activation=_f(800.0), probe_distance=_f(500.0), vpm_planned_clearance=_f(40.0), vpm_speed=_f(2.0), vpm_waypoint_ahead=_f(600.0), offtrack_distance=_f(150.0),
             align_position=_f(5.0), align_heading=_f(d(2.0)), align_speed=_f(0.2),
             berth_position=_f(0.5), berth_heading=_f(d(0.5)), berth_speed=_f(0.05), berth_yaw_rate=_f(d(0.05)),
             berth_dwell=_f(30.0), traffic_omega_max=_f(0.0026))
@@ -277,6 +289,14 @@ class MissionState:
     t_enter (4,) time each phase was entered (s, −1 = never), t_end (s, −1 = running),
     t_berth (s, −1 = not berthed), sailed (m), vpm_steps, max_v_near_berth: the largest sway speed
     |v| (m/s) within :data:`NEAR_BERTH_M` of the final berth pose (−1 = never that close).
+    stop: a stop is asked for (set from outside the scan, between segments): the speed set-point
+    is 0, and below :data:`STOP_HOLD_SPEED` DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
+    held for ``berth_dwell`` s the mission ends ``stopped``.  stop_reason (:data:`STOP_REASONS`) and
+    stop_obstacle (the obstacle's index, −1 = none) say why.  planned_c (K,), planned_p (P,): the
+    circles and polygons the current path was planned round (set from outside the scan by the
+    re-planner, :mod:`berthjax.replan`); they engage the VPM only once the hull comes within
+    ``MissionParams.vpm_planned_clearance`` of them (the path already keeps the ship off them, and
+    the VPM steering the other way round an obstacle than the path does is worse than either).
     """
 
     k: jnp.ndarray
@@ -306,6 +326,12 @@ class MissionState:
     sailed: jnp.ndarray
     vpm_steps: jnp.ndarray
     max_v_near_berth: jnp.ndarray
+    stop: jnp.ndarray = None
+    hold: jnp.ndarray = None
+    stop_reason: jnp.ndarray = None
+    stop_obstacle: jnp.ndarray = None
+    planned_c: jnp.ndarray = None
+    planned_p: jnp.ndarray = None
     traffic: "TrafficState | None" = None
     dp_state: Any = None
 

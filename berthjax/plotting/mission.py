@@ -88,6 +88,9 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
     if prep.harbour is not None:
         draw_map(ax, prep.harbour)
     ax.plot(prep.plan_points[:, 1], prep.plan_points[:, 0], "--", color="0.4", lw=1.0, label="planned path")
+    route = result.get("route")
+    if route is not None and result.get("replans"):  # the route re-planned round the sensed obstacles (berthjax.replan)
+        ax.plot(route[:, 1], route[:, 0], "-.", color="C1", lw=1.0, label=f"re-planned route ({result['replans']}×)")
     _draw_obstacles(ax, prep.spec)
     from ..mission import PHASES
 
@@ -128,10 +131,11 @@ def plot_mission(prep, result: dict, path: str, title: str = "") -> None:
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
     ax.legend(fontsize=7, loc="best")
-    r = {k: v for k, v in result.items() if k != "trajectory"}
+    r = {k: v for k, v in result.items() if k not in ("trajectory", "route")}
     clr = r.get('min_clearance_m')
     cpa_ = r.get("min_cpa_m")
-    ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f", min hull clearance {clr:.1f} m" if clr is not None else "")
+    ax.set_title(title or (f"{r['scenario']}: {r['status']}" + (f" ({r['stop_reason']})" if r.get("stop_reason") else "")
+                           + (f", min hull clearance {clr:.1f} m" if clr is not None else "")
                            + (f", min CPA to traffic {cpa_:.0f} m" if cpa_ is not None else "")), fontsize=9)
     nu = np.asarray(tr.x.nu, float)
     axes = [fig.add_axes([0.63, 0.06 + 0.152 * i, 0.35, 0.125]) for i in (5, 4, 3, 2, 1, 0)]
@@ -197,7 +201,7 @@ def plot_berthing(prep, result: dict, path: str, title: str = "") -> None:
             handles.append(h)
             labels.append(lab)
     ax.legend(handles, labels, fontsize=7)
-    r = {k: v for k, v in result.items() if k != "trajectory"}
+    r = {k: v for k, v in result.items() if k not in ("trajectory", "route")}
     pe, he = r.get("berth_position_error_m"), r.get("berth_heading_error_deg")
     ax.set_title(title or (f"berthing ({r['status']}): position error {pe:.2f} m, heading error {he:.2f}°"
                            if pe is not None and he is not None else f"berthing ({r['status']})"), fontsize=9)

@@ -1,0 +1,297 @@
+"""Re-planning round sensed obstacles between scan segments, and the stop when no passage is left
+(host side: numpy A*, one decision per mission per segment).
+
+The mission's scan (:mod:`berthjax.mission`) knows the planned route and what its VPM senses
+step by step; the VPM alone — a reactive potential field — cannot get a 294 m ship at harbour
+speed round obstacles it meets late or in clusters (the thesis's Fig. 8.15 collisions; R ≈ 1500 m
+at 4 m/s), nor can it decide that no way is left.  Between segments of the scan (every
+``segment_s`` s) this module looks at what each mission's sensor has seen — the VPM's local
+space (:func:`berthjax.vpm.local_space`: sensor range 1500 m, field of view ±45°, shadowing),
+at the segment's end; what was seen once is remembered — and for every mission that has newly
+sensed an obstacle in the way of its route (boundary within B/2 + the planner's margin +
+``corridor_m`` of the route ahead) runs the global planner again (thesis ch. 4,
+:func:`berthjax.planner.plan`, the mission's own options) from where the ship is, on the map with
+every obstacle sensed so far burnt in as land (:func:`berthjax.obstacle_fields.burn_in`), each
+grown by the first of ``inflations`` that still leaves a route.  The new route begins with
+``lead_time_s`` of the ship's present heading (it cannot turn at once) and becomes the
+mission's path (the path becomes a per-mission leaf of the batch; the projection restarts on it).
+
+When no inflation leaves a route, the mission is asked to stop (:attr:`MissionState.stop`): it
+brakes (speed set-point 0, the VPM still steering), DP takes over below 0.3 m/s to hold it where
+it is, and it ends ``stopped`` with the reason "passage blocked by obstacle k" (k 1-based: the
+newly sensed obstacle nearest the route).
+
+This is a discrete decision on the host, not differentiable; every segment's scan in between is,
+as before.  Missions without unforeseen obstacles never re-plan, and their results are those of
+the plain segmented scan bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import mission as M
+from .costmap import distance_to_obstacles
+from .maps import HarbourMap, Pose
+from .obstacle_fields import ObstacleField, burn_in
+from .path import Path, make_path
+from .pathproc import resample
+from .planner import PlannerOptions, PlanError, plan
+from .vpm import Circles, Polygons, VPMParams, local_space
+
+__all__ = ["ReplanOptions", "ReplanLog", "run_batch", "sense", "replan_route", "stop_reason_text"]
+
+
+@dataclass(frozen=True)
+class ReplanOptions:
+    """inflations (m): each sensed obstacle is grown by these, in turn, until the planner finds a
+    route (the last should be 0: then a route exists whenever the field leaves one for the
+    planner's own margin); lead_time_s: the new route starts with this many seconds of the
+    present heading at the present speed; corridor_m: an obstacle is in the way when its boundary
+    comes within B/2 + planner margin + corridor_m of the route ahead; segment_s: how often the
+    host looks (s)."""
+
+    inflations: tuple = (60.0, 30.0, 0.0)
+    lead_time_s: float = 40.0
+    corridor_m: float = 60.0
+    segment_s: float = 30.0
+
+
+@dataclass
+class ReplanLog:
+    """Per mission: the number of re-plans, the stop reason ('' = none), the route flown last
+    ((M, 2) m), and the seconds spent planning (all missions)."""
+
+    replans: np.ndarray
+    reasons: list
+    routes: list
+    plan_s: float = 0.0
+
+
+@jax.jit
+def _sense_batch(vpm: VPMParams, eta, circles: Circles, polygons: Polygons | None):
+    def one(e, c, p):
+        vc = local_space(vpm, e[:2], e[2], c)
+        vp = local_space(vpm, e[:2], e[2], p) if p is not None else jnp.zeros((0,), bool)
+        return vc, vp
+
+    if polygons is None or polygons.mask.shape[-1] == 0:
+        return jax.vmap(lambda e, c: one(e, c, None))(eta, circles)
+    return jax.vmap(one)(eta, circles, polygons)
+
+
+def sense(vpm: VPMParams, eta, circles: Circles, polygons: Polygons | None):
+    """((N, K), (N, P)) numpy masks of the obstacles each mission's sensor sees from pose η (N, 3):
+    the VPM's local space (range, field of view about the heading, shadowing)."""
+    vc, vp = _sense_batch(vpm, jnp.asarray(eta), circles, polygons)
+    return np.asarray(vc), np.asarray(vp)
+
+
+def _field(c_cen, c_rad, c_known, p_verts, p_vmask, p_known) -> ObstacleField:
+    circles = tuple((float(c[0]), float(c[1]), float(r)) for c, r, k in zip(c_cen, c_rad, c_known) if k)
+    polys = tuple(tuple((float(v[0]), float(v[1])) for v, vm in zip(vs, vms) if vm) for vs, vms, k in zip(p_verts, p_vmask, p_known) if k)
+    return ObstacleField(circles, polys)
+
+
+def _straight_free(dist: np.ndarray, harbour: HarbourMap, p, direction, length: float, margin: float, step: float) -> float:
+    """How far (m, ≤ length) the line from p along ``direction`` stays more than ``margin`` from land
+    in the distance grid ``dist``."""
+    d = 0.0
+    while d < length:
+        q = p + (d + step) * direction
+        if not harbour.inside(q[0], q[1]):
+            break
+        r, c = harbour.to_cell(q[0], q[1])
+        r = int(np.clip(r, 0, dist.shape[0] - 1))
+        c = int(np.clip(c, 0, dist.shape[1] - 1))
+        if dist[r, c] <= margin:
+            break
+        d += step
+    return d
+
+
+def replan_route(harbour: HarbourMap, opts: PlannerOptions, fld: ObstacleField, eta, u: float, goal, options: ReplanOptions):
+    """The route (M, 2) from pose η round the field to ``goal``, with the first inflation that leaves
+    one, or None."""
+    p = np.asarray(eta[:2], float)
+    dirn = np.array([math.cos(float(eta[2])), math.sin(float(eta[2]))])
+    step = harbour.resolution
+    for infl in options.inflations:
+        hm = burn_in(harbour, fld, infl)
+        dist = distance_to_obstacles(hm.free, hm.resolution)
+        lead = _straight_free(dist, hm, p, dirn, max(u, 0.0) * options.lead_time_s, opts.safety_margin + step, step)
+        for d in (lead, 0.0) if lead > 0 else (0.0,):
+            q = p + d * dirn
+            try:
+                res = plan(hm, Pose(float(q[0]), float(q[1]), math.degrees(float(eta[2])), 0.0), goal, opts)
+            except PlanError:
+                continue
+            route = res.path[: int(res.mask.sum())]
+            if d > 0:
+                k = max(1, int(d / step))
+                lead_pts = p + np.linspace(0.0, d, k + 1)[:-1, None] * dirn
+                route = np.concatenate([lead_pts, route])
+            return route
+    return None
+
+
+def _path_for(route: np.ndarray, n_pts: int, sigma_m: float, spacing: float) -> Path:
+    pts, mask = resample(route, spacing)
+    pts = pts[: int(mask.sum())]
+    if len(pts) > n_pts:  # a longer detour than the first plan: coarser samples, same array size
+        total = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+        pts, mask = resample(pts, total / (n_pts - 1) * 1.0001)
+        pts = pts[: int(mask.sum())]
+    return make_path(pts, sigma_m=sigma_m, n_max=n_pts)
+
+
+def _route_distance(points: np.ndarray, n_valid: int, idx: int, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(K,) distance (m) from each obstacle's boundary to the route ahead of segment ``idx``."""
+    q = points[max(idx, 0): max(n_valid, idx + 1)]
+    d = np.hypot(q[None, :, 0] - centres[:, None, 0], q[None, :, 1] - centres[:, None, 1])
+    return d.min(axis=1) - radii
+
+
+def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.MissionParams, x0, m0, n_total: int, dt: float,
+              harbour: HarbourMap, goal, planner: PlannerOptions, options: ReplanOptions | None = None, ideal: bool = False,
+              record: bool = False, block: int = M.BLOCK, progress: Callable[[float, float], None] | None = None, mesh=None,
+              on_segment: Callable | None = None):
+    """Run a batch of missions (world from :func:`berthjax.runner.batch_world`: one path, per-mission
+    obstacles) to termination or ``n_total`` steps, re-planning round sensed obstacles and
+    stopping where none is left (module docstring).
+
+    ``mesh``: spread the blocks over devices (:func:`berthjax.mission.simulate_batch`);
+    ``on_segment(steps_done, x, m)``: called after every segment (tracks, progress).
+
+    Returns ((x, m, rep) final, records (a list of per-segment records, or None), ReplanLog)."""
+    options = options or ReplanOptions()
+    n = int(jax.tree_util.tree_leaves(x0)[0].shape[0])
+    G = params.guidance_every
+    seg = max(1, int(round(options.segment_s / dt)))
+    seg = -(-seg // G) * G
+    path0 = world.path
+    n_pts = int(path0.points.shape[0])
+    spacing = float(np.median(np.diff(np.asarray(path0.s)[: int(path0.n_valid)])))
+    sigma = max(50.0, 2.0 * harbour.resolution)
+    paths = [path0] * n
+    world = world.replace(path=jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), path0))
+    axes = (None, M.WORLD_AXES.replace(path=0), None, None)
+    c = jax.device_get(world.circles)
+    has_p = world.polygons is not None and world.polygons.mask.shape[-1] > 0
+    p = jax.device_get(world.polygons) if has_p else None
+    K = c.mask.shape[-1]
+    P = p.mask.shape[-1] if has_p else 0
+    known_c = np.zeros((n, K), bool)
+    known_p = np.zeros((n, P), bool)
+    # polygons by their bounding circles for the "in the way" test
+    if has_p:
+        p_cen = np.array([[np.mean(v[vm], axis=0) if vm.any() else np.zeros(2) for v, vm in zip(vs, vms)]
+                          for vs, vms in zip(p.vertices, p.vmask)])
+        p_rad = np.array([[np.max(np.hypot(*(v[vm] - cc).T)) if vm.any() else 0.0 for v, vm, cc in zip(vs, vms, ccs)]
+                          for vs, vms, ccs in zip(p.vertices, p.vmask, p_cen)])
+    replans = np.zeros(n, int)
+    reasons = [""] * n
+    routes = [np.asarray(path0.points)[: int(path0.n_valid)]] * n
+    plan_s = 0.0
+    half_b = 0.5 * float(ship.vessel.B)
+    way = half_b + planner.safety_margin + options.corridor_m
+    x, m, rep = x0, m0, None
+    recs = [] if record else None
+    done = 0
+    first = True
+    while True:  # look (sense, re-plan) before every segment, the first included; then scan the segment
+        if not first:
+            (x, m, rep), rec = M.simulate_batch(ship, world, gains, params, x, m, rep, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
+                                                record=record, axes=axes, block=block, mesh=mesh)
+            done += seg
+            if on_segment is not None:
+                on_segment(done, x, m)
+            if record:
+                recs.append(jax.device_get(rec))
+            if progress is not None:
+                progress(min(done, n_total) * dt, n_total * dt)
+        first = False
+        mh = jax.tree_util.tree_map(_host, m)
+        running = (mh.status == M.RUNNING) & (mh.k < mh.k_stop)
+        if done >= n_total or not running.any():
+            break
+        eta = _host(x.eta)
+        u = _host(x.nu)[:, 0]
+        vc, vp = sense(gains.vpm, eta, world.circles, world.polygons if has_p else None)
+        new_c, new_p = vc & ~known_c, (vp & ~known_p) if has_p else known_p
+        known_c |= vc
+        if has_p:
+            known_p |= vp
+        act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1))
+        if not act.any():
+            continue
+        stop, reason, obst, idx, e_int = (np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle),
+                                          np.array(mh.idx), np.array(mh.e_int))
+        planned_c, planned_p = np.array(mh.planned_c), np.array(mh.planned_p)
+        changed = False
+        t0 = time.perf_counter()
+        for i in np.flatnonzero(act):
+            pts_i = np.asarray(paths[i].points)
+            nv = int(paths[i].n_valid)
+            d_c = _route_distance(pts_i, nv, int(idx[i]), c.centres[i], c.radii[i])
+            in_way_c = new_c[i] & c.mask[i] & (d_c <= way)
+            in_way_p = np.zeros(P, bool)
+            if has_p:
+                d_p = _route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
+                in_way_p = new_p[i] & p.mask[i] & (d_p <= way)
+            if not (in_way_c.any() or in_way_p.any()):
+                continue
+            fld = _field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
+                         p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
+            route = replan_route(harbour, planner, fld, eta[i], float(u[i]), goal, options)
+            changed = True
+            if route is None:
+                stop[i], reason[i] = True, M.STOP_BLOCKED
+                cand = np.concatenate([np.where(in_way_c, d_c, np.inf), np.where(in_way_p, d_p, np.inf) if has_p else []])
+                obst[i] = int(np.argmin(cand))
+                reasons[i] = stop_reason_text(M.STOP_BLOCKED, int(obst[i]), K)
+            else:
+                paths[i] = _path_for(route, n_pts, sigma, spacing)
+                routes[i] = np.asarray(paths[i].points)[: int(paths[i].n_valid)]
+                idx[i], e_int[i] = 0, 0.0
+                planned_c[i] = known_c[i] & c.mask[i]
+                if has_p:
+                    planned_p[i] = known_p[i] & p.mask[i]
+                replans[i] += 1
+        plan_s += time.perf_counter() - t0
+        if changed:
+            world = world.replace(path=_stack_paths(paths))
+            m = m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
+                          idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
+                          planned_p=jnp.asarray(planned_p))
+    return (x, m, rep), recs, ReplanLog(replans, reasons, routes, plan_s)
+
+
+def _host(a) -> np.ndarray:
+    """A (possibly sharded over processes) batch array on the host."""
+    if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+    return np.asarray(a)
+
+
+def stop_reason_text(reason: int, obstacle: int, n_circles: int) -> str:
+    """The one-line reason of a stop (:data:`berthjax.mission.STOP_REASONS`): obstacles numbered from
+    1, circles first, then polygons as P1, P2, …"""
+    k = obstacle + 1 if obstacle < n_circles else f"P{obstacle - n_circles + 1}"
+    return M.STOP_REASONS[reason].format(k=k)
+
+
+def _stack_paths(paths: list) -> Path:
+    tables = all(pth.s_base is not None for pth in paths)
+    if not tables:
+        paths = [pth.replace(s_base=None, s_inv_h=None, s_window=0) for pth in paths]
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *paths)

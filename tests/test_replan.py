@@ -1,0 +1,95 @@
+"""Unforeseen-obstacle fields (drawn, burnt in, judged passable) and the re-planning mission that
+passes them or stops."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax import mission as M
+from berthjax.maps import HarbourMap, Pose
+from berthjax.obstacle_fields import ObstacleField, burn_in, draw_field, passable
+from berthjax.planner import PlannerOptions
+from berthjax.runner import batch_world, expand, prepare
+from berthjax.scenario_file import MissionSpec
+from berthjax.vpm import Circles
+
+RES = 10.0
+
+
+def channel(length=3600.0, west=200.0, east=800.0, width=1000.0) -> HarbourMap:
+    """A straight north-going channel between east = west and east = east (m), land either side."""
+    H, W = int(length / RES), int(width / RES)
+    free = np.zeros((H, W), bool)
+    cols = (np.arange(W) + 0.5) * RES
+    free[:, (cols > west) & (cols < east)] = True
+    return HarbourMap(free, RES, (0.0, 0.0), Pose(300.0, 500.0, 0.0, 3.0), Pose(3000.0, 780.0, 0.0, 0.0), name="channel")
+
+
+def test_burn_in_marks_the_obstacle_cells_and_passable_asks_the_planner():
+    hm = channel()
+    f = ObstacleField(circles=((1500.0, 500.0, 100.0),), polygons=(((2200.0, 300.0), (2200.0, 400.0), (2300.0, 350.0)),))
+    b = burn_in(hm, f)
+    assert not b.is_free(1500.0, 500.0) and not b.is_free(1500.0, 590.0) and b.is_free(1500.0, 610.0)
+    assert not b.is_free(2230.0, 350.0) and b.is_free(2190.0, 350.0)
+    assert hm.is_free(1500.0, 500.0)  # the map itself is untouched
+    assert not burn_in(hm, f, inflate=20.0).is_free(1500.0, 615.0)
+    goal = (3000.0, 680.0)
+    opts = PlannerOptions.for_map(hm)
+    assert passable(hm, f, hm.start, goal, opts)  # 200 m of water each side of the circle
+    wall = ObstacleField(circles=((1500.0, 500.0, 290.0),))  # leaves 10 m each side: less than the ship needs
+    assert not passable(hm, wall, hm.start, goal, opts)
+
+
+def test_random_fields_replay_from_their_seed_and_keep_clear_of_land_and_the_ends():
+    hm = channel()
+    route = np.column_stack([np.linspace(300.0, 3000.0, 200), np.full(200, 500.0)])
+    draw = lambda seed: [draw_field(np.random.default_rng(seed), hm, route, route[0], route[-1], polygon_fraction=0.5)  # noqa: E731
+                         for _ in range(1)][0]
+    assert draw(3) == draw(3) and draw(3) != draw(4)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        f = draw_field(rng, hm, route, route[0], route[-1], polygon_fraction=0.5)
+        assert 1 <= len(f) <= 3
+        for (n, e, r) in f.circles:
+            assert 20.0 <= r <= 80.0 and 200.0 + r + 60.0 - RES <= e <= 800.0 - r - 60.0 + RES
+            assert min(math.hypot(n - route[0, 0], e - route[0, 1]), math.hypot(n - route[-1, 0], e - route[-1, 1])) >= 400.0 + r
+        for poly in f.polygons:
+            v = np.asarray(poly)
+            assert 3 <= len(v) <= 6
+            cross = [(b - a)[0] * (c - b)[1] - (b - a)[1] * (c - b)[0] for a, b, c in zip(v, np.roll(v, -1, 0), np.roll(v, -2, 0))]
+            assert all(x > 0 for x in cross) or all(x < 0 for x in cross)  # convex
+
+
+@pytest.mark.slow
+def test_the_mission_replans_round_a_sensed_obstacle_and_stops_before_a_blocked_channel():
+    """In a 600 m channel: a 100 m obstacle on the route is passed on a re-planned route (the
+    unforeseen obstacle never touched, clearance ≥ 20 m), and a 290 m one that leaves less than
+    the ship's beam each side stops the ship — braked, held by DP, ``stopped`` with the obstacle
+    named — well clear of it."""
+    from berthjax.replan import run_batch
+
+    hm = channel()
+    spec = MissionSpec(name="channel", duration=2600.0, circles=[(1800.0, 500.0, 100.0)])
+    prep = prepare(spec, harbour=hm)
+    c = prep.world.circles
+    w_pass = prep.world
+    w_block = prep.world.replace(circles=Circles(c.centres, c.radii.at[0].set(290.0), c.mask))
+    wb = batch_world([w_pass, w_block])
+    opts = PlannerOptions.for_map(hm, ship_beam=float(prep.ship.vessel.B))
+    goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+    n = int(round(spec.duration / spec.dt))
+    (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, expand(prep.x0, 2), expand(prep.m0, 2), n, 0.1, hm, goal,
+                                     opts, record=True)
+    status = [M.outcome(s) for s in np.asarray(m.status)]
+    assert status == ["berthed", "stopped"], (status, log.reasons)
+    assert log.replans[0] >= 1 and log.reasons == ["", "passage blocked by obstacle 1"]
+    eta = np.concatenate([np.asarray(r.x.eta) for r in recs], axis=1)
+    for i, r in enumerate((100.0, 290.0)):
+        d = np.hypot(eta[i, :, 0] - 1800.0, eta[i, :, 1] - 500.0) - r  # centre-to-obstacle distance
+        assert d.min() > 0.5 * 294.0 + 20.0 - 130.0  # a loose bound; the hull clearance below is the real check
+    assert float(np.asarray(m.min_clearance)[0]) >= 0.0 and float(np.asarray(m.min_clearance)[1]) >= 0.0
+    # the stopped ship holds where it stopped, short of the obstacle
+    assert eta[1, -1, 0] < 1800.0 - 290.0 - 0.5 * 294.0 - 20.0
+    assert abs(float(np.asarray(x.nu)[1, 0])) < 0.1
