@@ -34,6 +34,7 @@ outcome map) are kept.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -343,7 +344,7 @@ def _obstacle_summary(res: MonteCarloResult) -> dict:
     reasons: dict = {}
     for r in res.stop_reasons or []:
         if r:
-            key = r.split(" obstacle ")[0] if " obstacle " in r else r
+            key = re.sub(r" by obstacle \S+$", "", r)  # counted by kind ("passage blocked"), not by obstacle
             reasons[key] = reasons.get(key, 0) + 1
     return {"passable": int(ok.sum()), "berthed_among_passable": int(np.sum(ok & (st == M.BERTHED))),
             "berthed_among_passable_rate": float(np.mean(st[ok] == M.BERTHED)) if ok.any() else None,

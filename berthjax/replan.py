@@ -56,12 +56,19 @@ class ReplanOptions:
     planner's own margin); lead_time_s: the new route starts with this many seconds of the
     present heading at the present speed; corridor_m: an obstacle is in the way when its boundary
     comes within B/2 + planner margin + corridor_m of the route ahead; segment_s: how often the
-    host looks (s)."""
+    host looks (s); horizon_s, safe_clearance (m), slow_speed (m/s): the predictive check of a new
+    route (module docstring); resume_speed (m/s), wait_s (s): a paused ship plans again once held
+    below this speed, and stops for good when no safe route turned up within this time."""
 
     inflations: tuple = (60.0, 30.0, 0.0)
     lead_time_s: float = 40.0
     corridor_m: float = 60.0
     segment_s: float = 30.0
+    horizon_s: float = 240.0
+    safe_clearance: float = 20.0
+    slow_speed: float = 1.5
+    resume_speed: float = 0.1
+    wait_s: float = 600.0
 
 
 @dataclass
@@ -197,6 +204,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         p_rad = np.array([[np.max(np.hypot(*(v[vm] - cc).T)) if vm.any() else 0.0 for v, vm, cc in zip(vs, vms, ccs)]
                           for vs, vms, ccs in zip(p.vertices, p.vmask, p_cen)])
     replans = np.zeros(n, int)
+    slowed: dict = {}  # mission → the obstacle it was slowed for
+    paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
     reasons = [""] * n
     routes = [np.asarray(path0.points)[: int(path0.n_valid)]] * n
     plan_s = 0.0
@@ -229,49 +238,193 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         known_c |= vc
         if has_p:
             known_p |= vp
+        lift = [i for i, k in slowed.items() if _behind(eta[i], _obstacle_centre(k, c, p, i, K, p_cen if has_p else None),
+                                                           0.5 * float(ship.vessel.L))]
+        if lift:  # the obstacle a ship was slowed for is astern: the cap goes
+            cap = np.array(mh.u_cap)
+            for i in lift:
+                cap[i] = np.inf
+                del slowed[i]
+            m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
+            mh = mh.replace(u_cap=cap)
+        speed = np.hypot(_host(x.nu)[:, 0], _host(x.nu)[:, 1])
+        held = [i for i in paused if running[i] and mh.dp_on[i] and speed[i] < options.resume_speed]
+        if held:
+            m = _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p,
+                        c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done)
+            world = world.replace(path=_stack_paths(paths))
+            mh = jax.tree_util.tree_map(_host, m)
         act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1))
         if not act.any():
             continue
         stop, reason, obst, idx, e_int = (np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle),
                                           np.array(mh.idx), np.array(mh.e_int))
         planned_c, planned_p = np.array(mh.planned_c), np.array(mh.planned_p)
-        changed = False
+        u_cap = np.array(mh.u_cap)
         t0 = time.perf_counter()
+        decided: dict = {}  # mission → (new path or None, index of the obstacle in the way nearest the route)
         for i in np.flatnonzero(act):
             pts_i = np.asarray(paths[i].points)
             nv = int(paths[i].n_valid)
             d_c = _route_distance(pts_i, nv, int(idx[i]), c.centres[i], c.radii[i])
             in_way_c = new_c[i] & c.mask[i] & (d_c <= way)
             in_way_p = np.zeros(P, bool)
+            d_p = np.zeros(P)
             if has_p:
                 d_p = _route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
                 in_way_p = new_p[i] & p.mask[i] & (d_p <= way)
             if not (in_way_c.any() or in_way_p.any()):
                 continue
+            cand = np.concatenate([np.where(in_way_c, d_c, np.inf), np.where(in_way_p, d_p, np.inf)])
             fld = _field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
                          p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
             route = replan_route(harbour, planner, fld, eta[i], float(u[i]), goal, options)
-            changed = True
-            if route is None:
-                stop[i], reason[i] = True, M.STOP_BLOCKED
-                cand = np.concatenate([np.where(in_way_c, d_c, np.inf), np.where(in_way_p, d_p, np.inf) if has_p else []])
-                obst[i] = int(np.argmin(cand))
-                reasons[i] = stop_reason_text(M.STOP_BLOCKED, int(obst[i]), K)
-            else:
-                paths[i] = _path_for(route, n_pts, sigma, spacing)
-                routes[i] = np.asarray(paths[i].points)[: int(paths[i].n_valid)]
+            decided[i] = (None if route is None else _path_for(route, n_pts, sigma, spacing), int(np.argmin(cand)))
+        plan_s += time.perf_counter() - t0
+        if not decided:
+            continue
+        # the ship's own limits: each new route is flown ahead in the mission's own closed loop on the
+        # nominal model, against what has been sensed; at speed, slowed, or a stop — the first that
+        # keeps the hull ``safe_clearance`` off everything (else the one that keeps it farthest)
+        with_route = [i for i, (pth, _) in decided.items() if pth is not None]
+        choice: dict = {}
+        best: dict = {}
+        pending = list(with_route)
+        for mode in ("route", "slow", "stop"):
+            if not pending:
+                break
+            clr = _rollout(ship, world, gains, params, x, m, rep, pending, decided, mode, known_c, known_p, has_p, options, seg, dt,
+                           ideal, axes, block, mesh)
+            for i in pending:
+                if i not in best or clr[i] > best[i][1]:
+                    best[i] = (mode, clr[i])
+            choice.update({i: mode for i in pending if clr[i] >= options.safe_clearance})
+            pending = [i for i in pending if i not in choice]
+        choice.update({i: best[i][0] for i in pending})
+        for i, (pth, k) in decided.items():
+            mode = choice.get(i, "blocked")
+            if mode in ("route", "slow"):
+                paths[i] = pth
+                routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
                 idx[i], e_int[i] = 0, 0.0
                 planned_c[i] = known_c[i] & c.mask[i]
                 if has_p:
                     planned_p[i] = known_p[i] & p.mask[i]
                 replans[i] += 1
-        plan_s += time.perf_counter() - t0
-        if changed:
-            world = world.replace(path=_stack_paths(paths))
-            m = m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
-                          idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
-                          planned_p=jnp.asarray(planned_p))
+                if mode == "slow":
+                    u_cap[i] = options.slow_speed
+                    slowed[i] = k
+            elif mode == "blocked":  # no route at all: the mission ends here, stopped
+                stop[i], reason[i], obst[i] = True, M.STOP_BLOCKED, k
+                reasons[i] = stop_reason_text(M.STOP_BLOCKED, k, K)
+            else:  # a route, but not one to fly at this speed: stop, hold, and go on from standstill
+                stop[i], reason[i], obst[i] = True, M.STOP_PAUSE, k
+                paused[i] = (k, done)
+        world = world.replace(path=_stack_paths(paths))
+        m = m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
+                      idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
+                      planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
     return (x, m, rep), recs, ReplanLog(replans, reasons, routes, plan_s)
+
+
+def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
+            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done):
+    """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
+    on — slowed — if the new route flies clear in the predictive check; a mission with no route
+    left, or still without a safe one after ``options.wait_s``, stops for good."""
+    mh = jax.tree_util.tree_map(np.asarray, m)
+    stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
+    dp_on, idx, e_int, integ, dwell = np.array(mh.dp_on), np.array(mh.idx), np.array(mh.e_int), np.array(mh.integ), np.array(mh.dwell)
+    planned_c, planned_p, u_cap = np.array(mh.planned_c), np.array(mh.planned_p), np.array(mh.u_cap)
+    decided = {}
+    for i in held:
+        fld = _field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
+                     p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
+        route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, options)
+        k = paused[i][0]
+        if route is None:
+            reason[i] = M.STOP_BLOCKED
+            reasons[i] = stop_reason_text(M.STOP_BLOCKED, k, K)
+            del paused[i]
+        else:
+            decided[i] = (_path_for(route, n_pts, sigma, spacing), k)
+    if decided:
+        clr = _rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
+                       ideal, axes, block, mesh)
+        for i, (pth, k) in decided.items():
+            if clr[i] >= options.safe_clearance:
+                paths[i] = pth
+                routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
+                stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False
+                idx[i], e_int[i], integ[i], dwell[i] = 0, 0.0, 0.0, 0.0
+                planned_c[i] = known_c[i] & c.mask[i]
+                if has_p:
+                    planned_p[i] = known_p[i] & p.mask[i]
+                u_cap[i] = options.slow_speed
+                slowed[i] = k
+                replans[i] += 1
+                del paused[i]
+            elif (done - paused[i][1]) * dt >= options.wait_s:
+                reason[i] = M.STOP_UNSAFE
+                reasons[i] = stop_reason_text(M.STOP_UNSAFE, k, K)
+                del paused[i]
+    return m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
+                     dp_on=jnp.asarray(dp_on), idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype),
+                     integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype), planned_c=jnp.asarray(planned_c),
+                     planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
+
+
+def _obstacle_centre(k: int, c, p, i: int, K: int, p_cen):
+    return c.centres[i][k] if k < K else p_cen[i][k - K]
+
+
+def _behind(eta, centre, margin: float) -> bool:
+    """Whether ``centre`` lies more than ``margin`` m astern of the pose η (abaft the beam)."""
+    d = np.asarray(centre, float) - np.asarray(eta[:2], float)
+    return float(d[0] * math.cos(float(eta[2])) + d[1] * math.sin(float(eta[2]))) < -margin
+
+
+def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
+             mesh) -> dict:
+    """Predicted smallest hull clearance (m) over ``options.horizon_s`` for missions ``ids`` flying
+    their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
+    stop ("stop"): the whole batch runs the mission's own step (the same compiled program) on the
+    controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
+    sensed so far."""
+    n = len(known_c)
+    n_seg = max(1, int(round(options.horizon_s / (seg * dt))))
+    sel = np.zeros(n, bool)
+    sel[ids] = True
+    paths = [None] * n
+    base = jax.tree_util.tree_map(np.asarray, world.path)
+    for i in range(n):
+        paths[i] = decided[i][0] if (sel[i] and mode != "stop") else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
+    w = world.replace(path=_stack_paths(paths), model=jax.tree_util.tree_map(jnp.ones_like, world.model),
+                      gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
+                      circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
+    if has_p:
+        w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
+    mh = jax.tree_util.tree_map(np.asarray, m)
+    sl = jnp.asarray(sel)
+    new_route = sl & (mode != "stop")
+    resume = sl & (mode == "resume")
+    if mode == "resume":  # from the DP hold back to path following, slowed
+        m = m.replace(dp_on=jnp.where(resume, False, m.dp_on), integ=jnp.where(resume, 0.0, m.integ),
+                      dwell=jnp.where(resume, 0.0, m.dwell), stop_reason=jnp.where(resume, M.STOP_NONE, m.stop_reason))
+        mode = "slow"
+    mr = m.replace(min_clearance=jnp.full_like(m.min_clearance, jnp.inf),
+                   idx=jnp.where(new_route, 0, m.idx), e_int=jnp.where(new_route, 0.0, m.e_int),
+                   planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
+                   planned_p=jnp.where(new_route[:, None], jnp.asarray(known_p), m.planned_p) if has_p else m.planned_p,
+                   stop=jnp.where(sl, mode == "stop", m.stop),
+                   u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed, m.u_cap).astype(m.u_cap.dtype),
+                   k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))
+    xr, repr_ = x, rep
+    for _ in range(n_seg):
+        (xr, mr, repr_), _ = M.simulate_batch(ship, w, gains, params, xr, mr, repr_, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
+                                              axes=axes, block=block, mesh=mesh)
+    clr = _host(mr.min_clearance)
+    return {i: float(clr[i]) for i in ids}
 
 
 def _host(a) -> np.ndarray:

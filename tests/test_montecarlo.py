@@ -131,6 +131,7 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     (["montecarlo", "demo", "--samples", "4", "--out", "/no/such/dir/mc.json"], "does not exist"),
     (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
     (["montecarlo", "demo", "--samples", "4", "--guidance-every", "7"], "--guidance-every"),
+    (["montecarlo", "demo", "--samples", "4", "--random-obstacles", "9"], "--random-obstacles"),
 ])
 def test_cli_errors_are_one_line_exit_2(capsys, argv, needle):
     from berthjax.cli import main
@@ -149,3 +150,63 @@ def test_cli_bad_montecarlo_table_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "montecarlo.mas" in err and err.count("\n") == 1
     assert not (tmp_path / "mc.json").exists()
+
+
+def test_cli_random_obstacles_need_a_harbour_transit(scenario, tmp_path, capsys):
+    from berthjax.cli import main
+
+    assert main(["montecarlo", scenario, "--samples", "2", "--random-obstacles", "2", "--out", str(tmp_path / "mc.json")]) == 2
+    err = capsys.readouterr().err
+    assert "random obstacles need a harbour mission" in err and err.count("\n") == 1
+    assert not (tmp_path / "mc.json").exists()
+
+
+def test_random_obstacle_fields_are_part_of_the_sample_and_replay():
+    """``random_obstacles`` = N adds 1..N circles near the route to each sample, from the sample's
+    own generator: the same sample draws the same field, and every other draw is that of a study
+    without fields."""
+    from dataclasses import replace
+
+    from berthjax.montecarlo import field_source
+
+    from berthjax.scenario_file import shipped_scenarios
+
+    spec = load_scenario(shipped_scenarios()["demo"])
+    prep = prepare(spec)
+    mc = replace(MonteCarloSpec.from_table(spec.montecarlo), random_obstacles=3)
+    src = field_source(prep, mc)
+    args = ((0, 0), (0, 100), 294.0)
+    a = [sample_spec(spec, mc, 5, i, *args, fields=src) for i in range(12)]
+    again = sample_spec(spec, mc, 5, 7, *args, fields=src)
+    assert spec_to_toml(again) == spec_to_toml(a[7])
+    plain = [sample_spec(spec, replace(mc, random_obstacles=0), 5, i, *args, fields=src) for i in range(12)]
+    n0 = len(spec.circles)
+    route = prep.plan_points
+    counts = set()
+    for s, p in zip(a, plain):
+        assert s.environment == p.environment and s.model == p.model and s.circles[:n0] == p.circles
+        extra = s.circles[n0:]
+        counts.add(len(extra))
+        for n, e, r in extra:
+            assert 20.0 <= r <= 80.0 and np.min(np.hypot(route[:, 0] - n, route[:, 1] - e)) <= 120.0 * np.sqrt(2) + 1.0
+    assert counts <= {1, 2, 3} and len(counts) >= 2
+
+
+def test_summary_judges_stops_against_passability():
+    from berthjax import mission as M
+    from berthjax.montecarlo import MonteCarloResult, worst_samples
+
+    st = np.array([M.BERTHED, M.STOPPED, M.STOPPED, M.COLLIDED, M.BERTHED])
+    ok = np.array([True, True, False, True, True])
+    res = MonteCarloResult(seed=0, samples=5, chunk=5, devices=1, block=5, status=st,
+                           metrics={"min_clearance_m": np.array([50.0, 40.0, 30.0, -0.1, 60.0]),
+                                    "max_heading_deviation_deg": np.array([1.0, np.nan, np.nan, np.nan, 2.0])},
+                           params={}, steps=np.ones(5, int), runtime_s=1.0, tracks={}, track_dt=1.0, passable=ok,
+                           stop_reasons=["", "passage blocked by obstacle 2", "passage blocked by obstacle 1", "", ""])
+    from berthjax.montecarlo import _obstacle_summary
+
+    s = _obstacle_summary(res)
+    assert s["passable"] == 4 and s["berthed_among_passable"] == 2 and s["berthed_among_passable_rate"] == 0.5
+    assert s["stopped_among_impassable"] == 1 and s["impassable"] == 1 and s["stop_reasons"] == {"passage blocked": 2}
+    # the collision first, then the stop that missed a passage, then the right stop, then the berthed
+    assert worst_samples(res, 5)[:3] == [3, 1, 2]

@@ -116,6 +116,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     if args.worst < 0:
         raise UserError(f"--worst must be >= 0, got {args.worst}")
+    from ..montecarlo_spec import MAX_RANDOM_OBSTACLES
+
+    if args.random_obstacles is not None and not 0 <= args.random_obstacles <= MAX_RANDOM_OBSTACLES:
+        raise UserError(f"--random-obstacles must be from 0 to {MAX_RANDOM_OBSTACLES}, got {args.random_obstacles}")
     for opt in ("out", "plot"):
         _check_output(getattr(args, opt), opt)
     _check_study_outputs(args.out)
@@ -158,10 +162,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.random_obstacles is not None:
         from dataclasses import replace as _replace
 
-        try:
-            MonteCarloSpec.validate_table("--random-obstacles", {"random_obstacles": args.random_obstacles})
-        except ScenarioError as e:
-            raise UserError(str(e).replace("'montecarlo.random_obstacles'", "it")) from None
         mc = _replace(mc, random_obstacles=int(args.random_obstacles))
     from ..montecarlo import field_source
 

@@ -17,7 +17,7 @@ from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, step
 from ..vessel import damping_force, wind_force
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import _traffic_clearance
 from .guidance import _guidance, _no_guidance
 from .parts import named
@@ -75,7 +75,7 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         n_follow=jnp.asarray(0, jnp.int32), t_enter=t_enter, t_end=jnp.asarray(-1.0, dt), t_berth=jnp.asarray(-1.0, dt),
         sailed=z, vpm_steps=jnp.asarray(0, jnp.int32), max_v_near_berth=jnp.asarray(-1.0, dt),
         stop=jnp.zeros((), bool), hold=x0.eta, stop_reason=jnp.asarray(STOP_NONE, jnp.int32), stop_obstacle=jnp.asarray(-1, jnp.int32),
-        planned_c=jnp.zeros(d_c.shape, bool), planned_p=jnp.zeros(d_p.shape, bool),
+        planned_c=jnp.zeros(d_c.shape, bool), planned_p=jnp.zeros(d_p.shape, bool), u_cap=jnp.asarray(jnp.inf, dt),
         traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
                                                                 jnp.asarray(jnp.inf, dt)),
         dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0))
@@ -104,7 +104,7 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
-    Y = jnp.where(active, 0.0, Y)
+    Y = jnp.where(active | m.stop, 0.0, Y)
     return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
 
 
@@ -135,8 +135,8 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         g = held
     else:
         g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
-    if guidance:  # a stop asked for: brake (the speed set-point 0) until DP takes over to hold
-        g = g._replace(u_d=jnp.where(m.stop, 0.0, g.u_d))
+    if guidance:  # a stop asked for: brake, heading held, until DP takes over to hold; a speed cap from the host
+        g = g._replace(u_d=jnp.where(m.stop, 0.0, jnp.minimum(g.u_d, m.u_cap)), r_d=jnp.where(m.stop, 0.0, g.r_d))
     idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts = g
     if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
         ts = ts.replace(min_cpa=m.traffic.min_cpa)
@@ -198,7 +198,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     in_hold = m.stop & dp_on & (d_h <= STOP_HOLD_RADIUS) & (speed1 <= params.berth_speed) & (jnp.abs(nu1[2]) <= params.berth_yaw_rate)
     dwell = jnp.where(in_tol | in_hold, m.dwell + dt, 0.0)
     berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
-    stopped = in_hold & (dwell >= params.berth_dwell - 0.5 * dt)
+    stopped = in_hold & (dwell >= params.berth_dwell - 0.5 * dt) & (m.stop_reason != STOP_PAUSE)
     phase = jnp.where(berthed, DONE, phase)
     status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED,
                                                                                     jnp.where(stopped, STOPPED, RUNNING))))
@@ -218,7 +218,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
         sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
         max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
-        stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p,
+        stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p, u_cap=m.u_cap,
         traffic=ts, dp_state=dp_state)
     # a terminated mission is frozen (only the step counter moves)
     m_out = _where(running, new, m.replace(k=m.k + 1))

@@ -43,9 +43,11 @@ OUTCOMES = ("timeout", "berthed", "collided", "diverged", "stopped")
 is left), and the ship braked and held its position with DP for ``berth_dwell`` s."""
 
 
-STOP_NONE, STOP_BLOCKED = 0, 1
-STOP_REASONS = ("", "passage blocked by obstacle {k}")
-"""Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based)."""
+STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE = 0, 1, 2, 3
+STOP_REASONS = ("", "passage blocked by obstacle {k}", "no safe way past obstacle {k}", "")
+"""Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based).
+``STOP_PAUSE``: a stop that does not end the mission — the ship brakes and holds until the host
+resumes it (the re-planner's stop-and-go when a new route cannot be flown at speed)."""
 STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed
 STOP_HOLD_RADIUS = 5.0  # m: the hold counts as held within this of the hold pose (and at berth_speed, berth_yaw_rate)
 
@@ -297,6 +299,10 @@ class MissionState:
     re-planner, :mod:`berthjax.replan`); they engage the VPM only once the hull comes within
     ``MissionParams.vpm_planned_clearance`` of them (the path already keeps the ship off them, and
     the VPM steering the other way round an obstacle than the path does is worse than either).
+    u_cap: a speed limit (m/s) set from outside the scan (the re-planner slows a ship that could
+    not make its new route at speed; +inf = none).  A stopping ship brakes with its heading held
+    (yaw-rate set-point 0, no sway assist), so that the yaw demand does not starve the astern
+    thrust (the allocation scales all of τ when one thruster saturates).
     """
 
     k: jnp.ndarray
@@ -332,6 +338,7 @@ class MissionState:
     stop_obstacle: jnp.ndarray = None
     planned_c: jnp.ndarray = None
     planned_p: jnp.ndarray = None
+    u_cap: jnp.ndarray = None
     traffic: "TrafficState | None" = None
     dp_state: Any = None
 
