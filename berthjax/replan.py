@@ -16,10 +16,22 @@ grown by the first of ``inflations`` that still leaves a route.  The new route b
 ``lead_time_s`` of the ship's present heading (it cannot turn at once) and becomes the
 mission's path (the path becomes a per-mission leaf of the batch; the projection restarts on it).
 
-When no inflation leaves a route, the mission is asked to stop (:attr:`MissionState.stop`): it
-brakes (speed set-point 0, the VPM still steering), DP takes over below 0.3 m/s to hold it where
-it is, and it ends ``stopped`` with the reason "passage blocked by obstacle k" (k 1-based: the
-newly sensed obstacle nearest the route).
+A route the planner finds is not yet one the ship can fly: A* knows the ship's beam, not its
+turning circle at speed (R ≈ 1500 m at 4 m/s) nor its stopping distance.  So each new route is
+checked ahead, ``horizon_s`` s in **the mission's own closed loop** — the same compiled step, on
+the controllers' nominal model (no model error, no gusts), in a world that holds only the
+obstacles sensed so far, with the targets' constant-velocity tracks — in this order: flown at
+speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern);
+or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
+slowed.  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
+taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
+re-planned route near a known obstacle is decided on again.
+
+When no inflation leaves a route at all, the mission is asked to stop
+(:attr:`MissionState.stop`): it brakes, DP takes over below 0.3 m/s to hold it where it is, and
+it ends ``stopped`` with the reason "passage blocked by obstacle k" (k 1-based: the newly sensed
+obstacle nearest the route); a stop-and-go that finds no safe route within ``wait_s`` ends
+``stopped`` too ("no safe way past obstacle k").
 
 This is a discrete decision on the host, not differentiable; every segment's scan in between is,
 as before.  Missions without unforeseen obstacles never re-plan, and their results are those of
@@ -58,17 +70,22 @@ class ReplanOptions:
     comes within B/2 + planner margin + corridor_m of the route ahead; segment_s: how often the
     host looks (s); horizon_s, safe_clearance (m), slow_speed (m/s): the predictive check of a new
     route (module docstring); resume_speed (m/s), wait_s (s): a paused ship plans again once held
-    below this speed, and stops for good when no safe route turned up within this time."""
+    below this speed, and stops for good when no safe route turned up within this time; drift_m,
+    drift_range_m, drift_every_s: a ship more than drift_m off its re-planned route with a known
+    obstacle within drift_range_m is decided on again (at most once per drift_every_s)."""
 
     inflations: tuple = (60.0, 30.0, 0.0)
     lead_time_s: float = 40.0
     corridor_m: float = 60.0
     segment_s: float = 30.0
-    horizon_s: float = 240.0
+    horizon_s: float = 420.0
     safe_clearance: float = 20.0
     slow_speed: float = 1.5
     resume_speed: float = 0.1
     wait_s: float = 600.0
+    drift_m: float = 50.0
+    drift_range_m: float = 800.0
+    drift_every_s: float = 60.0
 
 
 @dataclass
@@ -206,6 +223,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     replans = np.zeros(n, int)
     slowed: dict = {}  # mission → the obstacle it was slowed for
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
+    last_look = np.full(n, -10**9)  # steps done at each mission's last decision
     reasons = [""] * n
     routes = [np.asarray(path0.points)[: int(path0.n_valid)]] * n
     plan_s = 0.0
@@ -254,7 +272,19 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                         c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done)
             world = world.replace(path=_stack_paths(paths))
             mh = jax.tree_util.tree_map(_host, m)
-        act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1))
+        # a ship well off its re-planned route near a known obstacle is decided on again (a route that
+        # flew clear in the check can still be lost to weather the check did not see coming)
+        drift = np.zeros(n, bool)
+        for i in np.flatnonzero(running & ~mh.dp_on & ~mh.stop & (replans > 0)):
+            if (done - last_look[i]) * dt < options.drift_every_s:
+                continue
+            pts_i = np.asarray(paths[i].points)[int(mh.idx[i]): int(paths[i].n_valid)]
+            off = float(np.min(np.hypot(pts_i[:, 0] - eta[i, 0], pts_i[:, 1] - eta[i, 1]))) if len(pts_i) else 0.0
+            kc = known_c[i] & c.mask[i]
+            near = np.hypot(c.centres[i][:, 0] - eta[i, 0], c.centres[i][:, 1] - eta[i, 1]) - c.radii[i]
+            if off > options.drift_m and np.any(kc & (near < options.drift_range_m)):
+                drift[i] = True
+        act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1) | drift)
         if not act.any():
             continue
         stop, reason, obst, idx, e_int = (np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle),
@@ -267,12 +297,16 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             pts_i = np.asarray(paths[i].points)
             nv = int(paths[i].n_valid)
             d_c = _route_distance(pts_i, nv, int(idx[i]), c.centres[i], c.radii[i])
-            in_way_c = new_c[i] & c.mask[i] & (d_c <= way)
+            fresh_c, fresh_p = (known_c[i], known_p[i]) if drift[i] else (new_c[i], new_p[i])
+            if drift[i]:  # off the route: every known obstacle near the ship counts
+                d_c = np.minimum(d_c, np.hypot(c.centres[i][:, 0] - eta[i, 0], c.centres[i][:, 1] - eta[i, 1]) - c.radii[i] - options.drift_range_m + way)
+            in_way_c = fresh_c & c.mask[i] & (d_c <= way)
             in_way_p = np.zeros(P, bool)
             d_p = np.zeros(P)
             if has_p:
                 d_p = _route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
-                in_way_p = new_p[i] & p.mask[i] & (d_p <= way)
+                in_way_p = fresh_p & p.mask[i] & (d_p <= way)
+            last_look[i] = done
             if not (in_way_c.any() or in_way_p.any()):
                 continue
             cand = np.concatenate([np.where(in_way_c, d_c, np.inf), np.where(in_way_p, d_p, np.inf)])
