@@ -93,11 +93,14 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default="")
     ap.add_argument("--weather", default="calm,weather")
     ap.add_argument("--polygons", type=float, default=0.0, help="fraction of the obstacles that are polygons")
+    ap.add_argument("--obstacles", default="1,3", help="fewest,most obstacles per field (default 1,3)")
+    ap.add_argument("--radii", default="20,80", help="smallest,largest radius (m; default 20,80)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
     methods = [s for s in a.method.split(",") if s]
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
-    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed, "cases": {}}
+    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
+              "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons}, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         spec.circles = []
@@ -113,8 +116,10 @@ def main(argv=None) -> int:
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
         rng = np.random.default_rng([a.seed, sum(map(ord, name)), int(a.mirror)])
         dist = distance_to_obstacles(harbour.free, harbour.resolution)
-        fields = [draw_field(rng, harbour, prep.plan_points, prep.plan_points[0], goal, polygon_fraction=a.polygons, land_distance=dist)
-                  for _ in range(a.fields)]
+        lo, hi = (int(v) for v in a.obstacles.split(","))
+        r_lo, r_hi = (float(v) for v in a.radii.split(","))
+        fields = [draw_field(rng, harbour, prep.plan_points, prep.plan_points[0], goal, n_obstacles=(lo, hi), polygon_fraction=a.polygons,
+                             radii=(r_lo, r_hi), land_distance=dist) for _ in range(a.fields)]
         t0 = time.perf_counter()
         ok = np.array([passable(harbour, f, prep.start_pose, goal, opts) for f in fields])
         print(f"{name}{' (mirrored)' if a.mirror else ''}: {ok.sum()}/{len(fields)} fields passable ({time.perf_counter() - t0:.0f} s)", flush=True)

@@ -25,17 +25,21 @@ def plot_montecarlo(prep, res, summary: dict, path: str) -> None:
     pts = prep.plan_points
     ax.plot(pts[:, 1], pts[:, 0], color="C0", lw=1.0, ls="--", label="planned path")
     _draw_obstacles(ax, prep.spec)
-    n_ok = n_bad = 0
+    from ..mission import STOPPED
+
+    labelled: set = set()
     for i, tr in sorted(res.tracks.items()):
-        bad = int(res.status[i]) != BERTHED
-        ax.plot(tr[:, 1], tr[:, 0], color="C3" if bad else "0.35", lw=1.0 if bad else 0.5, alpha=0.9 if bad else 0.4,
-                label=("failed" if not n_bad else None) if bad else ("berthed" if not n_ok else None))
-        n_bad += bad
-        n_ok += not bad
-        if bad:
+        st = int(res.status[i])
+        kind = "berthed" if st == BERTHED else ("stopped" if st == STOPPED else "failed")
+        colour = {"berthed": "0.35", "stopped": "C1", "failed": "C3"}[kind]
+        bad = kind != "berthed"
+        ax.plot(tr[:, 1], tr[:, 0], color=colour, lw=1.0 if bad else 0.5, alpha=0.9 if bad else 0.4,
+                label=None if kind in labelled else kind)
+        labelled.add(kind)
+        if bad:  # where it ended: the hull at the last track sample
             e = tr[-1]
             o = hull_outline(e[0], e[1], e[2], float(prep.ship.vessel.L), float(prep.ship.vessel.B))
-            ax.fill(o[:, 0], o[:, 1], fc="none", ec="C3", lw=1.0)
+            ax.fill(o[:, 0], o[:, 1], fc="none", ec=colour, lw=1.0)
     bf = prep.berth_final
     o = hull_outline(bf[0], bf[1], bf[2], float(prep.ship.vessel.L), float(prep.ship.vessel.B))
     ax.fill(o[:, 0], o[:, 1], fc="none", ec="C2", lw=1.2, label="berth")
