@@ -40,6 +40,7 @@ the plain segmented scan bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -82,10 +83,12 @@ class ReplanOptions:
     safe_clearance: float = 20.0
     slow_speed: float = 1.5
     resume_speed: float = 0.1
-    wait_s: float = 600.0
+    wait_s: float = 900.0
     drift_m: float = 50.0
     drift_range_m: float = 800.0
     drift_every_s: float = 60.0
+    traffic_cpa: float | None = None
+    traffic_every_s: float = 120.0
 
 
 @dataclass
@@ -147,7 +150,12 @@ def replan_route(harbour: HarbourMap, opts: PlannerOptions, fld: ObstacleField, 
     p = np.asarray(eta[:2], float)
     dirn = np.array([math.cos(float(eta[2])), math.sin(float(eta[2]))])
     step = harbour.resolution
-    for infl in options.inflations:
+    # the inflations in turn; last, the planner's margin cut to half the beam + one cell — a ship
+    # already closer to an obstacle than the planner's margin (sensed late, shadowed) starts
+    # inside the dilated map and would otherwise find no route out
+    tight = dataclasses.replace(opts, safety_margin=max(opts.safety_margin - 10.0 + step, step))
+    tries = [(infl, opts) for infl in options.inflations] + [(0.0, tight)]
+    for infl, opts in tries:
         hm = burn_in(harbour, fld, infl)
         dist = distance_to_obstacles(hm.free, hm.resolution)
         lead = _straight_free(dist, hm, p, dirn, max(u, 0.0) * options.lead_time_s, opts.safety_margin + step, step)
@@ -224,6 +232,9 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     slowed: dict = {}  # mission → the obstacle it was slowed for
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
+    last_tlook = np.full(n, -10**9)  # … and at its last traffic decision
+    slowed_t: set = set()  # missions slowed for traffic
+    recheck: set = set()  # missions with no route that carried on: plan again at the next look
     reasons = [""] * n
     routes = [np.asarray(path0.points)[: int(path0.n_valid)]] * n
     plan_s = 0.0
@@ -272,6 +283,10 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                         c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done)
             world = world.replace(path=_stack_paths(paths))
             mh = jax.tree_util.tree_map(_host, m)
+        if world.traffic is not None:
+            m = _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, last_tlook, slowed_t, paused, known_c, known_p,
+                               has_p, options, seg, dt, ideal, axes, block, mesh)
+            mh = jax.tree_util.tree_map(_host, m)
         # a ship well off its re-planned route near a known obstacle is decided on again (a route that
         # flew clear in the check can still be lost to weather the check did not see coming)
         drift = np.zeros(n, bool)
@@ -284,6 +299,9 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             near = np.hypot(c.centres[i][:, 0] - eta[i, 0], c.centres[i][:, 1] - eta[i, 1]) - c.radii[i]
             if off > options.drift_m and np.any(kc & (near < options.drift_range_m)):
                 drift[i] = True
+        for i in list(recheck):
+            recheck.discard(i)
+            drift[i] = True
         act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1) | drift)
         if not act.any():
             continue
@@ -332,9 +350,23 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             for i in pending:
                 if i not in best or clr[i] > best[i][1]:
                     best[i] = (mode, clr[i])
-            choice.update({i: mode for i in pending if clr[i] >= options.safe_clearance})
+            choice.update({i: mode for i in pending if clr[i] >= 0.0})
             pending = [i for i in pending if i not in choice]
         choice.update({i: best[i][0] for i in pending})
+        # no route at all: stop — unless the stop is predicted to end on the obstacle and carrying
+        # on (the VPM steering) is predicted to do better; then carry on and plan again next look
+        blocked = [i for i, (pth, _) in decided.items() if pth is None]
+        if blocked:
+            sc_stop = _rollout(ship, world, gains, params, x, m, rep, blocked, decided, "stop", known_c, known_p, has_p, options, seg, dt,
+                               ideal, axes, block, mesh, new_path=False)
+            unsafe = [i for i in blocked if sc_stop[i] < 0.0]
+            if unsafe:
+                sc_keep = _rollout(ship, world, gains, params, x, m, rep, unsafe, decided, "keep", known_c, known_p, has_p, options, seg,
+                                   dt, ideal, axes, block, mesh, new_path=False)
+                for i in unsafe:
+                    if sc_keep[i] > sc_stop[i]:
+                        choice[i] = "keep"
+                        recheck.add(i)
         for i, (pth, k) in decided.items():
             mode = choice.get(i, "blocked")
             if mode in ("route", "slow"):
@@ -348,6 +380,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                 if mode == "slow":
                     u_cap[i] = options.slow_speed
                     slowed[i] = k
+            elif mode == "keep":
+                pass
             elif mode == "blocked":  # no route at all: the mission ends here, stopped
                 stop[i], reason[i], obst[i] = True, M.STOP_BLOCKED, k
                 reasons[i] = stop_reason_text(M.STOP_BLOCKED, k, K)
@@ -359,6 +393,45 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                       idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
                       planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
     return (x, m, rep), recs, ReplanLog(replans, reasons, routes, plan_s)
+
+
+def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, last_tlook, slowed_t, paused, known_c, known_p, has_p,
+                   options, seg, dt, ideal, axes, block, mesh):
+    """Traffic (Rule 8(e), slacken speed or stop to avoid a collision or allow more time): a mission
+    engaged with a target is flown ahead as it is; if the check does not keep one ship length hull
+    to hull (and the clearance to everything else), slowed; else it stops and waits (stop-and-go,
+    :func:`_resume`).  A slowed mission gets its speed back once no target is engaged."""
+    eng = np.any(np.asarray(mh.traffic.engaged), axis=-1)
+    cap = np.array(mh.u_cap)
+    free = [i for i in slowed_t if not eng[i]]
+    for i in free:
+        cap[i] = np.inf
+        slowed_t.discard(i)
+    due = running & ~mh.dp_on & ~mh.stop & eng & ((done - last_tlook) * dt >= options.traffic_every_s)
+    ids = [int(i) for i in np.flatnonzero(due)]
+    stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
+    if ids:
+        last_tlook[ids] = done
+        dec = {i: (None, -1) for i in ids}
+        pending = [i for i in ids if i not in slowed_t]
+        if pending:
+            sc = _rollout(ship, world, gains, params, x, m, rep, pending, dec, "keep", known_c, known_p, has_p, options, seg, dt, ideal,
+                          axes, block, mesh, new_path=False)
+            pending = [i for i in pending if sc[i] < 0.0]
+        pending += [i for i in ids if i in slowed_t]
+        if pending:
+            sc = _rollout(ship, world, gains, params, x, m, rep, pending, dec, "slow", known_c, known_p, has_p, options, seg, dt, ideal,
+                          axes, block, mesh, new_path=False)
+            for i in pending:
+                if sc[i] >= 0.0:
+                    cap[i] = options.slow_speed
+                    slowed_t.add(i)
+                else:  # stop and wait for the traffic to clear
+                    stop[i], reason[i], obst[i] = True, M.STOP_PAUSE, -1
+                    paused[i] = (-1, done)
+                    slowed_t.discard(i)
+    return m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32),
+                     stop_obstacle=jnp.asarray(obst, jnp.int32))
 
 
 def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
@@ -377,16 +450,21 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
         route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, options)
         k = paused[i][0]
         if route is None:
-            reason[i] = M.STOP_BLOCKED
-            reasons[i] = stop_reason_text(M.STOP_BLOCKED, k, K)
+            reason[i] = M.STOP_BLOCKED if k >= 0 else M.STOP_TRAFFIC
+            reasons[i] = stop_reason_text(reason[i], k, K)
             del paused[i]
         else:
             decided[i] = (_path_for(route, n_pts, sigma, spacing), k)
     if decided:
         clr = _rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
                        ideal, axes, block, mesh)
+        # a ship held closer than safe_clearance to something may leave it as long as it gets no closer (less 5 m)
+        d_c = np.where(c.mask, np.asarray(mh.hull_d_c), np.inf)
+        now = np.minimum(np.asarray(mh.land_d), np.min(d_c, axis=-1))
+        if has_p:
+            now = np.minimum(now, np.min(np.where(p.mask, np.asarray(mh.hull_d_p), np.inf), axis=-1))
         for i, (pth, k) in decided.items():
-            if clr[i] >= options.safe_clearance:
+            if clr[i] >= min(0.0, float(now[i]) - options.safe_clearance - 5.0):
                 paths[i] = pth
                 routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
                 stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False
@@ -399,8 +477,8 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
                 replans[i] += 1
                 del paused[i]
             elif (done - paused[i][1]) * dt >= options.wait_s:
-                reason[i] = M.STOP_UNSAFE
-                reasons[i] = stop_reason_text(M.STOP_UNSAFE, k, K)
+                reason[i] = M.STOP_UNSAFE if k >= 0 else M.STOP_TRAFFIC
+                reasons[i] = stop_reason_text(reason[i], k, K)
                 del paused[i]
     return m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
                      dp_on=jnp.asarray(dp_on), idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype),
@@ -419,8 +497,10 @@ def _behind(eta, centre, margin: float) -> bool:
 
 
 def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
-             mesh) -> dict:
-    """Predicted smallest hull clearance (m) over ``options.horizon_s`` for missions ``ids`` flying
+             mesh, new_path: bool = True) -> dict:
+    """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
+    ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
+    (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
     their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
     stop ("stop"): the whole batch runs the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
@@ -432,7 +512,7 @@ def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c,
     paths = [None] * n
     base = jax.tree_util.tree_map(np.asarray, world.path)
     for i in range(n):
-        paths[i] = decided[i][0] if (sel[i] and mode != "stop") else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
+        paths[i] = decided[i][0] if (sel[i] and mode != "stop" and new_path) else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
     w = world.replace(path=_stack_paths(paths), model=jax.tree_util.tree_map(jnp.ones_like, world.model),
                       gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
                       circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
@@ -440,12 +520,14 @@ def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c,
         w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
     mh = jax.tree_util.tree_map(np.asarray, m)
     sl = jnp.asarray(sel)
-    new_route = sl & (mode != "stop")
+    new_route = sl & (mode != "stop") & new_path
     resume = sl & (mode == "resume")
     if mode == "resume":  # from the DP hold back to path following, slowed
         m = m.replace(dp_on=jnp.where(resume, False, m.dp_on), integ=jnp.where(resume, 0.0, m.integ),
                       dwell=jnp.where(resume, 0.0, m.dwell), stop_reason=jnp.where(resume, M.STOP_NONE, m.stop_reason))
         mode = "slow"
+    if m.traffic is not None:
+        m = m.replace(traffic=m.traffic.replace(min_cpa=jnp.full_like(m.traffic.min_cpa, jnp.inf)))
     mr = m.replace(min_clearance=jnp.full_like(m.min_clearance, jnp.inf),
                    idx=jnp.where(new_route, 0, m.idx), e_int=jnp.where(new_route, 0.0, m.e_int),
                    planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
@@ -457,8 +539,11 @@ def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c,
     for _ in range(n_seg):
         (xr, mr, repr_), _ = M.simulate_batch(ship, w, gains, params, xr, mr, repr_, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
                                               axes=axes, block=block, mesh=mesh)
-    clr = _host(mr.min_clearance)
-    return {i: float(clr[i]) for i in ids}
+    score = _host(mr.min_clearance) - options.safe_clearance
+    if mr.traffic is not None:  # and one ship length (options.traffic_cpa) hull to hull from every other ship
+        L = float(ship.vessel.L) if options.traffic_cpa is None else options.traffic_cpa
+        score = np.minimum(score, _host(mr.traffic.min_cpa) - L)
+    return {i: float(score[i]) for i in ids}
 
 
 def _host(a) -> np.ndarray:
@@ -473,6 +558,8 @@ def _host(a) -> np.ndarray:
 def stop_reason_text(reason: int, obstacle: int, n_circles: int) -> str:
     """The one-line reason of a stop (:data:`berthjax.mission.STOP_REASONS`): obstacles numbered from
     1, circles first, then polygons as P1, P2, …"""
+    if reason == M.STOP_TRAFFIC:
+        return M.STOP_REASONS[reason].format(k=f"{ReplanOptions().wait_s:.0f}")
     k = obstacle + 1 if obstacle < n_circles else f"P{obstacle - n_circles + 1}"
     return M.STOP_REASONS[reason].format(k=k)
 

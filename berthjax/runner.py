@@ -289,8 +289,9 @@ def has_unforeseen_obstacles(prep: Prepared) -> bool:
 
 def replans(prep: Prepared) -> bool:
     """Whether :func:`run_mission` re-plans by default (:mod:`berthjax.replan`): a harbour mission in
-    transit with unforeseen obstacles."""
-    return prep.harbour is not None and prep.spec.start_phase == "transit" and has_unforeseen_obstacles(prep)
+    transit with unforeseen obstacles or other ships."""
+    return prep.harbour is not None and prep.spec.start_phase == "transit" and (
+        has_unforeseen_obstacles(prep) or prep.world.traffic is not None)
 
 
 def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 100.0, record: bool = True,

@@ -43,8 +43,8 @@ OUTCOMES = ("timeout", "berthed", "collided", "diverged", "stopped")
 is left), and the ship braked and held its position with DP for ``berth_dwell`` s."""
 
 
-STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE = 0, 1, 2, 3
-STOP_REASONS = ("", "passage blocked by obstacle {k}", "no safe way past obstacle {k}", "")
+STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE, STOP_TRAFFIC = 0, 1, 2, 3, 4
+STOP_REASONS = ("", "passage blocked by obstacle {k}", "no safe way past obstacle {k}", "", "traffic did not clear in {k} s")
 """Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based).
 ``STOP_PAUSE``: a stop that does not end the mission — the ship brakes and holds until the host
 resumes it (the re-planner's stop-and-go when a new route cannot be flown at speed)."""
