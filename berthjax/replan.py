@@ -34,14 +34,14 @@ obstacle nearest the route); a stop-and-go that finds no safe route within ``wai
 ``stopped`` too ("no safe way past obstacle k").
 
 This is a discrete decision on the host, not differentiable; every segment's scan in between is,
-as before.  Missions without unforeseen obstacles never re-plan, and their results are those of
-the plain segmented scan bit for bit.
+as before.  :func:`berthjax.runner.replans` says which missions fly it by default (harbour
+missions in transit with unforeseen obstacles or other ships); the others run the plain
+segmented scan.  The parts: :mod:`berthjax.reroute` (routes round what was sensed) and
+:mod:`berthjax.lookahead` (the predictive check).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -51,12 +51,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import mission as M
-from .costmap import distance_to_obstacles
-from .maps import HarbourMap, Pose
-from .obstacle_fields import ObstacleField, burn_in
-from .path import Path, make_path
-from .pathproc import resample
-from .planner import PlannerOptions, PlanError, plan
+from .lookahead import host, rollout
+from .maps import HarbourMap
+from .planner import PlannerOptions
+from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
 from .vpm import Circles, Polygons, VPMParams, local_space
 
 __all__ = ["ReplanOptions", "ReplanLog", "run_batch", "sense", "replan_route", "stop_reason_text"]
@@ -119,76 +117,6 @@ def sense(vpm: VPMParams, eta, circles: Circles, polygons: Polygons | None):
     the VPM's local space (range, field of view about the heading, shadowing)."""
     vc, vp = _sense_batch(vpm, jnp.asarray(eta), circles, polygons)
     return np.asarray(vc), np.asarray(vp)
-
-
-def _field(c_cen, c_rad, c_known, p_verts, p_vmask, p_known) -> ObstacleField:
-    circles = tuple((float(c[0]), float(c[1]), float(r)) for c, r, k in zip(c_cen, c_rad, c_known) if k)
-    polys = tuple(tuple((float(v[0]), float(v[1])) for v, vm in zip(vs, vms) if vm) for vs, vms, k in zip(p_verts, p_vmask, p_known) if k)
-    return ObstacleField(circles, polys)
-
-
-def _straight_free(dist: np.ndarray, harbour: HarbourMap, p, direction, length: float, margin: float, step: float) -> float:
-    """How far (m, ≤ length) the line from p along ``direction`` stays more than ``margin`` from land
-    in the distance grid ``dist``."""
-    d = 0.0
-    while d < length:
-        q = p + (d + step) * direction
-        if not harbour.inside(q[0], q[1]):
-            break
-        r, c = harbour.to_cell(q[0], q[1])
-        r = int(np.clip(r, 0, dist.shape[0] - 1))
-        c = int(np.clip(c, 0, dist.shape[1] - 1))
-        if dist[r, c] <= margin:
-            break
-        d += step
-    return d
-
-
-def replan_route(harbour: HarbourMap, opts: PlannerOptions, fld: ObstacleField, eta, u: float, goal, options: ReplanOptions):
-    """The route (M, 2) from pose η round the field to ``goal``, with the first inflation that leaves
-    one, or None."""
-    p = np.asarray(eta[:2], float)
-    dirn = np.array([math.cos(float(eta[2])), math.sin(float(eta[2]))])
-    step = harbour.resolution
-    # the inflations in turn; last, the planner's margin cut to half the beam + one cell — a ship
-    # already closer to an obstacle than the planner's margin (sensed late, shadowed) starts
-    # inside the dilated map and would otherwise find no route out
-    tight = dataclasses.replace(opts, safety_margin=max(opts.safety_margin - 10.0 + step, step))
-    tries = [(infl, opts) for infl in options.inflations] + [(0.0, tight)]
-    for infl, opts in tries:
-        hm = burn_in(harbour, fld, infl)
-        dist = distance_to_obstacles(hm.free, hm.resolution)
-        lead = _straight_free(dist, hm, p, dirn, max(u, 0.0) * options.lead_time_s, opts.safety_margin + step, step)
-        for d in (lead, 0.0) if lead > 0 else (0.0,):
-            q = p + d * dirn
-            try:
-                res = plan(hm, Pose(float(q[0]), float(q[1]), math.degrees(float(eta[2])), 0.0), goal, opts)
-            except PlanError:
-                continue
-            route = res.path[: int(res.mask.sum())]
-            if d > 0:
-                k = max(1, int(d / step))
-                lead_pts = p + np.linspace(0.0, d, k + 1)[:-1, None] * dirn
-                route = np.concatenate([lead_pts, route])
-            return route
-    return None
-
-
-def _path_for(route: np.ndarray, n_pts: int, sigma_m: float, spacing: float) -> Path:
-    pts, mask = resample(route, spacing)
-    pts = pts[: int(mask.sum())]
-    if len(pts) > n_pts:  # a longer detour than the first plan: coarser samples, same array size
-        total = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
-        pts, mask = resample(pts, total / (n_pts - 1) * 1.0001)
-        pts = pts[: int(mask.sum())]
-    return make_path(pts, sigma_m=sigma_m, n_max=n_pts)
-
-
-def _route_distance(points: np.ndarray, n_valid: int, idx: int, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(K,) distance (m) from each obstacle's boundary to the route ahead of segment ``idx``."""
-    q = points[max(idx, 0): max(n_valid, idx + 1)]
-    d = np.hypot(q[None, :, 0] - centres[:, None, 0], q[None, :, 1] - centres[:, None, 1])
-    return d.min(axis=1) - radii
 
 
 def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.MissionParams, x0, m0, n_total: int, dt: float,
@@ -256,18 +184,18 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             if progress is not None:
                 progress(min(done, n_total) * dt, n_total * dt)
         first = False
-        mh = jax.tree_util.tree_map(_host, m)
+        mh = jax.tree_util.tree_map(host, m)
         running = (mh.status == M.RUNNING) & (mh.k < mh.k_stop)
         if done >= n_total or not running.any():
             break
-        eta = _host(x.eta)
-        u = _host(x.nu)[:, 0]
+        eta = host(x.eta)
+        u = host(x.nu)[:, 0]
         vc, vp = sense(gains.vpm, eta, world.circles, world.polygons if has_p else None)
         new_c, new_p = vc & ~known_c, (vp & ~known_p) if has_p else known_p
         known_c |= vc
         if has_p:
             known_p |= vp
-        lift = [i for i, k in slowed.items() if _behind(eta[i], _obstacle_centre(k, c, p, i, K, p_cen if has_p else None),
+        lift = [i for i, k in slowed.items() if is_astern(eta[i], obstacle_centre(k, c, p, i, K, p_cen if has_p else None),
                                                            0.5 * float(ship.vessel.L))]
         if lift:  # the obstacle a ship was slowed for is astern: the cap goes
             cap = np.array(mh.u_cap)
@@ -276,17 +204,17 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                 del slowed[i]
             m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
             mh = mh.replace(u_cap=cap)
-        speed = np.hypot(_host(x.nu)[:, 0], _host(x.nu)[:, 1])
+        speed = np.hypot(host(x.nu)[:, 0], host(x.nu)[:, 1])
         held = [i for i in paused if running[i] and mh.dp_on[i] and speed[i] < options.resume_speed]
         if held:
             m = _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p,
                         c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done)
-            world = world.replace(path=_stack_paths(paths))
-            mh = jax.tree_util.tree_map(_host, m)
+            world = world.replace(path=stack_paths(paths))
+            mh = jax.tree_util.tree_map(host, m)
         if world.traffic is not None:
             m = _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, last_tlook, slowed_t, paused, known_c, known_p,
                                has_p, options, seg, dt, ideal, axes, block, mesh)
-            mh = jax.tree_util.tree_map(_host, m)
+            mh = jax.tree_util.tree_map(host, m)
         # a ship well off its re-planned route near a known obstacle is decided on again (a route that
         # flew clear in the check can still be lost to weather the check did not see coming)
         drift = np.zeros(n, bool)
@@ -314,7 +242,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         for i in np.flatnonzero(act):
             pts_i = np.asarray(paths[i].points)
             nv = int(paths[i].n_valid)
-            d_c = _route_distance(pts_i, nv, int(idx[i]), c.centres[i], c.radii[i])
+            d_c = route_distance(pts_i, nv, int(idx[i]), c.centres[i], c.radii[i])
             fresh_c, fresh_p = (known_c[i], known_p[i]) if drift[i] else (new_c[i], new_p[i])
             if drift[i]:  # off the route: every known obstacle near the ship counts
                 d_c = np.minimum(d_c, np.hypot(c.centres[i][:, 0] - eta[i, 0], c.centres[i][:, 1] - eta[i, 1]) - c.radii[i] - options.drift_range_m + way)
@@ -322,16 +250,16 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             in_way_p = np.zeros(P, bool)
             d_p = np.zeros(P)
             if has_p:
-                d_p = _route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
+                d_p = route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
                 in_way_p = fresh_p & p.mask[i] & (d_p <= way)
             last_look[i] = done
             if not (in_way_c.any() or in_way_p.any()):
                 continue
             cand = np.concatenate([np.where(in_way_c, d_c, np.inf), np.where(in_way_p, d_p, np.inf)])
-            fld = _field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
+            fld = sensed_field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
                          p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
             route = replan_route(harbour, planner, fld, eta[i], float(u[i]), goal, options)
-            decided[i] = (None if route is None else _path_for(route, n_pts, sigma, spacing), int(np.argmin(cand)))
+            decided[i] = (None if route is None else route_path(route, n_pts, sigma, spacing), int(np.argmin(cand)))
         plan_s += time.perf_counter() - t0
         if not decided:
             continue
@@ -345,7 +273,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         for mode in ("route", "slow", "stop"):
             if not pending:
                 break
-            clr = _rollout(ship, world, gains, params, x, m, rep, pending, decided, mode, known_c, known_p, has_p, options, seg, dt,
+            clr = rollout(ship, world, gains, params, x, m, rep, pending, decided, mode, known_c, known_p, has_p, options, seg, dt,
                            ideal, axes, block, mesh)
             for i in pending:
                 if i not in best or clr[i] > best[i][1]:
@@ -357,11 +285,11 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         # on (the VPM steering) is predicted to do better; then carry on and plan again next look
         blocked = [i for i, (pth, _) in decided.items() if pth is None]
         if blocked:
-            sc_stop = _rollout(ship, world, gains, params, x, m, rep, blocked, decided, "stop", known_c, known_p, has_p, options, seg, dt,
+            sc_stop = rollout(ship, world, gains, params, x, m, rep, blocked, decided, "stop", known_c, known_p, has_p, options, seg, dt,
                                ideal, axes, block, mesh, new_path=False)
             unsafe = [i for i in blocked if sc_stop[i] < 0.0]
             if unsafe:
-                sc_keep = _rollout(ship, world, gains, params, x, m, rep, unsafe, decided, "keep", known_c, known_p, has_p, options, seg,
+                sc_keep = rollout(ship, world, gains, params, x, m, rep, unsafe, decided, "keep", known_c, known_p, has_p, options, seg,
                                    dt, ideal, axes, block, mesh, new_path=False)
                 for i in unsafe:
                     if sc_keep[i] > sc_stop[i]:
@@ -388,7 +316,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             else:  # a route, but not one to fly at this speed: stop, hold, and go on from standstill
                 stop[i], reason[i], obst[i] = True, M.STOP_PAUSE, k
                 paused[i] = (k, done)
-        world = world.replace(path=_stack_paths(paths))
+        world = world.replace(path=stack_paths(paths))
         m = m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
                       idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
                       planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
@@ -415,12 +343,12 @@ def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, las
         dec = {i: (None, -1) for i in ids}
         pending = [i for i in ids if i not in slowed_t]
         if pending:
-            sc = _rollout(ship, world, gains, params, x, m, rep, pending, dec, "keep", known_c, known_p, has_p, options, seg, dt, ideal,
+            sc = rollout(ship, world, gains, params, x, m, rep, pending, dec, "keep", known_c, known_p, has_p, options, seg, dt, ideal,
                           axes, block, mesh, new_path=False)
             pending = [i for i in pending if sc[i] < 0.0]
         pending += [i for i in ids if i in slowed_t]
         if pending:
-            sc = _rollout(ship, world, gains, params, x, m, rep, pending, dec, "slow", known_c, known_p, has_p, options, seg, dt, ideal,
+            sc = rollout(ship, world, gains, params, x, m, rep, pending, dec, "slow", known_c, known_p, has_p, options, seg, dt, ideal,
                           axes, block, mesh, new_path=False)
             for i in pending:
                 if sc[i] >= 0.0:
@@ -445,7 +373,7 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
     planned_c, planned_p, u_cap = np.array(mh.planned_c), np.array(mh.planned_p), np.array(mh.u_cap)
     decided = {}
     for i in held:
-        fld = _field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
+        fld = sensed_field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
                      p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
         route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, options)
         k = paused[i][0]
@@ -454,9 +382,9 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
             reasons[i] = stop_reason_text(reason[i], k, K)
             del paused[i]
         else:
-            decided[i] = (_path_for(route, n_pts, sigma, spacing), k)
+            decided[i] = (route_path(route, n_pts, sigma, spacing), k)
     if decided:
-        clr = _rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
+        clr = rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
                        ideal, axes, block, mesh)
         # a ship held closer than safe_clearance to something may leave it as long as it gets no closer (less 5 m)
         d_c = np.where(c.mask, np.asarray(mh.hull_d_c), np.inf)
@@ -486,75 +414,6 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
                      planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
 
 
-def _obstacle_centre(k: int, c, p, i: int, K: int, p_cen):
-    return c.centres[i][k] if k < K else p_cen[i][k - K]
-
-
-def _behind(eta, centre, margin: float) -> bool:
-    """Whether ``centre`` lies more than ``margin`` m astern of the pose η (abaft the beam)."""
-    d = np.asarray(centre, float) - np.asarray(eta[:2], float)
-    return float(d[0] * math.cos(float(eta[2])) + d[1] * math.sin(float(eta[2]))) < -margin
-
-
-def _rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
-             mesh, new_path: bool = True) -> dict:
-    """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
-    ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
-    (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
-    their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
-    stop ("stop"): the whole batch runs the mission's own step (the same compiled program) on the
-    controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
-    sensed so far."""
-    n = len(known_c)
-    n_seg = max(1, int(round(options.horizon_s / (seg * dt))))
-    sel = np.zeros(n, bool)
-    sel[ids] = True
-    paths = [None] * n
-    base = jax.tree_util.tree_map(np.asarray, world.path)
-    for i in range(n):
-        paths[i] = decided[i][0] if (sel[i] and mode != "stop" and new_path) else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
-    w = world.replace(path=_stack_paths(paths), model=jax.tree_util.tree_map(jnp.ones_like, world.model),
-                      gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
-                      circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
-    if has_p:
-        w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
-    mh = jax.tree_util.tree_map(np.asarray, m)
-    sl = jnp.asarray(sel)
-    new_route = sl & (mode != "stop") & new_path
-    resume = sl & (mode == "resume")
-    if mode == "resume":  # from the DP hold back to path following, slowed
-        m = m.replace(dp_on=jnp.where(resume, False, m.dp_on), integ=jnp.where(resume, 0.0, m.integ),
-                      dwell=jnp.where(resume, 0.0, m.dwell), stop_reason=jnp.where(resume, M.STOP_NONE, m.stop_reason))
-        mode = "slow"
-    if m.traffic is not None:
-        m = m.replace(traffic=m.traffic.replace(min_cpa=jnp.full_like(m.traffic.min_cpa, jnp.inf)))
-    mr = m.replace(min_clearance=jnp.full_like(m.min_clearance, jnp.inf),
-                   idx=jnp.where(new_route, 0, m.idx), e_int=jnp.where(new_route, 0.0, m.e_int),
-                   planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
-                   planned_p=jnp.where(new_route[:, None], jnp.asarray(known_p), m.planned_p) if has_p else m.planned_p,
-                   stop=jnp.where(sl, mode == "stop", m.stop),
-                   u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed, m.u_cap).astype(m.u_cap.dtype),
-                   k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))
-    xr, repr_ = x, rep
-    for _ in range(n_seg):
-        (xr, mr, repr_), _ = M.simulate_batch(ship, w, gains, params, xr, mr, repr_, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
-                                              axes=axes, block=block, mesh=mesh)
-    score = _host(mr.min_clearance) - options.safe_clearance
-    if mr.traffic is not None:  # and one ship length (options.traffic_cpa) hull to hull from every other ship
-        L = float(ship.vessel.L) if options.traffic_cpa is None else options.traffic_cpa
-        score = np.minimum(score, _host(mr.traffic.min_cpa) - L)
-    return {i: float(score[i]) for i in ids}
-
-
-def _host(a) -> np.ndarray:
-    """A (possibly sharded over processes) batch array on the host."""
-    if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
-        from jax.experimental import multihost_utils
-
-        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
-    return np.asarray(a)
-
-
 def stop_reason_text(reason: int, obstacle: int, n_circles: int) -> str:
     """The one-line reason of a stop (:data:`berthjax.mission.STOP_REASONS`): obstacles numbered from
     1, circles first, then polygons as P1, P2, …"""
@@ -564,8 +423,3 @@ def stop_reason_text(reason: int, obstacle: int, n_circles: int) -> str:
     return M.STOP_REASONS[reason].format(k=k)
 
 
-def _stack_paths(paths: list) -> Path:
-    tables = all(pth.s_base is not None for pth in paths)
-    if not tables:
-        paths = [pth.replace(s_base=None, s_inv_h=None, s_window=0) for pth in paths]
-    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *paths)

@@ -3,7 +3,6 @@ passes them or stops."""
 
 import math
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

@@ -1,0 +1,74 @@
+"""The predictive check of the re-planner (:mod:`berthjax.replan`): candidate decisions flown ahead in
+the mission's own closed loop — the same compiled step, on the controllers' nominal model (no model
+error, no gusts), in a world that holds only the obstacles sensed so far and the targets' tracks —
+scored by the safety margin they keep."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import mission as M
+from .reroute import stack_paths
+
+__all__ = ["rollout", "host"]
+
+
+def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
+             mesh, new_path: bool = True) -> dict:
+    """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
+    ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
+    (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
+    their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
+    stop ("stop"): the whole batch runs the mission's own step (the same compiled program) on the
+    controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
+    sensed so far."""
+    n = len(known_c)
+    n_seg = max(1, int(round(options.horizon_s / (seg * dt))))
+    sel = np.zeros(n, bool)
+    sel[ids] = True
+    paths = [None] * n
+    base = jax.tree_util.tree_map(np.asarray, world.path)
+    for i in range(n):
+        paths[i] = decided[i][0] if (sel[i] and mode != "stop" and new_path) else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
+    w = world.replace(path=stack_paths(paths), model=jax.tree_util.tree_map(jnp.ones_like, world.model),
+                      gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
+                      circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
+    if has_p:
+        w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
+    mh = jax.tree_util.tree_map(np.asarray, m)
+    sl = jnp.asarray(sel)
+    new_route = sl & (mode != "stop") & new_path
+    resume = sl & (mode == "resume")
+    if mode == "resume":  # from the DP hold back to path following, slowed
+        m = m.replace(dp_on=jnp.where(resume, False, m.dp_on), integ=jnp.where(resume, 0.0, m.integ),
+                      dwell=jnp.where(resume, 0.0, m.dwell), stop_reason=jnp.where(resume, M.STOP_NONE, m.stop_reason))
+        mode = "slow"
+    if m.traffic is not None:
+        m = m.replace(traffic=m.traffic.replace(min_cpa=jnp.full_like(m.traffic.min_cpa, jnp.inf)))
+    mr = m.replace(min_clearance=jnp.full_like(m.min_clearance, jnp.inf),
+                   idx=jnp.where(new_route, 0, m.idx), e_int=jnp.where(new_route, 0.0, m.e_int),
+                   planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
+                   planned_p=jnp.where(new_route[:, None], jnp.asarray(known_p), m.planned_p) if has_p else m.planned_p,
+                   stop=jnp.where(sl, mode == "stop", m.stop),
+                   u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed, m.u_cap).astype(m.u_cap.dtype),
+                   k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))
+    xr, repr_ = x, rep
+    for _ in range(n_seg):
+        (xr, mr, repr_), _ = M.simulate_batch(ship, w, gains, params, xr, mr, repr_, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
+                                              axes=axes, block=block, mesh=mesh)
+    score = host(mr.min_clearance) - options.safe_clearance
+    if mr.traffic is not None:  # and one ship length (options.traffic_cpa) hull to hull from every other ship
+        L = float(ship.vessel.L) if options.traffic_cpa is None else options.traffic_cpa
+        score = np.minimum(score, host(mr.traffic.min_cpa) - L)
+    return {i: float(score[i]) for i in ids}
+
+
+def host(a) -> np.ndarray:
+    """A (possibly sharded over processes) batch array on the host."""
+    if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+    return np.asarray(a)
