@@ -158,6 +158,9 @@ def main(argv=None) -> int:
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
                     "replans": int(np.sum(replans)),
+                    "per_field": [{"status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
+                                   "reason": reasons[i]} for i in range(len(st))],
+                    "closest_fields": [fields[i].to_json() for i in np.argsort(clear)[:3]],
                     "failures": [{"field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
                                   "obstacle_clearance_m": float(clear[i])}
                                  for i in range(len(st)) if st[i] not in ("berthed",) and not (st[i] == "stopped" and not ok[i])]}
