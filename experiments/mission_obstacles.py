@@ -84,6 +84,21 @@ def _obstacle_clearance(prep, worlds, records):
     return np.array(out)
 
 
+def _detours(prep, records) -> np.ndarray:
+    """Largest distance (m) of each mission's track from the original plan, before it comes within
+    300 m of P_b^i (the detour round the unforeseen obstacles)."""
+    eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)[:, ::10, :2]
+    pts = prep.plan_points
+    bi = prep.berth_initial[:2]
+    out = []
+    for tr in eta:
+        far = np.hypot(tr[:, 0] - bi[0], tr[:, 1] - bi[1]) > 300.0
+        q = tr[far] if far.any() else tr[:1]
+        d = np.min(np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1]), axis=1)
+        out.append(float(d.max()))
+    return np.array(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fields", type=int, default=32)
@@ -149,6 +164,10 @@ def main(argv=None) -> int:
                 m = jax.device_get(m)
                 st = [M.outcome(v) for v in m.status]
                 clear = _obstacle_clearance(prep, worlds, recs)
+                detour = _detours(prep, recs)
+                B = float(prep.ship.vessel.B)
+                single = [i for i in range(len(fields)) if len(fields[i]) == 1 and fields[i].circles and st[i] == "berthed"]
+                excess = [detour[i] - (fields[i].circles[0][2] + B + 150.0) for i in single]
                 counts = {k: st.count(k) for k in sorted(set(st))}
                 berthed_p = sum(1 for i in range(len(st)) if ok[i] and st[i] == "berthed")
                 stopped_i = sum(1 for i in range(len(st)) if not ok[i] and st[i] == "stopped")
@@ -158,7 +177,11 @@ def main(argv=None) -> int:
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
                     "replans": int(np.sum(replans)),
+                    "single_obstacle_fields": len(single),
+                    "detour_over_target_max_m": float(max(excess)) if excess else None,
+                    "detour_target_met": int(sum(e <= 0 for e in excess)),
                     "per_field": [{"status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
+                                   "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
                                    "reason": reasons[i]} for i in range(len(st))],
                     "closest_fields": [fields[i].to_json() for i in np.argsort(clear)[:3]],
                     "failures": [{"field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
@@ -167,7 +190,8 @@ def main(argv=None) -> int:
                 _write(a, report)
                 print(f"  {wname:7s} {method:6s}: {counts}; berthed {berthed_p}/{int(ok.sum())} passable, stopped {stopped_i}/"
                       f"{int((~ok).sum())} impassable; obstacle clearance p1 {np.percentile(clear, 1):.0f} m, min {clear.min():.0f} m; "
-                      f"{int(np.sum(replans))} re-plans ({wall:.0f} s)", flush=True)
+                      f"{int(np.sum(replans))} re-plans; detour ≤ r + B + 150 m on {sum(e <= 0 for e in excess)}/{len(single)} single-obstacle fields "
+                      f"({wall:.0f} s)", flush=True)
     _write(a, report)
     return 0
 
