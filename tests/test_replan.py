@@ -92,3 +92,30 @@ def test_the_mission_replans_round_a_sensed_obstacle_and_stops_before_a_blocked_
     # the stopped ship holds where it stopped, short of the obstacle
     assert eta[1, -1, 0] < 1800.0 - 290.0 - 0.5 * 294.0 - 20.0
     assert abs(float(np.asarray(x.nu)[1, 0])) < 0.1
+
+
+@pytest.mark.parametrize("reason, final", [(M.STOP_BLOCKED, M.STOPPED), (M.STOP_PAUSE, M.RUNNING)])
+def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(reason, final):
+    """MissionState.stop set from outside the scan: the ship brakes with its heading held, DP holds
+    it where it came to rest, and the mission ends ``stopped`` after berth_dwell — or, for the
+    re-planner's stop-and-go pause, holds on (still running) until the host resumes it.  Through
+    the program `run_mission` compiles (a batch of one, 100 s segments)."""
+    import jax.numpy as jnp
+
+    from berthjax.runner import run_mission  # noqa: F401 (the same program)
+
+    from test_mission import open_water_transit
+
+    prep = prepare(open_water_transit(duration=600.0))
+    world1 = batch_world([prep.world])
+    x, m = expand(prep.x0), M.init_batch(prep.ship, world1, prep.gains, expand(prep.x0), 6000, M.TRANSIT)
+    m = m.replace(stop=jnp.ones((1,), bool), stop_reason=jnp.full((1,), reason, jnp.int32))
+    rep = None
+    for _ in range(6):
+        (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
+    assert int(m.status[0]) == final and bool(m.dp_on[0])
+    assert float(np.hypot(*np.asarray(x.nu)[0, :2])) < 0.05
+    hold = np.asarray(m.hold)[0]
+    eta = np.asarray(x.eta)[0]
+    assert np.hypot(*(eta[:2] - hold[:2])) < 5.0 and 50.0 < hold[0] < 600.0  # it stopped within a few hundred metres
+    assert abs(eta[2]) < np.radians(2.0)  # heading held while braking
