@@ -102,7 +102,6 @@ def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(rea
     the program `run_mission` compiles (a batch of one, 100 s segments)."""
     import jax.numpy as jnp
 
-    from berthjax.runner import run_mission  # noqa: F401 (the same program)
 
     from test_mission import open_water_transit
 
