@@ -16,7 +16,7 @@ __all__ = ["rollout", "host"]
 
 
 def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
-             mesh, new_path: bool = True) -> dict:
+            mesh, new_path: bool = True) -> dict:
     """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
     ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
     (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
