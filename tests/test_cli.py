@@ -112,7 +112,7 @@ def test_demo_is_the_main_job(tmp_path):
 
 @pytest.mark.parametrize("argv, needle", [
     (["montecarlo", "encounters", "--samples", "4", "--gains", "g.toml"], "--gains does not apply"),
-    (["montecarlo", "encounters", "--samples", "0"], "--samples must be >= 1"),
+    (["montecarlo", "encounters", "--samples", "0"], "--samples must be from 1 to"),
     (["montecarlo", "encounters", "--samples", "4", "--no-ta"], "--no-ta does not apply"),
 ])
 def test_encounter_montecarlo_errors(tmp_path, cli, argv, needle):

@@ -132,6 +132,9 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
     (["montecarlo", "demo", "--samples", "4", "--guidance-every", "7"], "--guidance-every"),
     (["montecarlo", "demo", "--samples", "4", "--random-obstacles", "9"], "--random-obstacles"),
+    (["montecarlo", "demo", "--samples", "4", "--devices", "1000"], "--devices must be from 1 to"),
+    (["montecarlo", "encounters", "--samples", "1000000000"], "--samples must be from 1 to 10,000,000"),
+    (["montecarlo", "demo", "--samples", "1000000000"], "--samples must be from 1 to"),
 ])
 def test_cli_errors_are_one_line_exit_2(capsys, argv, needle):
     from berthjax.cli import main

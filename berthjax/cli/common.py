@@ -152,13 +152,15 @@ def _set_cpu_devices(n: int | None) -> None:
     """Split the host CPU into ``n`` JAX devices (default: one per core, at most 8) so that
     sharded batches use every core; must run before JAX starts its backend.  A user's own
     ``XLA_FLAGS=--xla_force_host_platform_device_count`` wins."""
+    cores = os.cpu_count() or 1
+    most = max(8, 4 * cores)  # XLA:CPU runs a thread per device: a thousand on two cores never meet at a collective
+    if n is not None and not 1 <= n <= most:
+        raise UserError(f"--devices must be from 1 to {most} on this machine (4 per core, at least 8), got {n}")
     if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return
     import jax
 
-    n = min(8, os.cpu_count() or 1) if n is None else n
-    if n < 1:
-        raise UserError(f"--devices must be >= 1, got {n}")
+    n = min(8, cores) if n is None else n
     try:
         jax.config.update("jax_num_cpu_devices", n)
     except (RuntimeError, AttributeError, ValueError):

@@ -99,9 +99,13 @@ class _MCProgress:
             print(file=sys.stderr)
 
 
+MAX_SAMPLES = 10_000_000
+"""The largest study one command runs (per-sample results are kept in memory: ~10² bytes each)."""
+
+
 def cmd_montecarlo(args: argparse.Namespace) -> int:
-    if args.samples < 1:
-        raise UserError(f"--samples must be >= 1, got {args.samples}")
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise UserError(f"--samples must be from 1 to {MAX_SAMPLES:,}, got {args.samples:,}")
     if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk must be >= 1, got {args.chunk}")
     if args.block is not None and not 1 <= args.block <= 4096:  # before planning, like the other flags
