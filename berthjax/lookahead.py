@@ -66,7 +66,9 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
 
 
 def host(a) -> np.ndarray:
-    """A (possibly sharded over processes) batch array on the host."""
+    """A (possibly sharded over processes) batch array as a numpy array; across several processes
+    (``jax.distributed``) the shards are gathered from every host first.  The re-planner and the
+    Monte-Carlo studies both read their batches through here."""
     if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
         from jax.experimental import multihost_utils
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from . import mission as M
 from .montecarlo_spec import _REL_KEYS, MonteCarloSpec
+from .lookahead import host as _to_host  # a (possibly multi-process sharded) result on the host
 from .replan import ReplanOptions
 from .runner import Prepared, apply_values, mission_values, replans, stack_values
 from .scenario_file import MissionSpec
@@ -125,16 +126,6 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
     return replace(base, name=f"{base.name}-mc{seed}-{i:06d}", block=base.block if block is None else int(block), environment=env, model=model, start_offset=off,
                    circles=circles, polygons=polygons,
                    description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
-
-
-def _to_host(a) -> np.ndarray:
-    """A (possibly sharded) result as a numpy array; across several processes (``jax.distributed``)
-    the shards are gathered from every host first."""
-    if jax.process_count() > 1 and isinstance(a, jax.Array) and not a.is_fully_addressable:
-        from jax.experimental import multihost_utils
-
-        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
-    return np.asarray(a)
 
 
 def device_mesh(devices=None):

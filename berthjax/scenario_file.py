@@ -306,8 +306,13 @@ def load_scenario(source) -> MissionSpec:
     if "ship" in raw:
         if isinstance(raw["ship"], str):  # a ship file (as `berthjax identify` writes), relative to this file
             ref = raw["ship"]
+            if not ref.strip():
+                raise ScenarioError(f"{w}: 'ship' must name a ship file (or be a [ship] table), got an empty string")
             full = os.path.join(os.path.dirname(os.path.abspath(path)), ref) if is_file else ref
-            spec.ship = load_ship_file(full)
+            try:
+                spec.ship = load_ship_file(full)
+            except ScenarioError as e:
+                raise ScenarioError(f"{w}: ship = {ref!r}: {e}") from None
         else:
             spec.ship = parse_ship_table(w, raw["ship"])
     if "montecarlo" in raw:
