@@ -355,13 +355,15 @@ def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bo
                     speed: float = 4.0, dt: float = 0.1, vpm: VPMParams | None = None, colregs: ColregsParams | None = None,
                     length: float = 16000.0, poa_horizon: float = POA_HORIZON_S, poa_margin: float = POA_MARGIN_M,
                     chunk: int = 256, progress=None, method: str = "sbmpc", sbmpc: SBMPCParams | None = None,
-                    start: tuple[float, float, float] = (0.0, 0.0, 0.0), mesh=None) -> list[dict]:
+                    start: tuple[float, float, float] = (0.0, 0.0, 0.0), mesh=None, pad_to: int | None = None) -> list[dict]:
     """:func:`encounter` for many target lists at once: the targets are padded to the largest
     count and the rollouts ``vmap``-ed, ``chunk`` at a time through one compiled function (no
     trajectories are recorded — the metrics are kept as running :class:`EncounterStats`).  Each
     result equals :func:`encounter`'s without its ``trajectory`` (to float rounding: the batch is
     compiled separately).  ``progress(done, total)`` is called after each chunk.  With a 1-D
-    ``mesh`` (:func:`berthjax.montecarlo.device_mesh`) each chunk is sharded over its devices."""
+    ``mesh`` (:func:`berthjax.montecarlo.device_mesh`) each chunk is sharded over its devices.
+    ``pad_to``: pad every chunk to this many rollouts (a caller streaming its own chunks through
+    here keeps one compiled shape, that of a single call over all of them)."""
     ship, vpm, cp, sb = _defaults(ship, vpm, colregs, sbmpc, method)
     path, x0 = _own_start(start, speed, length)
     n = int(round(duration / dt))
@@ -374,6 +376,7 @@ def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bo
     for i in range(0, len(cases), chunk):
         part = cases[i:i + chunk]
         size = chunk if len(cases) > chunk else len(part)  # one shape for every chunk
+        size = max(size, pad_to or 0)
         if mesh is not None:
             size = -(-size // mesh.devices.size) * mesh.devices.size
         pad = part + [[]] * (size - len(part))

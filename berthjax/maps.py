@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import shipped as _shipped
+from .bounds import MAX_IMAGE_PIXELS, BoundError, huge_integer
+from .bounds import check as check_bound
 
 __all__ = ["MapError", "Pose", "HarbourMap", "load_map", "shipped_map_path"]
 
@@ -143,10 +145,12 @@ def _number(path: str, key: str, value, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise MapError(f"{path}: '{key}' must be a number, got {value!r}")
     v = float(value)
-    if not math.isfinite(v):
-        raise MapError(f"{path}: '{key}' must be finite, got {value!r}")
     if positive and v <= 0:
         raise MapError(f"{path}: '{key}' must be > 0, got {value!r}")
+    try:  # finite in float32 and inside the key's physical bound (berthjax.bounds)
+        check_bound(key, v)
+    except BoundError as e:
+        raise MapError(f"{path}: {e}") from None
     return v
 
 
@@ -163,6 +167,19 @@ def _pose(path: str, table: str, raw) -> Pose:
     if vals.get("speed", 0.0) < 0:
         raise MapError(f"{path}: '{table}.speed' must be >= 0")
     return Pose(vals["north"], vals["east"], vals.get("heading_deg", 0.0), vals.get("speed", 0.0))
+
+
+def _png_size(path: str) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR chunk without decoding it (None for another format:
+    OpenCV then decodes it and its size is checked after)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError:
+        return None
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
 def load_map(path_or_name: str) -> HarbourMap:
@@ -187,9 +204,12 @@ def load_map(path_or_name: str) -> HarbourMap:
         raise MapError(f"{path}: not valid TOML ({e})") from None
     except (OSError, UnicodeDecodeError) as e:
         raise MapError(f"{path}: cannot be read ({e})") from None
+    hit = huge_integer(raw)
+    if hit is not None:
+        raise MapError(f"{path}: '{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")
     unknown = set(raw) - _TOP_KEYS
     if unknown:
-        raise MapError(f"{path}: unknown key '{sorted(unknown)[0]}'")
+        raise MapError(f"{path}: unknown key {sorted(unknown)[0]!r}")
     for k in ("image", "resolution"):
         if k not in raw:
             raise MapError(f"{path}: missing key '{k}'")
@@ -218,9 +238,15 @@ def load_map(path_or_name: str) -> HarbourMap:
         raise MapError(f"{path}: image file not found: {img_path}")
     import cv2
 
+    size = _png_size(img_path)
+    if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
+        raise MapError(f"{path}: image {img_path} is {size[1]} x {size[0]} pixels, more than "
+                       f"{MAX_IMAGE_PIXELS:,} (crop it, or draw it at a coarser resolution)")
     img = cv2.imread(img_path, cv2.IMREAD_GRAYSCALE)
     if img is None or img.size == 0:
         raise MapError(f"{path}: image {img_path} is missing, corrupt or not an image")
+    if img.size > MAX_IMAGE_PIXELS:
+        raise MapError(f"{path}: image {img_path} is {img.shape[1]} x {img.shape[0]} pixels, more than {MAX_IMAGE_PIXELS:,}")
     white = img > 127
     free = white if water == "white" else ~white
     if not free.any():

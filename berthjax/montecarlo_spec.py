@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from .bounds import BoundError
+from .bounds import check as check_bound
 from .errors import ScenarioError
 
 __all__ = ["MonteCarloSpec"]
@@ -71,10 +73,18 @@ class MonteCarloSpec:
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' has hi < lo ({lo}, {hi})")
                 if (k.endswith("speed") or k == "gust_std") and lo < 0:
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' must be >= 0")
+                try:
+                    lo, hi = (check_bound(f"montecarlo.{k}", x) for x in (lo, hi))
+                except BoundError as e:
+                    raise ScenarioError(f"{where}: {e}") from None
                 out[k] = [lo, hi]
             else:
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' must be a finite number >= 0, got {v!r}")
+                try:
+                    check_bound(f"montecarlo.{k}", v)
+                except BoundError as e:
+                    raise ScenarioError(f"{where}: {e}") from None
                 if k in _REL_KEYS and v >= 1:
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' is a relative half-width and must be < 1, got {v!r}")
                 out[k] = float(v)

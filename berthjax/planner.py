@@ -84,6 +84,9 @@ class PlannerOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise PlanError(f"{where}: {name} must be a finite number >= 0, got {v!r}")
+            if name.startswith(("turn_", "prox_")) and v > WEIGHT_MAX:
+                raise PlanError(f"{where}: {name} = {v:.6g} is more than {WEIGHT_MAX:.0e} (a weight that large leaves "
+                                "nothing for the path length to decide)")
         if not isinstance(self.heading_aware, bool):
             raise PlanError(f"{where}: heading_aware must be true or false, got {self.heading_aware!r}")
         if self.spacing is not None and (isinstance(self.spacing, bool) or not isinstance(self.spacing, (int, float))
@@ -99,6 +102,11 @@ class PlannerOptions:
             if self.spacing is not None and self.spacing < 0.5:
                 raise PlanError(f"{where}: spacing = {self.spacing:.6g} m is below 0.5 m (the path would need "
                                 f"{extent / self.spacing:.3g} points)")
+
+
+WEIGHT_MAX = 1e9
+"""The turn penalty r (m/rad²) and the proximity weights at most: at r = 10⁹ one degree of turn
+already costs 300 km of path (the shipped maps use r = 400)."""
 
 
 @dataclass
@@ -152,7 +160,7 @@ def approach_point(m: HarbourMap, berth: Pose, distance: float, free: np.ndarray
             if dist[r, c] > best_d:
                 best, best_d = (n, e), float(dist[r, c])
     if best is None or best_d <= 0:
-        raise PlanError(f"{m.path}: no open water {distance:.0f} m off the berth at ({berth.north:.0f}, {berth.east:.0f})")
+        raise PlanError(f"{m.path}: no open water {distance:.6g} m off the berth at ({berth.north:.6g}, {berth.east:.6g})")
     return best
 
 
@@ -163,9 +171,9 @@ def _check_pose(m: HarbourMap, free: np.ndarray, what: str, north: float, east: 
         raise PlanError(f"{what} ({north:.6g}, {east:.6g}) is outside the map {m.path}")
     r, c = m.to_cell(north, east)
     if not m.free[r, c]:
-        raise PlanError(f"{what} ({north:.1f}, {east:.1f}) is on land in {m.path}")
+        raise PlanError(f"{what} ({north:.6g}, {east:.6g}) is on land in {m.path}")
     if not free[r, c]:
-        raise PlanError(f"{what} ({north:.1f}, {east:.1f}) lies within the {margin:.0f} m safety margin of land in {m.path}")
+        raise PlanError(f"{what} ({north:.6g}, {east:.6g}) lies within the {margin:.0f} m safety margin of land in {m.path}")
     return int(r), int(c)
 
 
@@ -183,6 +191,10 @@ def plan(m: HarbourMap, start: Pose | None = None, goal: tuple[float, float] | N
     if goal is None:
         if m.berth is None:
             raise PlanError(f"{m.path}: no goal given and the map has no [berth]")
+        if not m.inside(m.berth.north, m.berth.east):  # as berthjax run would refuse it (berthjax.runner.prepare)
+            raise PlanError(f"berth ({m.berth.north:.6g}, {m.berth.east:.6g}) is outside the map {m.path}")
+        if not m.is_free(m.berth.north, m.berth.east):
+            raise PlanError(f"berth ({m.berth.north:.6g}, {m.berth.east:.6g}) is on land in {m.path}")
         goal = approach_point(m, m.berth, opts.approach_distance, cm.free)
     s_rc = _check_pose(m, cm.free, "start", start.north, start.east, opts.safety_margin)
     g_rc = _check_pose(m, cm.free, "goal", goal[0], goal[1], opts.safety_margin)
@@ -194,8 +206,8 @@ def plan(m: HarbourMap, start: Pose | None = None, goal: tuple[float, float] | N
     except ValueError as e:
         raise PlanError(str(e)) from None
     if not res.found:
-        raise PlanError(f"{m.path}: goal ({goal[0]:.0f}, {goal[1]:.0f}) is unreachable from start "
-                        f"({start.north:.0f}, {start.east:.0f}) with a {opts.safety_margin:.0f} m safety margin")
+        raise PlanError(f"{m.path}: goal ({goal[0]:.6g}, {goal[1]:.6g}) is unreachable from start "
+                        f"({start.north:.6g}, {start.east:.6g}) with a {opts.safety_margin:.0f} m safety margin")
     cost = path_cost(res.cells, cm.weight, opts.connect, opts.turn_penalty, m.resolution, heading)
     centres = res.cells.astype(float) + 0.5
     H = m.shape[0]

@@ -26,7 +26,7 @@ from .land import hull_perimeter_body, land_field, open_water
 from .maps import HarbourMap, Pose, load_map
 from .path import make_path
 from .planner import PlannerOptions, PlanError, approach_point, plan
-from .scenario_file import MissionSpec, ScenarioError
+from .scenario_file import MAX_CIRCLES, MAX_POLYGONS, MissionSpec, ScenarioError  # the file's bounds are the mission's slots
 from .simulate import PlantState, Ship
 from .thrusters import ThrusterState
 from .traffic import Targets
@@ -35,8 +35,6 @@ from .vpm import Circles, Polygons
 
 __all__ = ["Prepared", "prepare", "run_mission", "replans", "has_unforeseen_obstacles", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
 
-MAX_CIRCLES = 16
-MAX_POLYGONS = 4
 DEFAULT_GUST_PHASES_DEG = [round((137.50776405 * k) % 360.0, 6) for k in range(8)]
 """Gust phases when a scenario gives ``gust_std`` but no phases (golden-angle spread: no common peak)."""
 
@@ -193,9 +191,9 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     if harbour is not None:
         for what, pose in (("start", start), ("berth", berth)):
             if not harbour.inside(pose.north, pose.east):
-                raise ScenarioError(f"{where}: {what} ({pose.north:.0f}, {pose.east:.0f}) is outside the map {harbour.path}")
+                raise ScenarioError(f"{where}: {what} ({pose.north:.6g}, {pose.east:.6g}) is outside the map {harbour.path}")
             if not harbour.is_free(pose.north, pose.east):
-                raise ScenarioError(f"{where}: {what} ({pose.north:.0f}, {pose.east:.0f}) is on land in {harbour.path}")
+                raise ScenarioError(f"{where}: {what} ({pose.north:.6g}, {pose.east:.6g}) is on land in {harbour.path}")
         land = land_field(harbour.free, harbour.resolution, harbour.origin)
         try:
             opts = PlannerOptions.for_map(harbour, ship_beam=float(ship.vessel.B), **spec.planner)
@@ -245,16 +243,30 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     m0 = _init_jit(ship, world, gains, x0, phase, int(round(spec.duration / spec.dt)))
     gap = float(_clearance_jit(ship, world, world.berth_final))
     if gap < 0:
-        raise ScenarioError(f"{where}: the hull at the berth ({berth.north:.0f}, {berth.east:.0f}, {berth.heading_deg:.0f}°) "
-                            f"overlaps land by {-gap:.1f} m; move the berth seaward")
+        what, land = _contact(ship, world, world.berth_final, spec)
+        raise ScenarioError(f"{where}: the hull at the berth ({berth.north:.6g}, {berth.east:.6g}, {berth.heading_deg:.0f}°) "
+                            f"overlaps {what}; move {'the berth seaward' if land else 'the obstacle'}")
     c0 = float(_clearance_jit(ship, world, x0.eta))
     if c0 < 0:
-        raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.0f}, {start.east:.0f}) overlaps land "
-                            f"or an obstacle by {-c0:.0f} m")
+        raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.6g}, {start.east:.6g}) overlaps "
+                            f"{_contact(ship, world, x0.eta, spec)[0]}")
     return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s, start)
 
 
 _clearance_jit = jax.jit(M.clearance)
+_parts_jit = jax.jit(M.clearance_parts)
+
+
+def _contact(ship: Ship, world: M.MissionWorld, eta, spec: MissionSpec) -> tuple[str, bool]:
+    """(what a hull at η overlaps and by how much, whether it is land): 'land by 3.2 m',
+    'the circular obstacle at (3722, 3300) by 40 m'."""
+    c_land, c_circ, c_poly = (np.asarray(a, float) for a in _parts_jit(ship, world, eta))
+    worst = [("land", float(c_land))]
+    worst += [(f"the circular obstacle at ({n:.6g}, {e:.6g})", float(c_circ[i])) for i, (n, e, _) in enumerate(spec.circles)]
+    worst += [(f"the polygon obstacle at ({np.mean([p[0] for p in pts]):.6g}, {np.mean([p[1] for p in pts]):.6g})", float(c_poly[i]))
+              for i, pts in enumerate(spec.polygons) if i < c_poly.size]
+    what, c = min(worst, key=lambda wc: wc[1])
+    return f"{what} by {-c:.1f} m", what == "land"
 _init_jit = jax.jit(M.mission_init, static_argnums=(4, 5))
 
 

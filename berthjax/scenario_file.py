@@ -48,12 +48,15 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import shipped
+from .bounds import BoundError, huge_integer
+from .bounds import check as check_bound
 from .errors import ScenarioError
 from .montecarlo_spec import MonteCarloSpec
 from .ship_spec import ShipSpec, load_ship_file, parse_ship_table, ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
-           "shipped_scenarios", "check_duration", "check_guidance_every", "resolve_gains", "check_seed", "MAX_STEPS", "SEED_MAX"]
+           "shipped_scenarios", "check_duration", "check_guidance_every", "resolve_gains", "check_seed", "MAX_STEPS", "SEED_MAX",
+           "MAX_CIRCLES", "MAX_POLYGONS", "MAX_POLYGON_VERTICES", "MAX_TRAFFIC"]
 
 
 
@@ -107,13 +110,34 @@ def _num(where: str, key: str, v, positive: bool = False, nonneg: bool = False) 
     x = float(v)
     if not math.isfinite(x):
         raise ScenarioError(f"{where}: '{key}' must be finite, got {v!r}")
-    if abs(x) > FLOAT32_MAX:  # the simulator computes in float32
-        raise ScenarioError(f"{where}: '{key}' = {x:g} is beyond float32 (|x| ≤ 3.4e38)")
     if positive and x <= 0:
         raise ScenarioError(f"{where}: '{key}' must be > 0, got {v!r}")
     if nonneg and x < 0:
         raise ScenarioError(f"{where}: '{key}' must be >= 0, got {v!r}")
+    try:  # finite in float32 (the simulator computes in float32) and inside the key's physical bound
+        check_bound(key, x)
+    except BoundError as e:
+        raise ScenarioError(f"{where}: {e}") from None
     return x
+
+
+def _self_crossing(pts: list) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges (i, j) of the closed polygon ``pts`` that properly
+    cross, or None (O(n²) orientation tests; n ≤ MAX_POLYGON_VERTICES)."""
+    n = len(pts)
+
+    def orient(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    for i in range(n):
+        a, b = pts[i], pts[(i + 1) % n]
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1:
+                continue  # the closing edge shares vertex 0 with edge 0
+            c, d = pts[j], pts[(j + 1) % n]
+            if orient(a, b, c) * orient(a, b, d) < 0 and orient(c, d, a) * orient(c, d, b) < 0:
+                return i, j
+    return None
 
 
 GUIDANCE_SEGMENT = 1000
@@ -153,6 +177,12 @@ def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ..
     return raw
 
 
+def _no_huge_integer(where: str, raw) -> None:
+    hit = huge_integer(raw)
+    if hit is not None:
+        raise ScenarioError(f"{where}: '{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")
+
+
 def _read_toml(path: str, what: str) -> dict:
     if not os.path.isfile(path):
         raise ScenarioError(f"{what} not found: {path}")
@@ -165,7 +195,15 @@ def _read_toml(path: str, what: str) -> dict:
         raise ScenarioError(f"{path}: cannot be read ({e})") from None
 
 
-FLOAT32_MAX = 3.4028234663852886e38
+
+MAX_CIRCLES = 16
+"""Circular unforeseen obstacles a scenario may hold (the mission's fixed obstacle slots)."""
+MAX_POLYGONS = 4
+"""Polygon obstacles a scenario may hold."""
+MAX_POLYGON_VERTICES = 64
+"""Vertices of one polygon obstacle at most (every mission step measures the distance to each edge)."""
+MAX_TRAFFIC = 16
+"""Other ships in one scenario at most (the SB-MPC evaluates every candidate manoeuvre against each)."""
 
 MAX_STEPS = 2_000_000
 """The most time steps a mission may have (duration / dt): 55 simulated hours at dt = 0.1 s."""
@@ -213,6 +251,7 @@ def load_scenario(source) -> MissionSpec:
 
     raw, path, is_file = _scenario_source(source)
     w = path
+    _no_huge_integer(w, raw)
     unknown = sorted(set(raw) - _TOP)
     if unknown:
         raise ScenarioError(f"{w}: unknown key {sorted(unknown)[0]!r}")
@@ -271,12 +310,25 @@ def load_scenario(source) -> MissionSpec:
             pts = o["points"]
             if not isinstance(pts, list) or len(pts) < 3 or not all(isinstance(p, list) and len(p) == 2 for p in pts):
                 raise ScenarioError(f"{w}: '{key}.points' must be at least 3 [north, east] pairs")
-            spec.polygons.append([[_num(w, f"{key}.points", a), _num(w, f"{key}.points", b)] for a, b in pts])
+            if len(pts) > MAX_POLYGON_VERTICES:
+                raise ScenarioError(f"{w}: '{key}.points' has {len(pts):,} vertices, at most {MAX_POLYGON_VERTICES}")
+            poly = [[_num(w, f"{key}.points", a), _num(w, f"{key}.points", b)] for a, b in pts]
+            crossing = _self_crossing(poly)
+            if crossing is not None:
+                raise ScenarioError(f"{w}: '{key}.points': edges {crossing[0]} and {crossing[1]} cross (a polygon's outline must not "
+                                    "cross itself: give its vertices in order round it)")
+            spec.polygons.append(poly)
         else:
             raise ScenarioError(f"{w}: '{key}.shape' must be \"circle\" or \"polygon\", got {shape!r}")
+    n_circ, n_poly = len(spec.circles), len(spec.polygons)
+    if n_circ > MAX_CIRCLES or n_poly > MAX_POLYGONS:
+        what, n, most = ("circular", n_circ, MAX_CIRCLES) if n_circ > MAX_CIRCLES else ("polygon", n_poly, MAX_POLYGONS)
+        raise ScenarioError(f"{w}: at most {most} {what} obstacles, got {n:,}")
     traffic = raw.get("traffic", [])
     if not isinstance(traffic, list):
         raise ScenarioError(f"{w}: 'traffic' must be an array of tables ([[traffic]])")
+    if len(traffic) > MAX_TRAFFIC:
+        raise ScenarioError(f"{w}: at most {MAX_TRAFFIC} [[traffic]] ships, got {len(traffic):,}")
     for i, o in enumerate(traffic):
         key = f"traffic[{i}]"
         t = _table(w, key, o, _TRAFFIC, ("north", "east", "course_deg", "speed"))
@@ -360,6 +412,7 @@ def load_gains(path: str, gains):
 
     path = resolve_gains(path)
     raw = _read_toml(path, "gains file")
+    _no_huge_integer(path, raw)
     unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta"})
     if unknown:
         raise ScenarioError(f"{path}: unknown key '{unknown[0]}' (tables: {', '.join(_GAIN_KEYS)}, wind_ff)")

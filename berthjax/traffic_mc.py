@@ -64,6 +64,14 @@ def sample_encounter(spec: EncounterMCSpec, seed: int, i: int) -> dict:
                 length=float(length), beam=float(length / 7.0), t_meet_s=float(tm), cpa_jitter_m=float(jit))
 
 
+def _worst_case(spec: EncounterMCSpec, seed: int, i: int, status, cpa, compliant, rules, actions) -> dict:
+    """Sample ``i``'s entry of ``worst_cases`` (its target drawn again: the draws are per sample)."""
+    d = sample_encounter(spec, seed, i)
+    return {"sample": i, "status": str(status[i]), "min_cpa_m": float(cpa[i]), "compliant": bool(compliant[i]), "rule": str(rules[i]),
+            "own_action": actions[i], "target": {k: d[k] for k in ("north", "east", "course_deg", "speed", "length", "beam")},
+            "t_meet_s": d["t_meet_s"], "cpa_jitter_m": d["cpa_jitter_m"]}
+
+
 def _pct(a: np.ndarray) -> dict:
     a = a[np.isfinite(a)]
     if a.size == 0:
@@ -81,18 +89,33 @@ def run_encounter_mc(samples: int, seed: int = 0, chunk: int = 512, spec: Encoun
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     spec = EncounterMCSpec() if spec is None else spec
-    draws = [sample_encounter(spec, seed, i) for i in range(samples)]
     keys = ("north", "east", "course_deg", "speed", "length", "beam")
-    cases = [[{k: d[k] for k in keys}] for d in draws]
+    C = min(chunk, samples)
+    status = np.empty(samples, object)
+    cpa = np.full(samples, np.nan)
+    compliant = np.zeros(samples, bool)
+    dev = np.full(samples, np.nan)
+    rules = np.empty(samples, object)
+    actions = np.empty(samples, object)
+    drawn = {k: np.zeros(samples) for k in ("course_deg", "speed", "t_meet_s", "cpa_jitter_m", "bearing_deg")}
     t0 = time.perf_counter()
-    res = encounter_batch(cases, duration=spec.duration, speed=spec.own_speed, chunk=min(chunk, samples), progress=progress,
-                          method=method, mesh=mesh)
+    for c0 in range(0, samples, C):  # drawn per chunk: memory follows the chunk, not the study
+        ids = range(c0, min(samples, c0 + C))
+        draws = [sample_encounter(spec, seed, i) for i in ids]
+        res = encounter_batch([[{k: d[k] for k in keys}] for d in draws], duration=spec.duration, speed=spec.own_speed, chunk=C,
+                              method=method, mesh=mesh, pad_to=C)
+        for i, d, r in zip(ids, draws, res):
+            status[i], compliant[i], rules[i] = r["status"], r["compliant"], r["encounters"][0]["rule"]
+            actions[i] = r["encounters"][0]["own_action"]
+            cpa[i] = r["min_cpa_m"] if r["min_cpa_m"] is not None else np.nan
+            dev[i] = r["cross_track_max_m"] if r["cross_track_max_m"] is not None else np.nan
+            for k in ("course_deg", "speed", "t_meet_s", "cpa_jitter_m"):
+                drawn[k][i] = d[k]
+            drawn["bearing_deg"][i] = math.degrees(math.atan2(d["east"], d["north"]))
+        if progress is not None:
+            progress(min(samples, c0 + C), samples)
     runtime = time.perf_counter() - t0
-    status = np.array([r["status"] for r in res])
-    cpa = np.array([r["min_cpa_m"] if r["min_cpa_m"] is not None else np.nan for r in res], float)
-    compliant = np.array([r["compliant"] for r in res])
-    dev = np.array([r["cross_track_max_m"] if r["cross_track_max_m"] is not None else np.nan for r in res], float)
-    rules = np.array([r["encounters"][0]["rule"] for r in res])
+    status, rules = status.astype(str), rules.astype(str)
     no_coll = status == "passed"
     wide = cpa >= ship_length
     ok = no_coll & wide & compliant
@@ -125,12 +148,7 @@ def run_encounter_mc(samples: int, seed: int = 0, chunk: int = 512, spec: Encoun
         "runtime_s": runtime,
         "vessel_steps_per_s": steps / runtime,
         "devices": n_dev,
-        "worst_cases": [{"sample": int(i), "status": str(status[i]), "min_cpa_m": float(cpa[i]), "compliant": bool(compliant[i]),
-                         "rule": str(rules[i]), "own_action": res[i]["encounters"][0]["own_action"], "target": cases[i][0],
-                         "t_meet_s": draws[i]["t_meet_s"], "cpa_jitter_m": draws[i]["cpa_jitter_m"]}
-                        for i in order[:worst]],
+        "worst_cases": [_worst_case(spec, seed, int(i), status, cpa, compliant, rules, actions) for i in order[:worst]],
         "per_sample": {"status": status.tolist(), "min_cpa_m": cpa.tolist(), "compliant": compliant.tolist(), "rule": rules.tolist(),
-                       "course_deg": [d["course_deg"] for d in draws], "speed": [d["speed"] for d in draws],
-                       "t_meet_s": [d["t_meet_s"] for d in draws], "cpa_jitter_m": [d["cpa_jitter_m"] for d in draws],
-                       "bearing_deg": [math.degrees(math.atan2(d["east"], d["north"])) for d in draws]},
+                       **{k: v.tolist() for k, v in drawn.items()}},
     }

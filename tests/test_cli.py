@@ -47,6 +47,15 @@ def test_plot_is_written(tmp_path):
         (["tune", "dp", "--seed", "-1", "--out", "g.toml"], "--seed must be a whole number in 0"),
         (["tune", "dp", "--seed", str(2**70), "--out", "g.toml"], "--seed must be a whole number in 0"),
         (["montecarlo", "demo", "--samples", "2", "--seed", str(2**70)], "--seed must be a whole number in 0"),
+        (["run", "turning-circle", "--out", "x.png", "--plot", "x.png"], "--plot 'x.png' is also --out"),
+        (["demo", "--out", "x.png", "--plot", "x.png"], "is also the out output"),
+        (["record", "zig-zag", "--out", "l.csv", "--truth-out", "l.csv", "--perturb", "0.1"], "is also --out"),
+        (["tune", "vpm", "--checkpoint", ""], "--checkpoint: the path is empty"),
+        (["tune", "dp", "--out", "g.json"], "name it .toml"),
+        (["tune", "dp", "--batch", str(10**9)], "--batch must be from 1 to 1,024"),
+        (["tune", "dp", "--steps", str(10**9)], "--steps must be from 1 to 100,000"),
+        (["bench", "--repeats", str(10**9)], "--repeats must be from 1 to 100"),
+        (["run", "bad\nname\nhere"], "unknown scenario 'bad\\nname\\nhere'"),
     ],
 )
 def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):
@@ -123,7 +132,7 @@ def test_encounter_montecarlo_errors(tmp_path, cli, argv, needle):
 
 
 @pytest.mark.parametrize("toml, needle", [
-    ('name = "x"\n[start]\nnorth = 0.0\neast = 0.0\n[berth]\nnorth = 1e12\neast = 0.0\n', "open-water missions plan at most"),
+    ('name = "x"\n[start]\nnorth = 0.0\neast = 0.0\n[berth]\nnorth = 5e5\neast = 0.0\n', "open-water missions plan at most"),
     ('name = "x"\n[start]\nnorth = 0.0\neast = 0.0\n[berth]\nnorth = 1e39\neast = 0.0\n', "beyond float32"),
     ('name = "x"\nduration = 0.05\n', "shorter than one time step"),
 ])
@@ -243,3 +252,40 @@ def test_mission_gif_is_wide_and_quick(tmp_path):
     im = Image.open(tmp_path / "m.gif")
     assert im.size[0] >= 800 and im.n_frames == 120
     assert calls[-1] == (120, 120)
+
+
+def test_an_output_never_replaces_an_input(tmp_path, cli):
+    (tmp_path / "s.toml").write_text('map = "port"\nduration = 60.0\n')
+    rc, _, err = cli(["run", "s.toml", "--out", "s.toml"], tmp_path)
+    assert rc == 2 and "--out 's.toml' is also the input" in err
+    assert (tmp_path / "s.toml").read_text() == 'map = "port"\nduration = 60.0\n'
+
+
+def test_plan_refuses_a_berth_on_land_as_run_does(tmp_path, cli):
+    import shutil
+
+    here = os.path.join(os.path.dirname(__file__), "..", "maps")
+    shutil.copy(os.path.join(here, "port.png"), tmp_path)
+    text = open(os.path.join(here, "port.toml")).read().replace("north = 3722.0\neast = 3300.0", "north = 4400.0\neast = 3300.0")
+    (tmp_path / "m.toml").write_text(text)
+    (tmp_path / "s.toml").write_text('map = "m.toml"\nduration = 60.0\n')
+    rc_plan, _, err_plan = cli(["plan", "m.toml"], tmp_path)
+    rc_run, _, err_run = cli(["run", "s.toml"], tmp_path)
+    assert rc_plan == rc_run == 2
+    assert "berth (4400, 3300) is on land" in err_plan and "berth (4400, 3300) is on land" in err_run
+
+
+def test_outputs_are_written_together_or_not_at_all(tmp_path):
+    from berthjax.cli.common import _text_writer, _write_together
+
+    (tmp_path / "old.json").write_text("the user's earlier result")
+
+    def broken_figure(tmp):
+        raise RuntimeError("matplotlib fell over")
+
+    with pytest.raises(RuntimeError):
+        _write_together([(str(tmp_path / "old.json"), _text_writer("new")), (str(tmp_path / "fig.png"), broken_figure)],
+                        [(str(tmp_path / "worst"), [("a.toml", "x")])])
+    assert sorted(os.listdir(tmp_path)) == ["old.json"] and (tmp_path / "old.json").read_text() == "the user's earlier result"
+    _write_together([(str(tmp_path / "old.json"), _text_writer("new"))], [(str(tmp_path / "worst"), [("a.toml", "x")])])
+    assert (tmp_path / "old.json").read_text() == "new" and (tmp_path / "worst" / "a.toml").read_text() == "x"

@@ -116,7 +116,7 @@ def test_missing_file():
         ("[start]\nnorth = 4200.0\neast = 2500.0\n", "on land"),
         ("[berth]\nnorth = 3735.0\neast = 3300.0\nheading_deg = 90.0\n", "overlaps land"),
         ("[start]\nnorth = 90000.0\neast = 2500.0\n", "outside the map"),
-        ("[[obstacles]]\nshape = 'circle'\nnorth = 500.0\neast = 800.0\nradius = 50.0\n", "overlaps land or an obstacle"),
+        ("[[obstacles]]\nshape = 'circle'\nnorth = 500.0\neast = 800.0\nradius = 50.0\n", r"overlaps the circular obstacle at \(500, 800\)"),
     ],
 )
 def test_impossible_poses_are_caught_when_preparing(tmp_path, extra, needle):

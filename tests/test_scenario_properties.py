@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from berthjax.scenario_file import ScenarioError, load_scenario, spec_to_toml
 
 VALUES = st.one_of(
-    st.none(), st.booleans(), st.integers(min_value=-10**30, max_value=10**30),
+    st.none(), st.booleans(), st.integers(min_value=-10**30, max_value=10**30), st.sampled_from([2**63, -(10**400)]),
     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
     st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
     st.dictionaries(st.text(max_size=6), st.floats(), max_size=3),
@@ -67,7 +67,7 @@ def test_any_scenario_dict_is_read_or_refused_in_one_line(raw):
 GAIN_TABLES = {"dp": ["Kp", "Kd", "Ki", "accel_ff", "Kx"], "ref": ["omega", "zeta"], "los": ["delta", "K1", "k_kappa", "u_low"],
                "low_level": ["Kp_r", "Kp_s", "Ki_s", "ff"],
                "vpm": ["A_o", "A_r", "A_w0", "sensor_range", "fov_deg", "omega_max", "min_gap", "horizon", "pass_margin"]}
-SCALARS = st.one_of(st.booleans(), st.integers(min_value=-10**40, max_value=10**40), st.floats(allow_nan=True, allow_infinity=True),
+SCALARS = st.one_of(st.booleans(), st.integers(min_value=-10**40, max_value=10**40), st.sampled_from([2**63, 10**400]), st.floats(allow_nan=True, allow_infinity=True),
                     st.text(max_size=5), st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=4))
 
 

@@ -17,6 +17,12 @@ from .common import UserError
 
 __all__ = ["main", "build_parser", "UserError"]
 
+def one_line(message: str) -> str:
+    """``message`` with its control characters escaped (a newline in a key, a file name or a value
+    the user typed prints as ``\\n``): an error is always one line on the terminal."""
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in message)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2 (argparse's own convention too)
         raise UserError(message)
@@ -55,11 +61,16 @@ def main(argv: list[str] | None = None) -> int:
             with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
                 return args.func(args)
         return args.func(args)
-    except UserError as e:
-        print(f"berthjax: error: {e}", file=sys.stderr)
+    except (UserError, ValueError) as e:  # the user's mistake, or invalid parameters found by the library
+        print(f"berthjax: error: {one_line(str(e))}", file=sys.stderr)
         return 2
-    except ValueError as e:  # invalid parameters from the library
-        print(f"berthjax: error: {e}", file=sys.stderr)
+    except MemoryError:
+        print("berthjax: error: out of memory (a smaller --batch, --chunk or --block needs less)", file=sys.stderr)
+        return 2
+    except RuntimeError as e:  # XLA's allocator failing is a RuntimeError (jax.errors.JaxRuntimeError), not a MemoryError
+        if "RESOURCE_EXHAUSTED" not in str(e):
+            raise
+        print("berthjax: error: out of device memory (a smaller --batch, --chunk or --block needs less)", file=sys.stderr)
         return 2
     except BrokenPipeError:  # `berthjax scenarios | head`: the reader left; say nothing more
         import os

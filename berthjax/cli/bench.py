@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from .common import UserError, _check_output, _json_clean, _write_json, _set_cpu_devices
+from .common import UserError, _check_count, _check_output, _json_clean, _write_json, _set_cpu_devices
+
+MAX_REPEATS = 100
+"""Timed repeats per case at most (the median of 100 is already steady; more only takes longer)."""
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     _check_output(args.out, "out")
-    if args.repeats < 1:
-        raise UserError(f"--repeats must be >= 1, got {args.repeats}")
+    _check_count("--repeats", args.repeats, 1, MAX_REPEATS)
     _set_cpu_devices(args.devices)
     import jax
 

@@ -38,6 +38,44 @@ def _atomic_write(path: str, writer: Callable[[str], None]) -> None:
         raise
 
 
+def _write_together(files: list[tuple[str, Callable[[str], None]]], dirs: list[tuple[str, list[tuple[str, str]]]] = (),
+                    say: Callable[[str], None] | None = None) -> None:
+    """Write several outputs together or not at all: every file (``(path, writer(tmp))``) and
+    folder (``(path, [(name, text), …])``) is first written in full beside its destination under a
+    temporary name; only when all are written are they renamed into place.  A writer that fails
+    (a figure that cannot be drawn, a full disk, Ctrl-C) leaves none of them behind."""
+    import shutil
+
+    staged: list[tuple[str, str, bool]] = []  # (temporary, destination, is a folder)
+    try:
+        for path, writer in files:
+            if say is not None:
+                say(f"  writing {path}")
+            directory = os.path.dirname(os.path.abspath(path)) or "."
+            fd, tmp = tempfile.mkstemp(dir=directory, prefix=".berthjax-", suffix=os.path.splitext(path)[1])
+            os.close(fd)
+            staged.append((tmp, path, False))
+            writer(tmp)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file normal permissions
+        for path, contents in dirs:
+            tmp = tempfile.mkdtemp(dir=os.path.dirname(os.path.abspath(path)) or ".", prefix=".berthjax-")
+            staged.append((tmp, path, True))
+            for name, text in contents:
+                with open(os.path.join(tmp, name), "w") as f:
+                    f.write(text)
+            os.chmod(tmp, 0o755)
+    except BaseException:
+        for tmp, _, is_dir in staged:
+            shutil.rmtree(tmp, ignore_errors=True) if is_dir else (os.path.exists(tmp) and os.remove(tmp))
+        raise
+    for tmp, path, is_dir in staged:  # renames within one folder: nothing left to fail on
+        if is_dir and os.path.isdir(path):
+            shutil.rmtree(path)  # only ever a folder this command wrote before (checked before any work)
+        os.replace(tmp, path)
+
+
 OUTPUT_SUFFIXES = {"plot": (".png", ".pdf", ".svg"), "animate": (".gif",)}
 """The file types each figure flag writes (checked before any work)."""
 
@@ -60,6 +98,35 @@ def _check_output(path: str | None, opt: str) -> None:
         raise UserError(f"--{opt}: output directory does not exist: {directory}")
     if not os.access(directory, os.W_OK):
         raise UserError(f"--{opt}: output directory is not writable: {directory}")
+
+
+def _check_outputs(args, opts: tuple[str, ...], inputs: tuple[str | None, ...] = ()) -> None:
+    """:func:`_check_output` for each of the flags ``opts`` (argparse dests, ``truth_out`` for
+    ``--truth-out``), and no two of them — nor an output and one of the ``inputs`` — naming the
+    same file: the second write would replace the first, or the user's own input."""
+    seen: dict[str, str] = {}
+    for path in inputs:
+        if path and os.path.isfile(path):
+            seen[os.path.realpath(path)] = "the input"
+    for opt in opts:
+        path = getattr(args, opt)
+        flag = opt.replace("_", "-")
+        _check_output(path, flag)
+        if path is None:
+            continue
+        key = os.path.realpath(path)
+        if key in seen:
+            other = seen[key]
+            raise UserError(f"--{flag} {path!r} is also {other if other == 'the input' else '--' + other}: give each output its own file")
+        seen[key] = flag
+
+
+def _check_count(flag: str, value: int, lo: int, hi: int, why: str = "") -> int:
+    """``value`` if ``lo <= value <= hi``, else a one-line :class:`UserError` naming the flag, its
+    value and the bound (checked before any work: these counts size allocations or run time)."""
+    if not lo <= value <= hi:
+        raise UserError(f"{flag} must be from {lo:,} to {hi:,}{f' ({why})' if why else ''}, got {value:,}")
+    return value
 
 
 def _resolve_scenario(name: str) -> tuple[str, str]:
@@ -121,8 +188,24 @@ class _Progress:
             print(file=sys.stderr)
 
 
+def _json_writer(out: dict) -> Callable[[str], None]:
+    """A writer of ``out`` as indented JSON (for :func:`_atomic_write` / :func:`_write_together`)."""
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            f.write(json.dumps(out, indent=2) + "\n")
+    return write
+
+
+def _text_writer(text: str) -> Callable[[str], None]:
+    """A writer of ``text`` (for :func:`_atomic_write` / :func:`_write_together`)."""
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            f.write(text)
+    return write
+
+
 def _write_json(path: str, out: dict) -> None:
-    _atomic_write(path, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=2) + "\n"))
+    _atomic_write(path, _json_writer(out))
 
 
 def _summary(name: str, mode: str, out: dict) -> str:
@@ -174,21 +257,3 @@ def _write_rows_csv(path: str, cols: dict) -> None:
         for i in range(len(cols[names[0]])):
             f.write(f"{i}," + ",".join(str(cols[k][i]) for k in names) + "\n")
 
-
-def _write_dir(directory: str, files: list[tuple[str, str]]) -> None:
-    """Write files into ``directory`` atomically: a temporary sibling directory renamed at the end."""
-    import shutil
-
-    parent = os.path.dirname(os.path.abspath(directory)) or "."
-    tmp = tempfile.mkdtemp(dir=parent, prefix=".berthjax-")
-    try:
-        for name, text in files:
-            with open(os.path.join(tmp, name), "w") as f:
-                f.write(text)
-        os.chmod(tmp, 0o755)
-        if os.path.isdir(directory):
-            shutil.rmtree(directory)
-        os.replace(tmp, directory)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise

@@ -9,7 +9,7 @@ import sys
 import time
 
 from .run import _mission
-from .common import UserError, _atomic_write, _check_output, _result_json, _Progress
+from .common import UserError, _check_output, _result_json, _Progress, _write_together
 
 
 DEMO_SCENARIO = "demo"
@@ -36,6 +36,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
             _check_output(getattr(args, opt), opt)
     stem, ext = os.path.splitext(outputs["plot"])
     outputs["berthing"] = stem.replace("mission", "berthing") + ext if os.path.basename(stem) == "mission" else stem + "-berthing" + ext
+    seen: dict[str, str] = {}
+    for what, path in outputs.items():  # four files, four names (--out x.png --plot x.png would write one over the other)
+        if path is None:
+            continue
+        if os.path.realpath(path) in seen:
+            raise UserError(f"the {what} output {path!r} is also the {seen[os.path.realpath(path)]} output: give each its own file")
+        seen[os.path.realpath(path)] = what
     if args.gains is not None:
         from ..scenario_file import ScenarioError, resolve_gains
 
@@ -67,9 +74,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         files[outputs["animate"]] = lambda tmp: plotting.animate_mission(prep, res, tmp, progress=gif_bar)
     if any(os.path.dirname(os.path.abspath(p)) == os.path.abspath(out_dir) for p in files):
         os.makedirs(out_dir, exist_ok=True)
-    for path, writer in files.items():
-        say(f"  writing {path}", flush=True)
-        _atomic_write(path, writer)
+    _write_together(list(files.items()), say=lambda line: say(line, flush=True))
     if gif_bar is not None:
         gif_bar.close()
     total = time.perf_counter() - t0

@@ -8,7 +8,7 @@ import json
 import math
 import sys
 
-from .common import UserError, _atomic_write, _check_output, _json_clean
+from .common import UserError, _check_outputs, _json_clean, _text_writer, _write_together
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -17,8 +17,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from ..shooting import IdentifyOptions
     from ..shiplog import LogError, read_log
 
-    for opt in ("out", "plot", "report"):
-        _check_output(getattr(args, opt), opt)
+    _check_outputs(args, ("out", "plot", "report"), inputs=(*args.logs, args.ship, *(args.validate or ())))
     try:
         names = check_names(args.params.split(",")) if args.params is not None else DEFAULT_PARAMS
         opts = IdentifyOptions(dt=args.dt, segment_s=args.segment, use=args.use, max_iter=args.max_iter).check()
@@ -86,14 +85,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
                  f"current_east = {res.estimate.get('current_east', 0.0)!r}\n")
     if args.out is None:
         print(text, end="")
-    else:
-        _atomic_write(args.out, lambda tmp: open(tmp, "w").write(text))
+    files = [(args.out, _text_writer(text))] if args.out is not None else []
     if args.report is not None:
-        _atomic_write(args.report, lambda tmp: open(tmp, "w").write(json.dumps(report, indent=1) + "\n"))
+        files.append((args.report, _text_writer(json.dumps(report, indent=1) + "\n")))
     if args.plot is not None:
         from ..identify_plot import plot_identification
 
-        _atomic_write(args.plot, lambda tmp: plot_identification(res, logs, tmp, validation))
+        files.append((args.plot, lambda tmp: plot_identification(res, logs, tmp, validation)))
+    _write_together(files)  # the ship file, its report and its figure: all or none
     return 0
 
 

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from .common import UserError, _atomic_write, _check_output, _parse_floats
+from .common import UserError, _check_output, _parse_floats, _text_writer, _write_together
 
 
 def cmd_map_import(args: argparse.Namespace) -> int:
@@ -40,8 +40,10 @@ def cmd_map_import(args: argparse.Namespace) -> int:
         if not cv2.imwrite(tmp, m.image):
             raise UserError(f"cannot write {png}")
 
-    _atomic_write(png, write_png)
-    _atomic_write(args.out, lambda tmp: open(tmp, "w").write(m.toml))
+    files = [(png, write_png), (args.out, _text_writer(m.toml))]
+    if args.report:
+        files.append((args.report, _text_writer(json.dumps(m.report, indent=1) + "\n")))
+    _write_together(files)  # the map file, its image and the report: all or none
     if not args.quiet:
         r = m.report
         print(f"map import: {r['source']} -> {args.out} + {os.path.basename(png)}: {r['pixels'][1]}x{r['pixels'][0]} px at "
@@ -52,8 +54,6 @@ def cmd_map_import(args: argparse.Namespace) -> int:
         if m.berth:
             print(f"  berth at north {m.berth['north']:.1f} m, east {m.berth['east']:.1f} m, heading {m.berth['heading_deg']:.1f} deg",
                   file=sys.stderr)
-    if args.report:
-        _atomic_write(args.report, lambda tmp: open(tmp, "w").write(json.dumps(m.report, indent=1) + "\n"))
     return 0
 
 

@@ -9,7 +9,7 @@ import sys
 import time
 
 from ..montecarlo_spec import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default_block
-from .common import UserError, _atomic_write, _check_output, _json_clean, _resolve_scenario, _write_json, _set_cpu_devices, _write_rows_csv, _write_dir
+from .common import UserError, _check_outputs, _json_clean, _json_writer, _resolve_scenario, _set_cpu_devices, _write_rows_csv, _write_together
 
 
 def _montecarlo_encounters(args: argparse.Namespace) -> int:
@@ -66,13 +66,14 @@ def _emit_montecarlo(args: argparse.Namespace, out: dict, line: str, write_csv, 
     print(line, file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
-    else:
-        _write_json(args.out, out)
-        _atomic_write(f"{os.path.splitext(args.out)[0]}_samples.csv", write_csv)
+    outputs, dirs = [], []
+    if args.out is not None:
+        outputs += [(args.out, _json_writer(out)), (f"{os.path.splitext(args.out)[0]}_samples.csv", write_csv)]
         if files:
-            _write_dir(worst_dir, files)
+            dirs.append((worst_dir, files))
     if args.plot is not None:
-        _atomic_write(args.plot, plot)
+        outputs.append((args.plot, plot))
+    _write_together(outputs, dirs)  # mc.json, the table, the worst cases and the figure: all or none
     return 0
 
 
@@ -124,8 +125,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.random_obstacles is not None and not 0 <= args.random_obstacles <= MAX_RANDOM_OBSTACLES:
         raise UserError(f"--random-obstacles must be from 0 to {MAX_RANDOM_OBSTACLES}, got {args.random_obstacles}")
-    for opt in ("out", "plot"):
-        _check_output(getattr(args, opt), opt)
+    _check_outputs(args, ("out", "plot"), inputs=(args.scenario, args.gains))
     _check_study_outputs(args.out)
     if args.scenario == "encounters":
         return _montecarlo_encounters(args)

@@ -6,15 +6,14 @@ import argparse
 import json
 import sys
 
-from .common import UserError, _atomic_write, _check_output, _json_clean, _parse_floats
+from .common import UserError, _check_outputs, _json_clean, _parse_floats, _text_writer, _write_together
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from ..maps import MapError, Pose, load_map
     from ..planner import PlanError, PlannerOptions, plan
 
-    for opt in ("out", "plot"):
-        _check_output(getattr(args, opt), opt)
+    _check_outputs(args, ("out", "plot"), inputs=(args.map,))
     try:
         m = load_map(args.map)
         start = None
@@ -33,19 +32,22 @@ def cmd_plan(args: argparse.Namespace) -> int:
     out = _json_clean(res.to_json())
     print(f"plan on {m.name}: {res.length_m:.0f} m, cost {res.cost:.1f}, {res.nodes_expanded} nodes expanded, "
           f"search {res.runtime_s:.3f} s (+ {res.compile_s:.2f} s numba compiling or loading it), cost map {res.costmap_s:.3f} s, min clearance {res.min_clearance_m:.1f} m, "
-          f"min radius {res.min_turn_radius_m:.0f} m" + ("" if res.smooth_ok else "  WARNING: smoothed path leaves free space"),
-          file=sys.stderr)
-    if not res.smooth_ok:
-        print("berthjax: warning: the smoothed path could not be kept inside the dilated free space", file=sys.stderr)
+          f"min radius {_radius(res.min_turn_radius_m)}"
+          + ("" if res.smooth_ok else "; the smoothed path leaves the dilated free space (smooth_ok = false)"), file=sys.stderr)
     if args.out is None:
         print(json.dumps(out))
-    else:
-        _atomic_write(args.out, lambda tmp: open(tmp, "w").write(json.dumps(out, indent=1) + "\n"))
+    files = [(args.out, _text_writer(json.dumps(out, indent=1) + "\n"))] if args.out is not None else []
     if args.plot is not None:
         from ..plotting import plot_plan
 
-        _atomic_write(args.plot, lambda tmp: plot_plan(m, res, tmp))
+        files.append((args.plot, lambda tmp: plot_plan(m, res, tmp)))
+    _write_together(files)
     return 0
+
+
+def _radius(r: float) -> str:
+    """A turning radius for the summary: 'straight' beyond 100 km (a path without a bend)."""
+    return "straight" if not r < 1e5 else f"{r:.0f} m"
 
 
 def register(sub) -> None:

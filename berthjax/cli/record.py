@@ -7,7 +7,7 @@ import argparse
 import math
 import sys
 
-from .common import UserError, _atomic_write, _check_output, _parse_floats
+from .common import UserError, _check_outputs, _parse_floats, _text_writer, _write_together
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -16,8 +16,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     if args.trial not in TRIALS:
         raise UserError(f"unknown sea trial {args.trial!r} (known: {', '.join(TRIALS)})")
-    for opt in ("out", "truth_out"):
-        _check_output(getattr(args, opt), opt.replace("_", "-"))
+    _check_outputs(args, ("out", "truth_out"), inputs=(args.ship, args.true_ship))
     try:
         check_seed("--seed", args.seed)
     except ScenarioError as e:
@@ -72,10 +71,11 @@ def cmd_record(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     comments = {"noise": "none" if args.no_noise else "position 0.5 m, heading 0.2 deg, speed 0.05 m/s, yaw rate 0.02 deg/s, "
                 "azimuth angle 0.5 deg, thrust 2 %"}
-    _atomic_write(args.out, lambda tmp: write_log(tmp, log, comments))
+    files = [(args.out, lambda tmp: write_log(tmp, log, comments))]
     if args.truth_out:
         text = ship_table(true_spec) + f"\n[water]\ncurrent_north = {truth.current[0]!r}\ncurrent_east = {truth.current[1]!r}\n"
-        _atomic_write(args.truth_out, lambda tmp: open(tmp, "w").write(text))
+        files.append((args.truth_out, _text_writer(text)))
+    _write_together(files)  # the log and its truth: both or neither
     if not args.quiet:
         print(f"record {args.trial}: {len(log)} samples over {log.duration_s:.0f} s -> {args.out}", file=sys.stderr)
     return 0

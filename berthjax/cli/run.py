@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from .common import UserError, _atomic_write, _check_output, _result_json, _resolve_scenario, _Progress, _write_json, _summary, prep_label
+from .common import UserError, _check_outputs, _json_writer, _write_together, _result_json, _resolve_scenario, _Progress, _summary, prep_label
 
 
 def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None,
@@ -44,8 +44,7 @@ def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress
 
 def cmd_run(args: argparse.Namespace) -> int:
     kind, target = _resolve_scenario(args.scenario)
-    for opt in ("out", "plot", "animate"):
-        _check_output(getattr(args, opt), opt)
+    _check_outputs(args, ("out", "plot", "animate"), inputs=(args.scenario, args.gains))
     if args.gains is not None:  # a file or a shipped gains file's name, checked before any work
         from ..scenario_file import ScenarioError, resolve_gains
 
@@ -66,17 +65,18 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(_summary(prep.spec.name, mode, out), file=sys.stderr if args.out is None else sys.stdout)
         if args.out is None:
             print(json.dumps(out, indent=2))
-        else:
-            _write_json(args.out, out)
         from .. import plotting
 
+        files = [(args.out, _json_writer(out))] if args.out is not None else []
         if args.plot is not None:
-            _atomic_write(args.plot, lambda tmp: plotting.plot_mission(prep, res, tmp))
+            files.append((args.plot, lambda tmp: plotting.plot_mission(prep, res, tmp)))
+        bar = None
         if args.animate is not None:
             bar = None if args.quiet else _Progress("  writing the GIF", enabled=sys.stderr.isatty(), unit="frames")
-            _atomic_write(args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp, progress=bar))
-            if bar is not None:
-                bar.close()
+            files.append((args.animate, lambda tmp: plotting.animate_mission(prep, res, tmp, progress=bar)))
+        _write_together(files)
+        if bar is not None:
+            bar.close()
         return 0 if out["status"] != "diverged" else 1
     if args.duration is not None:
         raise UserError(f"--duration applies to mission scenario files; the built-in '{target}' has its own (see 'berthjax scenarios')")
@@ -116,20 +116,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(_summary(target, mode, out), file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
-    else:
-        _write_json(args.out, out)
+    files = [(args.out, _json_writer(out))] if args.out is not None else []
     if args.plot is not None:
         from .. import plotting
 
         L, B = float(ship.vessel.L), float(ship.vessel.B)
         if target == "turning-circle":
-            _atomic_write(args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B))
+            files.append((args.plot, lambda tmp: plotting.plot_turning_circle(res, tmp, L, B)))
         elif target.startswith(("encounter-", "imazu-")):
-            _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, L, B, title=f"{target}, {mode}"))
+            files.append((args.plot, lambda tmp: plotting.plot_encounter(res, tmp, L, B, title=f"{target}, {mode}")))
         elif target.startswith(("pf-", "vpm-")):
-            _atomic_write(args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{target}, {mode}"))
+            files.append((args.plot, lambda tmp: plotting.plot_path_following(res, tmp, L, B, title=f"{target}, {mode}")))
         else:
-            _atomic_write(args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{target}, {mode}"))
+            files.append((args.plot, lambda tmp: plotting.plot_dp(res, tmp, L, B, title=f"{target}, {mode}")))
+    _write_together(files)
     return 0 if out["status"] != "diverged" else 1
 
 
@@ -171,13 +171,13 @@ def _run_encounter_file(spec, args: argparse.Namespace) -> int:
               else f"{spec.name} ({mode}): {out['status']}", file=sys.stderr if args.out is None else sys.stdout)
     if args.out is None:
         print(json.dumps(out, indent=2))
-    else:
-        _write_json(args.out, out)
+    files = [(args.out, _json_writer(out))] if args.out is not None else []
     if args.plot is not None:
         from .. import plotting
 
-        _atomic_write(args.plot, lambda tmp: plotting.plot_encounter(res, tmp, float(ship.vessel.L), float(ship.vessel.B),
-                                                                     title=f"{spec.name}, {mode}"))
+        files.append((args.plot, lambda tmp: plotting.plot_encounter(res, tmp, float(ship.vessel.L), float(ship.vessel.B),
+                                                                     title=f"{spec.name}, {mode}")))
+    _write_together(files)
     return 0 if out["status"] != "diverged" else 1
 
 

@@ -7,7 +7,13 @@ import os
 import sys
 import time
 
-from .common import UserError, _atomic_write, _check_output, _elapsed_eta
+from .common import UserError, _atomic_write, _check_count, _check_output, _elapsed_eta
+
+MAX_STEPS = 100_000
+"""Optimiser steps (or random-search draws) at most: 100,000 steps of the DP tuner's default batch are ~2 days here."""
+MAX_BATCH = 1024
+"""Scenarios per step at most: the DP tuner holds ~1.1 MB of rollout per scenario and step, the VPM tuner more."""
+
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -20,6 +26,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.out is None:
         args.out = f"tune-{args.what}.toml"
     _check_output(args.out, "out")
+    if not args.out.lower().endswith(".toml"):
+        raise UserError(f"--out {args.out!r}: the gains file is TOML; name it .toml")
+    if args.checkpoint is not None:
+        _check_output(args.checkpoint, "checkpoint")
+        if os.path.abspath(args.checkpoint) == os.path.abspath(args.out):
+            raise UserError(f"--checkpoint {args.checkpoint!r} is the --out file; give them different names")
+    if args.steps is not None:
+        _check_count("--steps", args.steps, 1, MAX_STEPS)
+    if args.batch is not None:
+        _check_count("--batch", args.batch, 1, MAX_BATCH)
     if args.ship and args.what != "dp":
         raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
     if args.what == "pathfollow":
@@ -30,8 +46,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise UserError(f"--method {args.method} applies to 'tune vpm' only")
     args.steps = 150 if args.steps is None else args.steps
     args.batch = 16 if args.batch is None else args.batch
-    if args.steps < 1 or args.batch < 1:
-        raise UserError("--steps and --batch must be >= 1")
     import math as _m
 
     from ..dp import DPGains
@@ -60,7 +74,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         except ScenarioError as e:
             raise UserError(str(e)) from None
         ship_id = hashlib.sha256(open(args.ship, "rb").read()).hexdigest()[:16]
-    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    ckpt = args.out + ".ckpt.json" if args.checkpoint is None else args.checkpoint
     _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
@@ -97,8 +111,6 @@ def _tune_pathfollow(args: argparse.Namespace) -> int:
     if args.resume:
         raise UserError("--resume does not apply to 'tune pathfollow' (a run is a handful of steps)")
     steps = 6 if args.steps is None else args.steps
-    if steps < 1:
-        raise UserError("--steps must be >= 1")
     try:
         from berthjax.tuning.pathfollow import evaluate, thesis_cases, tune_pathfollow
     except ImportError:
@@ -137,8 +149,6 @@ def _tune_pathfollow(args: argparse.Namespace) -> int:
 def _tune_vpm(args: argparse.Namespace) -> int:
     steps = 12 if args.steps is None else args.steps
     batch = 8 if args.batch is None else args.batch
-    if steps < 1 or batch < 1:
-        raise UserError("--steps and --batch must be >= 1")
     try:
         from berthjax.tuning.vpm import BOUNDS, VPMTuneConfig, evaluate_fields, sample_fields, tune_vpm
     except ImportError:
@@ -150,7 +160,7 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     from ..scenario_file import gains_to_toml
     from ..simulate import Ship
 
-    ckpt = args.checkpoint or (args.out + ".ckpt.json")
+    ckpt = args.out + ".ckpt.json" if args.checkpoint is None else args.checkpoint
     _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and args.method != "adam":
         raise UserError("--resume applies to --method adam (a random search is reproducible from its seed)")

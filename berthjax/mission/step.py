@@ -31,6 +31,12 @@ def clearance(ship: Ship, world: MissionWorld, eta):
     return _clearance_parts(ship, world, eta)[0]
 
 
+def clearance_parts(ship: Ship, world: MissionWorld, eta):
+    """(land, per-circle (K,), per-polygon (P,)) hull clearances (m) at η: which of them a contact is with."""
+    _, c_land, _, d_c, d_p = _clearance_parts(ship, world, eta)
+    return c_land, jnp.where(world.circles.mask, d_c, jnp.inf), (jnp.where(world.polygons.mask, d_p, jnp.inf) if d_p.size else d_p)
+
+
 @named
 def _clearance_parts(ship: Ship, world: MissionWorld, eta):
     """(total clearance, land clearance, outward land normal (2,), per-circle (K,) and per-polygon (P,)
