@@ -195,6 +195,8 @@ def load_map(path_or_name: str) -> HarbourMap:
             raise MapError(f"no map file '{path}' and no shipped map of that name "
                            f"(shipped: {', '.join(_shipped.map_names()) or 'none found: is berthjax installed?'})")
         path = shipped
+    if os.path.isdir(path):
+        raise MapError(f"{path} is a directory, not a map file")
     if not os.path.isfile(path):
         raise MapError(f"map file not found: {path}")
     try:

@@ -29,6 +29,7 @@ from .planner import PlannerOptions, PlanError, approach_point, plan
 from .scenario_file import MAX_CIRCLES, MAX_POLYGONS, MissionSpec, ScenarioError  # the file's bounds are the mission's slots
 from .simulate import PlantState, Ship
 from .thrusters import ThrusterState
+from .mission.traffic import _traffic_clearance  # the hull-to-hull clearance the mission's collision check uses
 from .traffic import Targets
 from .uncertainty import N_GUST, Gusts, ModelError
 from .vpm import Circles, Polygons
@@ -250,11 +251,16 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     if c0 < 0:
         raise ScenarioError(f"{where}: the ship's hull at the start ({start.north:.6g}, {start.east:.6g}) overlaps "
                             f"{_contact(ship, world, x0.eta, spec)[0]}")
+    if world.traffic is not None:
+        c_tr = float(_traffic_clearance_jit(ship, world, x0.eta, jnp.float32(0.0)))
+        if c_tr < 0:
+            raise ScenarioError(f"{where}: a [[traffic]] ship's hull overlaps the own ship's at the start")
     return Prepared(spec, ship, world, gains, params, x0, m0, harbour, np.asarray(pts, float), b_i, b_f, quay_side, gap, plan_s, start)
 
 
 _clearance_jit = jax.jit(M.clearance)
 _parts_jit = jax.jit(M.clearance_parts)
+_traffic_clearance_jit = jax.jit(_traffic_clearance)
 
 
 def _contact(ship: Ship, world: M.MissionWorld, eta, spec: MissionSpec) -> tuple[str, bool]:

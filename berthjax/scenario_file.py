@@ -184,6 +184,8 @@ def _no_huge_integer(where: str, raw) -> None:
 
 
 def _read_toml(path: str, what: str) -> dict:
+    if os.path.isdir(path):
+        raise ScenarioError(f"{path} is a directory, not a {what}")
     if not os.path.isfile(path):
         raise ScenarioError(f"{what} not found: {path}")
     try:
@@ -257,13 +259,14 @@ def load_scenario(source) -> MissionSpec:
         raise ScenarioError(f"{w}: unknown key {sorted(unknown)[0]!r}")
     spec = MissionSpec(path=path, name=os.path.splitext(os.path.basename(path))[0] if is_file else "mission")
     if "name" in raw:
-        if not isinstance(raw["name"], str):
-            raise ScenarioError(f"{w}: 'name' must be a string")
+        if not isinstance(raw["name"], str) or not raw["name"].isprintable() or len(raw["name"]) > 200:
+            raise ScenarioError(f"{w}: 'name' must be one line of printable text (at most 200 characters), got {raw['name']!r:.80}")
         spec.name = raw["name"]
     if "description" in raw:
-        if not isinstance(raw["description"], str):
-            raise ScenarioError(f"{w}: 'description' must be a string")
-        spec.description = raw["description"]
+        d = raw["description"]
+        if not isinstance(d, str) or not all(c.isprintable() or c in "\n\t" for c in d) or len(d) > 10_000:
+            raise ScenarioError(f"{w}: 'description' must be printable text (at most 10,000 characters)")
+        spec.description = d
     if "map" in raw:
         if not isinstance(raw["map"], str) or not raw["map"]:
             raise ScenarioError(f"{w}: 'map' must be a file name or a shipped map's name")
@@ -317,6 +320,9 @@ def load_scenario(source) -> MissionSpec:
             if crossing is not None:
                 raise ScenarioError(f"{w}: '{key}.points': edges {crossing[0]} and {crossing[1]} cross (a polygon's outline must not "
                                     "cross itself: give its vertices in order round it)")
+            area = 0.5 * abs(sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1])))
+            if not area >= 1.0:
+                raise ScenarioError(f"{w}: '{key}.points' enclose {area:.3g} m² (collinear or repeated vertices): an obstacle needs an area")
             spec.polygons.append(poly)
         else:
             raise ScenarioError(f"{w}: '{key}.shape' must be \"circle\" or \"polygon\", got {shape!r}")
@@ -397,6 +403,8 @@ def resolve_gains(path: str) -> str:
     :func:`berthjax.shipped.gains_names`); else a one-line :class:`ScenarioError`."""
     if not os.path.exists(path) and shipped.gains_path(path) is not None:
         return shipped.gains_path(path)
+    if os.path.isdir(path):
+        raise ScenarioError(f"--gains {path!r} is a directory, not a gains file")
     if not os.path.isfile(path):
         names = ", ".join(shipped.gains_names()) or "none"
         raise ScenarioError(f"gains file not found: {path} (or the name of a shipped one: {names})")

@@ -338,20 +338,45 @@ SCENARIOS: dict[str, tuple[str, Callable[[bool], dict]]] = {
     "encounter-crossing-port-45": ("traffic: a ship crossing from 45° to port (Rules 15/17, stand on)", _encounter("crossing-port-45")),
     "encounter-overtaking": ("traffic: overtaking a 2 m/s ship 1.5 km ahead on the same course (Rule 13)", _encounter("overtaking")),
     "dp-step-100m-10deg": ("thesis §8.4: DP from rest, 100 m sway step and 10° heading step (reference model, PID)",
-                           lambda ideal: dp_step(ideal=ideal, heading_step_deg=10.0)),
+                           lambda ideal, **kw: dp_step(ideal=ideal, heading_step_deg=10.0, **kw)),
     "dp-step-100m-0deg": ("thesis §8.4 (Fig. 8.19): DP, 100 m sway step at constant heading",
-                          lambda ideal: dp_step(ideal=ideal, heading_step_deg=0.0)),
+                          lambda ideal, **kw: dp_step(ideal=ideal, heading_step_deg=0.0, **kw)),
 }
 SCENARIOS.update({f"imazu-{k:02d}": (_imazu_description(k), _imazu(k)) for k in range(1, 23)})
 
 TRAFFIC_PREFIXES = ("encounter-", "imazu-")
 
 
-def run_scenario(name: str, ideal: bool = False, **kwargs) -> dict:
-    """Run a built-in scenario; ``kwargs`` go to its builder (``los=`` for the pf-* and vpm-* scenarios,
-    ``vpm=`` for the vpm-* ones)."""
+GAINS_PREFIXES = ("dp-step", "pf-", "vpm-")
+"""The built-ins a gains file (:class:`berthjax.mission.MissionGains`) applies to."""
+
+
+def accepts_gains(name: str) -> bool:
+    """Whether a gains file applies to the built-in ``name`` (the dp-step, pf-* and vpm-* ones)."""
+    return name.startswith(GAINS_PREFIXES)
+
+
+def _gains_kwargs(name: str, gains) -> dict:
+    """The parts of a MissionGains a built-in flies: the DP and reference model for dp-step, the LOS
+    for pf-*, the LOS and the VPM for vpm-*."""
+    if name.startswith("pf-"):
+        return {"los": gains.los}
+    if name.startswith("vpm-"):
+        return {"los": gains.los, "vpm": gains.vpm}
+    return {"gains": gains.dp, "ref_params": gains.ref}
+
+
+def run_scenario(name: str, ideal: bool = False, gains=None, **kwargs) -> dict:
+    """Run a built-in scenario; ``gains`` (a :class:`berthjax.mission.MissionGains`, e.g. from a
+    gains file) sets what it flies (:func:`accepts_gains`); ``kwargs`` go to its builder (``los=``
+    for the pf-* and vpm-* scenarios, ``vpm=`` for the vpm-* ones, ``gains=``/``ref_params=`` for
+    dp-step) and win over ``gains``."""
     if name not in SCENARIOS:
         raise KeyError(name)
+    if gains is not None:
+        if not accepts_gains(name):
+            raise ValueError(f"gains apply to mission scenarios and the dp-step, pf-* and vpm-* built-ins, not to '{name}'")
+        kwargs = {**_gains_kwargs(name, gains), **kwargs}
     res = SCENARIOS[name][1](ideal, **kwargs)
     res["scenario"] = name
     return res

@@ -140,6 +140,8 @@ def _resolve_scenario(name: str) -> tuple[str, str]:
     if name in shipped:
         return "mission", shipped[name]
     if name.endswith(".toml") or os.path.exists(name):
+        if os.path.isdir(name):
+            raise UserError(f"{name} is a directory, not a scenario file")
         if not os.path.isfile(name):
             raise UserError(f"scenario file not found: {name}")
         return "mission", name

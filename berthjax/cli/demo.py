@@ -27,8 +27,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise UserError(f"--out-dir {out_dir} exists and is not a directory")
     parent = os.path.dirname(os.path.abspath(out_dir)) or "."
-    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-        raise UserError(f"--out-dir: cannot create {out_dir} (parent not writable)")
+    if not os.path.isdir(parent):
+        raise UserError(f"--out-dir: cannot create {out_dir}: its parent folder {parent} does not exist")
+    if not os.path.isdir(out_dir) and not os.access(parent, os.W_OK):
+        raise UserError(f"--out-dir: cannot create {out_dir}: its parent folder {parent} is not writable")
     outputs = {"out": args.out or os.path.join(out_dir, "result.json"), "plot": args.plot or os.path.join(out_dir, "mission.png"),
                "animate": None if args.no_animation else (args.animate or os.path.join(out_dir, "mission.gif"))}
     for opt in ("out", "plot", "animate"):

@@ -151,6 +151,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     try:
         spec = load_scenario(target)
+        if spec.traffic and spec.map is None:
+            raise UserError(f"{spec.path} is an open-water encounter file ([[traffic]], no map): 'berthjax run' it, or study "
+                            "random encounters with 'berthjax montecarlo encounters'")
         if args.duration is not None:
             spec.duration = check_duration("--duration", "duration", args.duration, spec.dt)
         if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same

@@ -80,15 +80,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0 if out["status"] != "diverged" else 1
     if args.duration is not None:
         raise UserError(f"--duration applies to mission scenario files; the built-in '{target}' has its own (see 'berthjax scenarios')")
-    if args.gains is not None and not target.startswith(("dp-step", "pf-", "vpm-")):
+    from ..scenarios import accepts_gains, run_scenario
+    from ..simulate import Ship
+
+    if args.gains is not None and not accepts_gains(target):
         raise UserError(f"--gains applies to mission scenarios and the dp-step, pf-* and vpm-* built-ins, not to '{target}'")
     if args.animate is not None:
         raise UserError(f"--animate applies to mission scenarios (scenario files), not to the built-in '{target}'")
-    from ..scenarios import dp_step, run_scenario
-    from ..simulate import Ship
-
     ship = Ship.default()
-    t0 = time.perf_counter()
+    g = None
     if args.gains is not None:
         from ..mission import MissionGains
         from ..scenario_file import ScenarioError, load_gains
@@ -97,17 +97,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             g = load_gains(args.gains, MissionGains.default(ship))
         except ScenarioError as e:
             raise UserError(str(e)) from None
-        if target.startswith("pf-"):
-            res = run_scenario(target, ideal=args.no_ta, los=g.los)
-        elif target.startswith("vpm-"):
-            res = run_scenario(target, ideal=args.no_ta, los=g.los, vpm=g.vpm)
-        else:
-            res = dp_step(ship, ideal=args.no_ta, heading_step_deg=10.0 if target.endswith("10deg") else 0.0, gains=g.dp,
-                          ref_params=g.ref)
-        res["scenario"] = target
+    t0 = time.perf_counter()
+    res = run_scenario(target, ideal=args.no_ta, gains=g)
+    if g is not None:
         res["gains_file"] = args.gains
-    else:
-        res = run_scenario(target, ideal=args.no_ta)
     wall = time.perf_counter() - t0
     metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
     metrics["wall_time_s"] = wall
