@@ -12,7 +12,8 @@ from .common import UserError, _atomic_write, _check_count, _check_output, _elap
 MAX_STEPS = 100_000
 """Optimiser steps (or random-search draws) at most: 100,000 steps of the DP tuner's default batch are ~2 days here."""
 MAX_BATCH = 1024
-"""Scenarios per step at most: the DP tuner holds ~1.1 MB of rollout per scenario and step, the VPM tuner more."""
+"""Scenarios per step at most: the DP tuner holds ~1.1 MB of rollout per scenario, the VPM tuner ~8 MB
+per obstacle field (measured peak RSS: 2.39 GB at batch 8, 2.58 GB at 32), so 1,024 stays near 11 GB."""
 
 
 
