@@ -17,6 +17,11 @@ The functions here are written with the operations XLA does vectorise:
   atan a = π/4 + atan((a − 1)/(a + 1)), Cephes ``atanf``'s polynomial, then the octant.  Error
   ≤ 2.4 × 10⁻⁷ rad; atan2(0, 0) = 0 like ``jnp.arctan2``.
 
+The polynomials are what the program computes on XLA:CPU only: on other backends (GPU, TPU), which
+vectorise the library functions, ``jax.lax.platform_dependent`` lowers the same call to
+``jnp.sin``/``jnp.cos``/``jnp.arctan2`` (the choice is made per platform when the program is
+lowered; a CPU program holds no branch).
+
 Derivatives are the exact ones (``jax.custom_jvp``): d sin = cos dx, d cos = −sin dx,
 d atan2(y, x) = (x dy − y dx)/(x² + y²) — not the polynomial's.  Other dtypes (float64 with
 ``jax_enable_x64``) use ``jax.numpy``'s functions, numpy arrays numpy's.
@@ -57,15 +62,22 @@ def _sincos_poly(x):
     return sin_, cos_
 
 
+def _sincos_backend(x):
+    """The polynomials where the program runs on XLA:CPU, the library's sin/cos elsewhere (GPU, TPU:
+    they vectorise them) — chosen by ``jax.lax.platform_dependent`` when the program is lowered
+    for its platform, so a CPU program holds only the polynomials."""
+    return jax.lax.platform_dependent(x, cpu=_sincos_poly, default=lambda x: (jnp.sin(x), jnp.cos(x)))
+
+
 @jax.custom_jvp
 def _sincos32(x):
-    return _sincos_poly(x)
+    return _sincos_backend(x)
 
 
 @_sincos32.defjvp
 def _sincos32_jvp(primals, tangents):
     (x,), (dx,) = primals, tangents
-    s, c = _sincos_poly(x)
+    s, c = _sincos_backend(x)
     return (s, c), (c * dx, -s * dx)
 
 
@@ -82,15 +94,20 @@ def _atan2_poly(y, x):
     return jnp.where(y < 0, -r, r)
 
 
+def _atan2_backend(y, x):
+    """The polynomial on XLA:CPU, ``jnp.arctan2`` elsewhere (as :func:`_sincos_backend`)."""
+    return jax.lax.platform_dependent(y, x, cpu=_atan2_poly, default=jnp.arctan2)
+
+
 @jax.custom_jvp
 def _atan2_32(y, x):
-    return _atan2_poly(y, x)
+    return _atan2_backend(y, x)
 
 
 @_atan2_32.defjvp
 def _atan2_32_jvp(primals, tangents):
     (y, x), (dy, dx) = primals, tangents
-    return _atan2_poly(y, x), (x * dy - y * dx) / (x * x + y * y)
+    return _atan2_backend(y, x), (x * dy - y * dx) / (x * x + y * y)
 
 
 def _is_jax(*xs) -> bool:

@@ -70,3 +70,23 @@ def test_the_same_bits_at_every_batch_size():
         np.testing.assert_array_equal(np.asarray(jax.jit(jax.vmap(trig.sin))(x[:n])), full_s[:n])
         np.testing.assert_array_equal(np.asarray(jax.jit(jax.vmap(trig.atan2))(y[:n], x[:n])), full_a[:n])
     np.testing.assert_array_equal(np.asarray([float(jax.jit(trig.cos)(v)) for v in x[:5]]), np.asarray(jax.jit(trig.cos)(x))[:5])
+
+
+def test_the_polynomials_are_the_cpu_program_only():
+    """XLA:CPU gets the polynomials (no sine, cosine or atan2 op, no branch left after compiling);
+    a program lowered for a GPU calls the library functions, which GPUs vectorise (issue 24:
+    the CPU-specific choice is taken by the backend)."""
+    import re
+
+    from jax import export
+
+    from berthjax import trig
+
+    f = jax.jit(lambda x: trig.sin(x) * trig.cos(x) + trig.atan2(x, x + 1.0))
+    arg = jax.ShapeDtypeStruct((4,), jnp.float32)
+    cpu = export.export(f, platforms=("cpu",))(arg).mlir_module()
+    gpu = export.export(f, platforms=("cuda",))(arg).mlir_module()
+    assert not re.search(r"stablehlo\.(sine|cosine|atan2)", cpu)
+    assert "stablehlo.sine" in gpu and "stablehlo.cosine" in gpu and "stablehlo.atan2" in gpu
+    compiled = f.lower(jnp.ones(4, jnp.float32)).compile().as_text()
+    assert "conditional" not in compiled and not re.search(r" (sine|cosine|atan2)\(", compiled)
