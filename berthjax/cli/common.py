@@ -20,22 +20,11 @@ class UserError(Exception):
 
 
 def _atomic_write(path: str, writer: Callable[[str], None]) -> None:
+    """Write one output atomically (a temporary file beside it, renamed into place)."""
     directory = os.path.dirname(os.path.abspath(path)) or "."
     if not os.path.isdir(directory):
         raise UserError(f"output directory does not exist: {directory}")
-    suffix = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".berthjax-", suffix=suffix)
-    os.close(fd)
-    try:
-        writer(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    _write_together([(path, writer)])
 
 
 def _write_together(files: list[tuple[str, Callable[[str], None]]], dirs: list[tuple[str, list[tuple[str, str]]]] = (),
@@ -104,21 +93,25 @@ def _check_outputs(args, opts: tuple[str, ...], inputs: tuple[str | None, ...] =
     """:func:`_check_output` for each of the flags ``opts`` (argparse dests, ``truth_out`` for
     ``--truth-out``), and no two of them — nor an output and one of the ``inputs`` — naming the
     same file: the second write would replace the first, or the user's own input."""
-    seen: dict[str, str] = {}
-    for path in inputs:
-        if path and os.path.isfile(path):
-            seen[os.path.realpath(path)] = "the input"
+    outputs = {}
     for opt in opts:
-        path = getattr(args, opt)
         flag = opt.replace("_", "-")
-        _check_output(path, flag)
+        _check_output(getattr(args, opt), flag)
+        outputs[f"--{flag}"] = getattr(args, opt)
+    _check_distinct(outputs, inputs)
+
+
+def _check_distinct(outputs: dict[str, str | None], inputs: tuple[str | None, ...] = ()) -> None:
+    """No two of the ``outputs`` (what → path) — nor an output and one of the ``inputs`` — naming the
+    same file; else a one-line :class:`UserError`."""
+    seen = {os.path.realpath(p): "the input" for p in inputs if p and os.path.isfile(p)}
+    for what, path in outputs.items():
         if path is None:
             continue
         key = os.path.realpath(path)
         if key in seen:
-            other = seen[key]
-            raise UserError(f"--{flag} {path!r} is also {other if other == 'the input' else '--' + other}: give each output its own file")
-        seen[key] = flag
+            raise UserError(f"{what} {path!r} is also {seen[key]}: give each output its own file")
+        seen[key] = what
 
 
 def _check_count(flag: str, value: int, lo: int, hi: int, why: str = "") -> int:

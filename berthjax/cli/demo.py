@@ -9,7 +9,7 @@ import sys
 import time
 
 from .run import _mission
-from .common import UserError, _check_output, _result_json, _Progress, _write_together
+from .common import UserError, _check_distinct, _check_output, _result_json, _Progress, _write_together
 
 
 DEMO_SCENARIO = "demo"
@@ -38,13 +38,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             _check_output(getattr(args, opt), opt)
     stem, ext = os.path.splitext(outputs["plot"])
     outputs["berthing"] = stem.replace("mission", "berthing") + ext if os.path.basename(stem) == "mission" else stem + "-berthing" + ext
-    seen: dict[str, str] = {}
-    for what, path in outputs.items():  # four files, four names (--out x.png --plot x.png would write one over the other)
-        if path is None:
-            continue
-        if os.path.realpath(path) in seen:
-            raise UserError(f"the {what} output {path!r} is also the {seen[os.path.realpath(path)]} output: give each its own file")
-        seen[os.path.realpath(path)] = what
+    # four files, four names (--out x.png --plot x.png would write one over the other)
+    _check_distinct({f"the {what} output": path for what, path in outputs.items()})
     if args.gains is not None:
         from ..scenario_file import ScenarioError, resolve_gains
 
