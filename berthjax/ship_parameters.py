@@ -88,7 +88,7 @@ def check_names(names) -> tuple[str, ...]:
         raise ValueError("identify: no parameters to fit (give at least one of: " + ", ".join(PARAMETERS) + ")")
     for n in names:
         if n not in PARAMETERS:
-            raise ValueError(f"identify: unknown parameter {n!r} (known: {', '.join(PARAMETERS)})")
+            raise ValueError(f"--params: unknown ship parameter {n!r} (known: {', '.join(PARAMETERS)})")
     if len(set(names)) != len(names):
         raise ValueError("identify: a parameter is named twice")
     return names

@@ -171,9 +171,9 @@ def test_record_and_identify_commands(tmp_path):
 
 @pytest.mark.parametrize("argv, needle", [
     (["identify", "/no/such.csv"], "no such file"),
-    (["identify", "{log}", "--params", "A22,warp_drive"], "unknown parameter 'warp_drive'"),
-    (["identify", "{log}", "--params", ""], "unknown parameter ''"),
-    (["record", "zig-zag", "--out", "{tmp}/x.csv", "--perturb", "0.2", "--params", ""], "unknown parameter ''"),
+    (["identify", "{log}", "--params", "A22,warp_drive"], "unknown ship parameter 'warp_drive'"),
+    (["identify", "{log}", "--params", ""], "unknown ship parameter ''"),
+    (["record", "zig-zag", "--out", "{tmp}/x.csv", "--perturb", "0.2", "--params", ""], "unknown ship parameter ''"),
     (["identify", "{log}", "--segment", "0.1"], "segment_s"),
     (["identify", "{log}", "--ship", "/no/ship.toml"], "ship file not found"),
     (["identify", "{log}", "--out", "/no/dir/fit.toml"], "does not exist"),
