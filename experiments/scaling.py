@@ -56,6 +56,9 @@ def main(argv=None) -> int:
 
     import jax
 
+    # as berthjax montecarlo does on a CPU: one JAX device per core (the CPU backend only; GPUs and
+    # TPUs are used as they come)
+    jax.config.update("jax_num_cpu_devices", min(8, os.cpu_count() or 1))
     from berthjax.bench import bench_gradient, bench_mission, bench_plant, bench_world, machine
     from berthjax.montecarlo import device_mesh
 
