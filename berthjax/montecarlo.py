@@ -169,7 +169,8 @@ def _sample_params(s: MissionSpec) -> dict:
 
 def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int = 0, chunk: int = 256, mesh=None,
                    ideal: bool | None = None, segment_s: float = 20.0, keep_tracks: int = 64, block: int | None = None,
-                   progress: Callable[[dict], None] | None = None) -> MonteCarloResult:
+                   progress: Callable[[dict], None] | None = None, journal: str | None = None,
+                   resume: bool = False) -> MonteCarloResult:
     """Run ``samples`` randomised versions of the prepared mission in chunks of ``chunk``.
 
     Every chunk has the same shape (the last is padded with copies), so one compiled segment
@@ -177,7 +178,11 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     scenario's ``block``): results are bit-identical for any chunk and device count, and equal
     to ``berthjax run`` of a sample's scenario file with the same block (which
     :func:`sample_spec` records).  Tracks (η every segment) are kept for the first ``keep_tracks``
-    samples and for up to ``keep_tracks`` failures."""
+    samples and for up to ``keep_tracks`` failures.
+
+    ``journal``: a file to which each finished chunk is appended (:mod:`berthjax.mc_journal`);
+    with ``resume=True`` the chunks already there are read back instead of run again, and the
+    study ends with the results of one uninterrupted run."""
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
     if chunk < 1:
@@ -217,7 +222,27 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
 
         opts = PlannerOptions.for_map(prep.harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+    jr, done_chunks = None, set()
+    if journal is not None:
+        from .mc_journal import Journal, study_identity
+
+        jr = Journal(journal, study_identity(prep, mc, samples, seed, C, block, ideal, keep_tracks, segment_s), resume)
+        for rec in jr.chunks:  # what an interrupted run of this study already finished
+            sl = slice(rec["c0"], rec["c0"] + len(rec["status"]))
+            status[sl], steps[sl] = rec["status"], rec["steps"]
+            for k, v in rec["metrics"].items():
+                met[k][sl] = [np.nan if x is None else x for x in v]
+            for k, v in rec["params"].items():
+                params.setdefault(k, np.full(samples, np.nan))[sl] = [np.nan if x is None else x for x in v]
+            if judge:
+                passable_[sl] = rec["passable"]
+            reasons[sl] = rec["reasons"]
+            tracks.update({int(i): np.asarray(v, np.float32) for i, v in rec["tracks"].items()})
+            n_fail_tracked = rec["n_fail_tracked"]
+            done_chunks.add(rec["c0"])
     for c0 in range(0, samples, C):
+        if c0 in done_chunks:
+            continue
         ids = list(range(c0, min(samples, c0 + C)))
         specs = [sample_spec(spec, mc, seed, i, start_xy, berth_xy, L, block, start_pose.speed, fields) for i in ids]
         if judge:
@@ -277,11 +302,16 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
         met["min_clearance_m"][sl] = np.where(mc_ < 1e5, mc_, np.nan)
         met["time_to_berth_s"][sl] = np.where(st == M.BERTHED, np.asarray(m.t_berth, float)[:k], np.nan)
         tr = np.stack(trk, axis=1)  # (k, T, 3)
+        kept = {}
         for j, i in enumerate(ids):
             failed = st[j] != M.BERTHED
             if i < keep_tracks or (failed and n_fail_tracked < keep_tracks):
                 n_fail_tracked += int(failed and i >= keep_tracks)
-                tracks[i] = tr[j]
+                tracks[i] = kept[i] = tr[j]
+        if jr is not None:
+            jr.append({"c0": c0, "status": status[sl], "steps": steps[sl], "metrics": {k: v[sl] for k, v in met.items()},
+                       "params": {k: v[sl] for k, v in params.items()}, "passable": None if passable_ is None else passable_[sl],
+                       "reasons": reasons[sl], "tracks": kept, "n_fail_tracked": n_fail_tracked})
     return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, block=block, status=status, metrics=met, params=params,
                             steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks,
                             track_dt=(ReplanOptions().segment_s if replan else seg * dt), passable=passable_, stop_reasons=reasons)

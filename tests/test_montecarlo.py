@@ -213,3 +213,54 @@ def test_summary_judges_stops_against_passability():
     assert s["stopped_among_impassable"] == 1 and s["impassable"] == 1 and s["stop_reasons"] == {"passage blocked": 2}
     # the collision first, then the stop that missed a passage, then the right stop, then the berthed
     assert worst_samples(res, 5)[:3] == [3, 1, 2]
+
+
+@pytest.mark.slow
+def test_a_killed_study_resumes_from_its_journal_to_the_same_results(tmp_path):
+    """A study interrupted after its first chunk (Ctrl-C) resumes from its journal: the chunk
+    already done is read back, not run again, and every per-sample result equals one
+    uninterrupted run's; a journal of another study is refused in one line."""
+    from berthjax.mc_journal import JournalError
+    from berthjax.montecarlo import MonteCarloSpec, run_montecarlo
+    from berthjax.runner import prepare
+    from berthjax.scenario_file import load_scenario
+
+    spec = load_scenario('map = "port"\nduration = 20.0\nstart_phase = "berth"\n[start]\nnorth = 3640.0\neast = 3300.0\nheading_deg = 90.0\n')
+    prep, mc = prepare(spec), MonteCarloSpec.from_table(spec.montecarlo)
+    journal = str(tmp_path / "mc.journal.jsonl")
+    chunks_run = []
+
+    def kill_at_the_second_chunk(p):
+        chunks_run.append(p["chunk_start"])
+        if p["chunk_start"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_montecarlo(prep, mc, 4, seed=5, chunk=2, block=2, journal=journal, progress=kill_at_the_second_chunk)
+    assert len(open(journal).read().splitlines()) == 2  # the header and the first chunk
+    chunks_run.clear()
+    resumed = run_montecarlo(prep, mc, 4, seed=5, chunk=2, block=2, journal=journal, resume=True,
+                             progress=lambda p: chunks_run.append(p["chunk_start"]))
+    assert set(chunks_run) == {2}  # the first chunk came from the journal
+    whole = run_montecarlo(prep, mc, 4, seed=5, chunk=2, block=2)
+    assert resumed.status.tolist() == whole.status.tolist() and resumed.steps.tolist() == whole.steps.tolist()
+    for k in whole.metrics:
+        np.testing.assert_array_equal(resumed.metrics[k], whole.metrics[k], err_msg=k)
+    for k in whole.params:
+        np.testing.assert_array_equal(resumed.params[k], whole.params[k], err_msg=k)
+    assert sorted(resumed.tracks) == sorted(whole.tracks)
+    for i in whole.tracks:
+        np.testing.assert_array_equal(resumed.tracks[i], whole.tracks[i])
+    with pytest.raises(JournalError, match="written by another study"):
+        run_montecarlo(prep, mc, 4, seed=6, chunk=2, block=2, journal=journal, resume=True)
+
+
+def test_a_journal_is_never_overwritten_unasked(tmp_path, cli):
+    (tmp_path / "mc.journal.jsonl").write_text("{}\n")
+    rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "mc.json"], tmp_path)
+    assert rc == 2 and "is the journal of an interrupted study: --resume to finish it" in err
+    rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "other.json", "--resume"], tmp_path)
+    assert rc == 2 and "--resume: no journal 'other.journal.jsonl'" in err
+    rc, _, err = cli(["montecarlo", "demo", "--samples", "2", "--out", "mc.json", "--resume"], tmp_path)
+    assert rc == 2 and "not a berthjax Monte-Carlo journal" in err and len(err.strip().splitlines()) == 1
+    assert sorted(os.listdir(tmp_path)) == ["mc.journal.jsonl"]

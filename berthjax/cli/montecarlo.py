@@ -126,7 +126,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.random_obstacles is not None and not 0 <= args.random_obstacles <= MAX_RANDOM_OBSTACLES:
         raise UserError(f"--random-obstacles must be from 0 to {MAX_RANDOM_OBSTACLES}, got {args.random_obstacles}")
     _check_outputs(args, ("out", "plot"), inputs=(args.scenario, args.gains))
-    _check_study_outputs(args.out)
+    if args.resume and args.scenario == "encounters":
+        raise UserError("--resume applies to mission studies ('montecarlo encounters' keeps no journal)")
+    _check_study_outputs(args.out, args.resume)
     if args.scenario == "encounters":
         return _montecarlo_encounters(args)
     kind, target = _resolve_scenario(args.scenario)
@@ -182,9 +184,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     mesh = device_mesh()
     bar = _MCProgress(f"montecarlo {spec.name}")
     block = args.block if args.block is not None else default_block(args.samples)
-    chunk = args.chunk if args.chunk is not None else max(256, 2 * block * int(mesh.devices.size))
-    res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=chunk, mesh=mesh, ideal=ideal, progress=bar,
-                         block=block)
+    n_dev = 1 if mesh is None else int(mesh.devices.size)  # one device (--devices 1, a one-core host): no mesh
+    chunk = args.chunk if args.chunk is not None else max(256, 2 * block * n_dev)
+    journal = _journal_path(args.out)
+    from ..mc_journal import JournalError
+
+    try:
+        res = run_montecarlo(prep, mc, args.samples, seed=args.seed, chunk=chunk, mesh=mesh, ideal=ideal, progress=bar,
+                             block=block, journal=journal, resume=args.resume)
+    except JournalError as e:
+        raise UserError(str(e)) from None
     bar.close()
     out = summarise(res, mc, spec, ideal)
     out["device_kind"] = f"{len(jax.devices())} x {jax.devices()[0].device_kind}"
@@ -217,16 +226,35 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             f"{out['runtime_s']:.1f} s, {out['vessel_steps_per_s']:.3g} vessel-steps/s on {out['device_kind']}")
     from .. import plotting
 
-    return _emit_montecarlo(args, out, line, lambda tmp: _write_samples_csv(tmp, res), worst_dir, files,
-                            lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
+    rc = _emit_montecarlo(args, out, line, lambda tmp: _write_samples_csv(tmp, res), worst_dir, files,
+                          lambda tmp: plotting.plot_montecarlo(prep, res, out, tmp))
+    if journal is not None and os.path.exists(journal):
+        os.remove(journal)  # the study's own progress file: its results are in mc.json now
+    return rc
 
 
-def _check_study_outputs(out: str | None) -> None:
+def _journal_path(out: str | None) -> str | None:
+    """OUT.journal.jsonl: the chunk journal of a study written to OUT (berthjax.mc_journal)."""
+    return None if out is None else f"{os.path.splitext(out)[0]}.journal.jsonl"
+
+
+def _check_study_outputs(out: str | None, resume: bool = False) -> None:
     """Before any work: OUT_samples.csv must not be a directory, and OUT-worst/ must be a directory
     of earlier worst-case files or not exist — a file there, or a folder holding anything else, is
-    the user's and is never replaced."""
+    the user's and is never replaced.  OUT.journal.jsonl (the chunk journal) must exist to
+    ``--resume`` and must not without it (an interrupted study is never overwritten unasked)."""
     if out is None:
+        if resume:
+            raise UserError("--resume needs --out: the journal of the study to resume lies beside its mc.json")
         return
+    journal = _journal_path(out)
+    if os.path.isdir(journal):
+        raise UserError(f"--out {out!r}: {journal!r} (the study's journal) is a directory")
+    if resume and not os.path.isfile(journal):
+        raise UserError(f"--resume: no journal {journal!r} (an interrupted study with --out {out!r} leaves one)")
+    if not resume and os.path.exists(journal):
+        raise UserError(f"--out {out!r}: {journal!r} is the journal of an interrupted study: --resume to finish it, "
+                        "or remove it to start afresh")
     stem = os.path.splitext(out)[0]
     csv, worst = f"{stem}_samples.csv", f"{stem}-worst"
     if os.path.isdir(csv):
@@ -259,6 +287,9 @@ def register(sub) -> None:
                                      "or 'encounters': random single-ship encounters (traffic, COLREGS)")
     mc.add_argument("--samples", type=int, required=True, help="number of randomised missions")
     mc.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed: same samples, same mc.json)")
+    mc.add_argument("--resume", action="store_true",
+                    help="finish an interrupted study: the chunks in OUT.journal.jsonl (written as a study runs, removed "
+                         "when it ends) are read back, the rest run; the same mc.json as one uninterrupted run")
     mc.add_argument("--chunk", type=int, help="missions per compiled chunk (default: 256, or 2 blocks per device if more)")
     mc.add_argument("--block", type=int,
                     help=f"missions computed side by side (default {SMALL_BLOCK}, {LARGE_BLOCK} from {LARGE_BLOCK_FROM} samples on; "
