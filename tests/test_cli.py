@@ -244,7 +244,7 @@ def test_mission_gif_is_wide_and_quick(tmp_path):
     spec = load_scenario(shipped_scenarios()["demo"])
     spec.duration = 120.0
     prep = prepare(spec)
-    res = run_mission(prep)
+    res = run_mission(prep, replan=False)  # the figure, not the re-planner, is under test (tests/test_replan.py)
     calls = []
     t0 = time.perf_counter()
     plotting.animate_mission(prep, res, str(tmp_path / "m.gif"), progress=lambda i, n: calls.append((i, n)))
