@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["BoundError", "FLOAT32_MAX", "INT64_MAX", "huge_integer", "POSITION_MAX", "MAX_IMAGE_PIXELS", "RESOLUTION_RANGE", "check", "bound_of"]
+__all__ = ["BoundError", "FLOAT32_MAX", "INT64_MAX", "huge_integer", "check_integers", "POSITION_MAX", "MAX_IMAGE_PIXELS", "RESOLUTION_RANGE", "check", "bound_of"]
 
 FLOAT32_MAX = 3.4028234663852886e38
 INT64_MAX = 2**63 - 1
@@ -174,3 +174,10 @@ def huge_integer(raw, path: str = "") -> tuple[str, int] | None:
         if hit is not None:
             return hit
     return None
+
+
+def check_integers(raw) -> None:
+    """A :class:`BoundError` naming the first integer beyond TOML's 64 bits in a parsed TOML tree."""
+    hit = huge_integer(raw)
+    if hit is not None:
+        raise BoundError(f"'{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import shipped as _shipped
-from .bounds import MAX_IMAGE_PIXELS, BoundError, huge_integer
+from .bounds import MAX_IMAGE_PIXELS, BoundError, check_integers
 from .bounds import check as check_bound
 
 __all__ = ["MapError", "Pose", "HarbourMap", "load_map", "shipped_map_path"]
@@ -206,9 +206,10 @@ def load_map(path_or_name: str) -> HarbourMap:
         raise MapError(f"{path}: not valid TOML ({e})") from None
     except (OSError, UnicodeDecodeError) as e:
         raise MapError(f"{path}: cannot be read ({e})") from None
-    hit = huge_integer(raw)
-    if hit is not None:
-        raise MapError(f"{path}: '{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")
+    try:
+        check_integers(raw)
+    except BoundError as e:
+        raise MapError(f"{path}: {e}") from None
     unknown = set(raw) - _TOP_KEYS
     if unknown:
         raise MapError(f"{path}: unknown key {sorted(unknown)[0]!r}")

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import shipped
-from .bounds import BoundError, huge_integer
+from .bounds import BoundError, check_integers
 from .bounds import check as check_bound
 from .errors import ScenarioError
 from .montecarlo_spec import MonteCarloSpec
@@ -178,9 +178,10 @@ def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ..
 
 
 def _no_huge_integer(where: str, raw) -> None:
-    hit = huge_integer(raw)
-    if hit is not None:
-        raise ScenarioError(f"{where}: '{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")
+    try:
+        check_integers(raw)
+    except BoundError as e:
+        raise ScenarioError(f"{where}: {e}") from None
 
 
 def _read_toml(path: str, what: str) -> dict:

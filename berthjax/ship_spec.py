@@ -190,11 +190,12 @@ def load_ship_file(path: str) -> ShipSpec:
         raise ScenarioError(f"{path}: not valid TOML ({e})") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{path}: cannot be read ({e})") from None
-    from .bounds import huge_integer
+    from .bounds import BoundError, check_integers
 
-    hit = huge_integer(raw)
-    if hit is not None:
-        raise ScenarioError(f"{path}: '{hit[0]}' is an integer of {len(str(abs(hit[1])))} digits, beyond TOML's 64 bits")
+    try:
+        check_integers(raw)
+    except BoundError as e:
+        raise ScenarioError(f"{path}: {e}") from None
     unknown = sorted(set(raw) - {"ship", "water"})
     if unknown:
         raise ScenarioError(f"{path}: unknown key {unknown[0]!r} (a ship file holds [ship] and optionally [water])")
