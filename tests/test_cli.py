@@ -109,22 +109,6 @@ def test_run_dp_step(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
-@pytest.mark.slow
-def test_demo_is_the_main_job(tmp_path):
-    """`berthjax demo`: plan on the shipped port, the whole mission with TA, outputs in the directory."""
-    out_dir = tmp_path / "berthjax-out"
-    proc = subprocess.run([sys.executable, "-m", "berthjax.cli", "demo", "--no-animation", "--out-dir", str(out_dir)],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    res = json.loads((out_dir / "result.json").read_text())
-    assert res["status"] == "berthed" and res["collided"] is False
-    assert res["min_clearance_m"] > 0 and res["berth_position_error_m"] <= 0.5 and res["berth_heading_error_deg"] <= 0.5
-    assert set(res["phase_times_s"]) == {"transit", "approach", "berth"}
-    for f in ("mission.png", "berthing.png"):
-        assert (out_dir / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "status" in proc.stdout and "berthed" in proc.stdout  # the summary table
-
-
 @pytest.mark.parametrize("argv, needle", [
     (["montecarlo", "encounters", "--samples", "4", "--gains", "g.toml"], "--gains does not apply"),
     (["montecarlo", "encounters", "--samples", "0"], "--samples must be from 1 to"),
@@ -205,6 +189,8 @@ def test_one_flag_vocabulary(argv):
         assert args.out == argv[argv.index("--out") + 1]
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("demo-20s")  # with the GIF test: one worker traces the demo's programs once
 def test_demo_writes_where_its_flags_say(tmp_path, capsys):
     """demo --out/--plot beside --out-dir; -q prints nothing; no empty default folder is left."""
     out, plot = tmp_path / "r.json", tmp_path / "fig.png"
@@ -236,6 +222,7 @@ def test_a_sway_step_scenario_file_reports_its_tolerance_and_sway_speed(tmp_path
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("demo-20s")
 def test_mission_gif_is_wide_and_quick(tmp_path):
     """The mission GIF: 800 px wide, 120 frames, written by blitting in a few seconds (the issue's
     bound: 20 s), with a progress callback per frame."""
@@ -248,9 +235,9 @@ def test_mission_gif_is_wide_and_quick(tmp_path):
     from berthjax.scenario_file import load_scenario, shipped_scenarios
 
     spec = load_scenario(shipped_scenarios()["demo"])
-    spec.duration = 120.0
+    spec.duration = 20.0  # the program `demo --duration 20` runs (test_demo_writes_where_its_flags_say)
     prep = prepare(spec)
-    res = run_mission(prep, replan=False)  # the figure, not the re-planner, is under test (tests/test_replan.py)
+    res = run_mission(prep)
     calls = []
     t0 = time.perf_counter()
     plotting.animate_mission(prep, res, str(tmp_path / "m.gif"), progress=lambda i, n: calls.append((i, n)))

@@ -1,6 +1,6 @@
 """A normal (non-editable) install runs the main job: build the wheel, install it into a fresh
-virtual environment, and run ``berthjax demo`` (shortened) and ``berthjax plan`` from an empty
-directory — the maps, scenarios and gains files must come from the wheel's package data."""
+virtual environment, and run ``berthjax plan`` and the README's main job, ``berthjax demo`` (the
+whole mission, without the GIF), from an empty directory — the maps, scenarios and gains files must come from the wheel's package data."""
 
 import json
 import os
@@ -51,9 +51,13 @@ def test_wheel_installs_and_runs_the_demo(tmp_path):
     assert p.returncode == 0, p.stderr
     assert json.loads((work / "plan.json").read_text())["length_m"] > 0
 
-    d = run("demo", "--duration", "30", "--no-animation", "--out-dir", "out")
-    assert d.returncode == 1, d.stderr  # 30 s of the mission: not berthed yet, by design
+    # the README's main job, whole: plan on the shipped port, the mission with TA, outputs in ./out
+    d = run("demo", "--no-animation", "--out-dir", "out")
+    assert d.returncode == 0, d.stderr[-2000:]
     res = json.loads((work / "out" / "result.json").read_text())
-    assert res["status"] == "timeout" and res["collided"] is False
+    assert res["status"] == "berthed" and res["collided"] is False
+    assert res["min_clearance_m"] > 0 and res["berth_position_error_m"] <= 0.5 and res["berth_heading_error_deg"] <= 0.5
+    assert set(res["phase_times_s"]) == {"transit", "approach", "berth"}
     for f in ("mission.png", "berthing.png"):
-        assert (work / "out" / f).read_bytes()[:4] == b"\x89PNG"
+        assert (work / "out" / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "status" in d.stdout and "berthed" in d.stdout  # the summary table

@@ -79,18 +79,15 @@ def test_the_mission_replans_round_a_sensed_obstacle_and_stops_before_a_blocked_
     opts = PlannerOptions.for_map(hm, ship_beam=float(prep.ship.vessel.B))
     goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
     n = int(round(spec.duration / spec.dt))
-    (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, expand(prep.x0, 2), expand(prep.m0, 2), n, 0.1, hm, goal,
-                                     opts, record=True)
+    (x, m, _), _, log = run_batch(prep.ship, wb, prep.gains, prep.params, expand(prep.x0, 2), expand(prep.m0, 2), n, 0.1, hm, goal,
+                                     opts, record=False)  # unrecorded: the look-ahead's program, compiled once
     status = [M.outcome(s) for s in np.asarray(m.status)]
     assert status == ["berthed", "stopped"], (status, log.reasons)
     assert log.replans[0] >= 1 and log.reasons == ["", "passage blocked by obstacle 1"]
-    eta = np.concatenate([np.asarray(r.x.eta) for r in recs], axis=1)
-    for i, r in enumerate((100.0, 290.0)):
-        d = np.hypot(eta[i, :, 0] - 1800.0, eta[i, :, 1] - 500.0) - r  # centre-to-obstacle distance
-        assert d.min() > 0.5 * 294.0 + 20.0 - 130.0  # a loose bound; the hull clearance below is the real check
+    # the hull's clearance to every obstacle, tracked every step of both missions (mission.collision)
     assert float(np.asarray(m.min_clearance)[0]) >= 0.0 and float(np.asarray(m.min_clearance)[1]) >= 0.0
     # the stopped ship holds where it stopped, short of the obstacle
-    assert eta[1, -1, 0] < 1800.0 - 290.0 - 0.5 * 294.0 - 20.0
+    assert float(np.asarray(x.eta)[1, 0]) < 1800.0 - 290.0 - 0.5 * 294.0 - 20.0
     assert abs(float(np.asarray(x.nu)[1, 0])) < 0.1
 
 

@@ -61,8 +61,10 @@ def test_gradient_through_the_mission_is_finite_and_matches_finite_differences()
     fm, base = field_mission(ship), default_base(ship)
     th = theta_from(base)
     n = 3000
-    f = jax.jit(lambda t: vpm_loss(t, base, fm, _near_field(), n, True)[0])
-    g = jax.jit(jax.grad(lambda t: vpm_loss(t, base, fm, _near_field(), n, True)[0]))(th)
+    # one compiled program for both: the FD points pay a backward pass each, not a second compile
+    vg = jax.jit(jax.value_and_grad(lambda t: vpm_loss(t, base, fm, _near_field(), n, True)[0]))
+    f = lambda t: vg(t)[0]  # noqa: E731
+    g = vg(th)[1]
     leaves = jax.tree_util.tree_leaves(g)
     assert all(np.isfinite(float(x)) for x in leaves)
     assert abs(float(g.z_Ao)) > 0.0
