@@ -55,14 +55,16 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 
 from . import trig
 from ._xp import ordered_sum, safe_atan2, safe_norm2, wrap_angle
 from .pytree import pytree_dataclass
+from .relaxation import Relaxation, soft_clip, soft_le, soft_or, soft_sign
 
 __all__ = ["VPMParams", "Circles", "Polygons", "circle_geometry", "polygon_geometry", "obstacle_geometry", "obstacle_accel", "waypoint_accel", "rotor_accel",
-           "local_space", "course_distance", "course_relevance", "cluster", "vpm_accel", "yaw_rate_command", "pass_side_vector", "rotor_direction", "polygon_edges"]
+           "local_space", "local_weight", "course_distance", "course_relevance", "course_weight", "cluster", "vpm_accel", "yaw_rate_command", "pass_side_vector", "rotor_direction", "polygon_edges"]
 
 
 @pytree_dataclass
@@ -222,13 +224,21 @@ def rotor_accel(A_r, d, n, centres, w, prefer=None):
     return -_exp_gain(A_r, d)[:, None] * a_hat
 
 
-def _rotation(n_n, n_e, centres, w, prefer=None):
-    """(K,) rotor direction of :func:`rotor_accel` (6.15–6.18) from the normal's components."""
+def _rotation(n_n, n_e, centres, w, prefer=None, relax=None):
+    """(K,) rotor direction of :func:`rotor_accel` (6.15–6.18) from the normal's components; with a
+    :class:`~berthjax.relaxation.Relaxation`, tanh(ζ/s)·σ(−r/s) instead of sign(ζ)·[r ≤ 0]."""
     wvn, wve = w[0] - centres[:, 0], w[1] - centres[:, 1]
     wn = safe_norm2(wvn, wve)
     wh_n, wh_e = wvn / wn, wve / wn
     r = wh_n * n_n + wh_e * n_e  # discriminator (6.17)
     cross_z = wh_n * n_e - wh_e * n_n
+    if relax is not None:
+        # at r = −1 exactly (ζ = 0) the soft sign is 0: the rotor then weighs nothing, as the
+        # hard law's "arbitrary fixed direction" has no gradient either
+        direction = soft_sign(cross_z, relax.sign)
+        if prefer is not None:
+            direction = jnp.where(prefer != 0, prefer, direction)
+        return direction * jax.nn.sigmoid(-r / relax.sign)
     direction = jnp.where(r <= -1.0 + 1e-6, 1.0, jnp.sign(cross_z))
     if prefer is not None:
         direction = jnp.where(prefer != 0, prefer, direction)
@@ -311,6 +321,24 @@ def _circle_local_space(p: VPMParams, x, psi, obs: Circles):
     return cand & ~shadowed
 
 
+def local_weight(p: VPMParams, x, psi, obs: Circles, relax: Relaxation):
+    """(K,) the relaxed :func:`local_space` of circles (:mod:`berthjax.relaxation`): σ((R − d)/s_d)
+    for the sensor range R, soft_or(σ((cos∠ − cos(FOV + h))/s_c), σ(−d/s_d)) for the field of view
+    or being inside, times the hard mask of padding and shadowing."""
+    rn, re = obs.centres[:, 0] - x[0], obs.centres[:, 1] - x[1]
+    rho = safe_norm2(rn, re)
+    d = rho - obs.radii
+    en, ee = rn / rho, re / rho
+    sh = jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0)
+    ch = jnp.sqrt(jnp.maximum(1.0 - sh * sh, 1e-12))
+    cos_b = en * trig.cos(psi) + ee * trig.sin(psi)
+    cf, sf = trig.cos(p.fov), trig.sin(p.fov)
+    w_range = soft_le(d, p.sensor_range, relax.distance)
+    w_fov = soft_or(soft_le(cf * ch - sf * sh, cos_b, relax.cosine), soft_le(d, 0.0, relax.distance))
+    hard = _circle_local_space(p.replace(sensor_range=jnp.float32(jnp.inf), fov=jnp.float32(jnp.pi)), x, psi, obs)  # mask, shadowing
+    return jnp.where(hard, w_range * w_fov, 0.0)
+
+
 def _point_segment_distance(p, a, b):
     abn, abe = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
     t = jnp.clip(((p[..., 0] - a[..., 0]) * abn + (p[..., 1] - a[..., 1]) * abe) / jnp.maximum(abn * abn + abe * abe, 1e-9), 0.0, 1.0)
@@ -341,6 +369,11 @@ def course_relevance(p: VPMParams, x, psi, half_beam, obs):
     return obs.mask & (course_distance(p, x, psi, obs) < half_beam + p.pass_margin)
 
 
+def course_weight(p: VPMParams, x, psi, half_beam, obs: Circles, relax: Relaxation):
+    """(K,) the relaxed :func:`course_relevance` of circles: σ((B/2 + pass_margin − d_course)/s_d)."""
+    return jnp.where(obs.mask, soft_le(course_distance(p, x, psi, obs), half_beam + p.pass_margin, relax.distance), 0.0)
+
+
 def cluster(p: VPMParams, obs: Circles) -> Circles:
     """Merge obstacles whose gaps are narrower than ``min_gap`` into enclosing circles."""
     K = obs.radii.shape[0]
@@ -364,7 +397,7 @@ def cluster(p: VPMParams, obs: Circles) -> Circles:
 
 
 def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, prefer=None, hull_d=None, relevant=None,
-              prefer_polygons=None):
+              prefer_polygons=None, relax: Relaxation | None = None):
     """Total decentralised control (2,) m/s² and the local-space mask (K,) (or (K + P,) with polygons).
 
     ``prefer`` / ``prefer_polygons``: optional (K,) / (P,) forced rotor directions for the circles /
@@ -372,35 +405,59 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
     ``hull_d``: optional tuple of distances ((K,), (P,)) from the *hull outline* to each obstacle
     (:mod:`berthjax.collision`) to use in the potentials instead of the distance from the point x:
     a 294 m ship is not a point, and its stern swings 147 m from its centre.
-    ``relevant``: optional tuple of masks ((K,), (P,)) ANDed with the local space."""
+    ``relevant``: optional tuple of masks ((K,), (P,)) ANDed with the local space.
+    ``relax``: a :class:`~berthjax.relaxation.Relaxation` — the circles' local space, relevance
+    (then weights in [0, 1]) and rotor direction relaxed, each obstacle's terms weighted by its
+    weight, and the second output the weights (polygons stay hard, their mask as 0/1)."""
     a = waypoint_accel(p.A_w0, p.d_w0, x, w)
     masks = []
     for i, o in enumerate((obs,) if polygons is None else (obs, polygons)):
-        vis = local_space(p, x, psi, o)
-        if relevant is not None:
-            vis = vis & relevant[i]
+        soft = relax is not None and i == 0
+        if soft:
+            vis = local_weight(p, x, psi, o, relax)
+            vis = vis if relevant is None else vis * relevant[i]
+        else:
+            vis = local_space(p, x, psi, o)
+            if relevant is not None:
+                vis = vis & (relevant[i] > 0.5 if relax is not None else relevant[i])
         d, n, centres, _, _ = obstacle_geometry(x, o)
         if hull_d is not None:
             d = jnp.maximum(jnp.minimum(d, hull_d[i]), 1e-3)
-        d = jnp.where(vis, d, 1e6)  # masked obstacles: a safe distance (their terms are discarded below)
+        if soft:
+            d = jnp.where(o.mask, jnp.maximum(d, 1e-3), 1e6)  # padding: a safe distance
+        else:
+            d = jnp.where(vis, d, 1e6)  # masked obstacles: a safe distance (their terms are discarded below)
         # obstacle_accel + rotor_accel, component by component (as (K, 2) arrays XLA:CPU evaluated
         # the shared exponentials once per component)
         g_o, g_r = _exp_gain(p.A_o, d), -_exp_gain(p.A_r, d)
-        rot = _rotation(n[:, 0], n[:, 1], centres, w, prefer if i == 0 else prefer_polygons)
+        rot = _rotation(n[:, 0], n[:, 1], centres, w, prefer if i == 0 else prefer_polygons, relax=relax if soft else None)
         a_n = g_o * n[:, 0] + g_r * (rot * -n[:, 1])
         a_e = g_o * n[:, 1] + g_r * (rot * n[:, 0])
-        a = a + jnp.stack([ordered_sum(jnp.where(vis, a_n, 0.0)), ordered_sum(jnp.where(vis, a_e, 0.0))])
+        if soft:
+            a = a + jnp.stack([ordered_sum(vis * a_n), ordered_sum(vis * a_e)])
+        else:
+            a = a + jnp.stack([ordered_sum(jnp.where(vis, a_n, 0.0)), ordered_sum(jnp.where(vis, a_e, 0.0))])
+            vis = vis.astype(jnp.float32) if relax is not None else vis
         masks.append(vis)
     return a, jnp.concatenate(masks)
 
 
-def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, dt):
+def yaw_rate_command(p: VPMParams, a, psi, u, r_c_prev, dt, relax: Relaxation | None = None):
     """r_c from eqs. 6.22–6.24 with the limits 6.27–6.28 (rad/s): the Euler step of 6.23 over
-    ``p.horizon`` T (s), the rate limit 6.28 against the previous command over the step ``dt`` (s)."""
+    ``p.horizon`` T (s), the rate limit 6.28 against the previous command ``r_c_prev`` over the step
+    ``dt`` (s; None: no rate limit);
+    with ``relax``, both limits are soft clips, of widths ``relax.clip``·ω_max and ``relax.clip``·α_max·dt."""
     c, s = trig.cos(psi), trig.sin(psi)
     f_u = c * a[0] + s * a[1]
     f_v = -s * a[0] + c * a[1]
     T = p.horizon
     r_c = safe_atan2(T * f_v, u + T * f_u) / T
+    if relax is not None:  # each soft clip's width a fraction of its own half-range (wider, it flattens the middle)
+        r_c = soft_clip(r_c, -p.omega_max, p.omega_max, relax.clip * p.omega_max)
+        if r_c_prev is None:
+            return r_c
+        return soft_clip(r_c, r_c_prev - p.alpha_max * dt, r_c_prev + p.alpha_max * dt, relax.clip * p.alpha_max * dt)
     r_c = jnp.clip(r_c, -p.omega_max, p.omega_max)
+    if r_c_prev is None:
+        return r_c
     return jnp.clip(r_c, r_c_prev - p.alpha_max * dt, r_c_prev + p.alpha_max * dt)

@@ -9,6 +9,8 @@ method gets the same wall-clock budget on this machine, compilation included (wh
 * Adam with the α-order blend (``blend``),
 * Adam with the smoothed estimate at a wide scale (``smoothed-wide``: σ = ``--wide-sigma`` logits
   annealed to 0.1, learning rate ``--wide-lr``), which sees structure beyond one step,
+* Adam with the exact gradient through the relaxed loop (``relaxed``: the switches smoothed,
+  :mod:`berthjax.relaxation`, τ = ``--temperature`` annealed to 0.1; the loss recorded the hard loop's),
 * random search over the same bounds (``berthjax.tuning.vpm.random_search``),
 * CMA-ES over the same bounded logits (``berthjax.tuning.vpm.cma_search``, pycma),
 
@@ -38,7 +40,7 @@ from berthjax.simulate import Ship
 from berthjax.tuning.vpm import (BOUNDS, VPMTuneConfig, cma_search, default_base, evaluate_fields, random_search, sample_fields,
                                  tune_vpm)
 
-METHODS = ("ad", "smoothed", "blend", "smoothed-wide", "random", "cma")
+METHODS = ("ad", "smoothed", "blend", "smoothed-wide", "relaxed", "random", "cma")
 
 
 def main(argv=None) -> int:
@@ -49,6 +51,8 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=110.0, help="wall seconds per method and seed, compile included")
     ap.add_argument("--steps", type=int, nargs=3, default=[8, 16, 3], metavar=("AD", "SMOOTHED", "BLEND"),
                     help="Adam steps per estimator (chosen to fill the budget)")
+    ap.add_argument("--relaxed-steps", type=int, default=6, help="Adam steps with the relaxed estimator")
+    ap.add_argument("--temperature", type=float, default=1.0, help="relaxed: τ at the start (annealed to 0.1)")
     ap.add_argument("--sigma", type=float, default=0.3)
     ap.add_argument("--pairs", type=int, nargs=2, default=[2, 1], metavar=("SMOOTHED", "BLEND"))
     ap.add_argument("--lr", type=float, default=0.1)
@@ -63,7 +67,8 @@ def main(argv=None) -> int:
     base = default_base(ship)
     steps = dict(zip(("ad", "smoothed", "blend"), a.steps))
     steps["smoothed-wide"] = steps["smoothed"]
-    pairs = {"ad": 2, "smoothed": a.pairs[0], "blend": a.pairs[1], "smoothed-wide": a.pairs[0]}
+    steps["relaxed"] = a.relaxed_steps
+    pairs = {"ad": 2, "smoothed": a.pairs[0], "blend": a.pairs[1], "smoothed-wide": a.pairs[0], "relaxed": 2}
     runs = []
     if a.merge:
         with open(a.merge) as fh:
@@ -89,7 +94,8 @@ def main(argv=None) -> int:
                 wide = m == "smoothed-wide"
                 sig, lr = (a.wide_sigma, a.wide_lr) if wide else (a.sigma, a.lr)
                 cfg = VPMTuneConfig(steps=steps[m], batch=a.batch, seed=seed, lr=lr, estimator="smoothed" if wide else m, sigma=sig,
-                                    sigma_final=min(0.1 if wide else 0.03, sig), pairs=pairs[m])
+                                    sigma_final=min(0.1 if wide else 0.03, sig), pairs=pairs[m], temperature=a.temperature,
+                                    temperature_final=min(0.1, a.temperature))
                 vpm, hist = tune_vpm(cfg, ship)
                 curve = [(h["wall_s"], float(np.min([x["loss"] for x in hist[: i + 1]]))) for i, h in enumerate(hist)]
                 n_evals = len(hist)
@@ -135,10 +141,11 @@ def _figure(out, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"ad": "tab:red", "smoothed": "tab:blue", "blend": "tab:green", "smoothed-wide": "tab:cyan", "random": "tab:gray",
-               "cma": "tab:purple"}
+    colours = {"ad": "tab:red", "smoothed": "tab:blue", "blend": "tab:green", "smoothed-wide": "tab:cyan", "relaxed": "tab:orange",
+               "random": "tab:gray", "cma": "tab:purple"}
     labels = {"ad": "Adam, exact AD", "smoothed": "Adam, smoothed", "blend": "Adam, α-order blend",
-              "smoothed-wide": "Adam, smoothed, wide σ", "random": "random search", "cma": "CMA-ES"}
+              "smoothed-wide": "Adam, smoothed, wide σ", "relaxed": "Adam, relaxed loop",
+              "random": "random search", "cma": "CMA-ES"}
     methods = [m for m in METHODS if any(r["method"] == m for r in out["runs"])]
     fig, ax = plt.subplots(1, 2, figsize=(13, 4.6))
     for r in out["runs"]:

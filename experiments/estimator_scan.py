@@ -9,13 +9,18 @@ logit).  Against the loss's central finite-difference slope at that step size,
 
 * the exact AD gradient (``--estimator ad``),
 * the antithetic randomised-smoothing estimate (``smoothed``, σ = h, ``--pairs`` per field), and
-* the α-order blend (``blend``, σ = h),
+* the α-order blend (``blend``, σ = h), and
+* the exact gradient of the loss through the loop with its switches relaxed
+  (``relaxed``, :mod:`berthjax.relaxation`) at the temperatures ``--temperatures`` (deterministic),
 
 each of the stochastic ones over ``--repeats`` independent perturbation keys (mean ± sd), and
 reports per parameter whether the sign agrees and the ratio of slopes.  Writes a JSON record and a
 figure: each scan with the tangent lines the slopes imply.
 
     python experiments/estimator_scan.py --out experiments/out/estimator_scan.json --fig docs/estimator_scan.png
+    python experiments/estimator_scan.py --relaxed-only --out experiments/out/estimator_scan.json --fig docs/estimator_scan.png
+
+(``--relaxed-only`` adds the relaxed estimator to an existing record: the same fields and point.)
 """
 
 from __future__ import annotations
@@ -52,11 +57,18 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=DURATION_S)
     ap.add_argument("--out", default="experiments/out/estimator_scan.json")
     ap.add_argument("--fig", default=None)
+    ap.add_argument("--temperatures", type=float, nargs="+", default=[1.0, 0.3, 0.1], help="relaxed: τ values")
     ap.add_argument("--report-only", action="store_true", help="redo the table and figure from OUT")
+    ap.add_argument("--relaxed-only", action="store_true", help="add the relaxed estimator to the record in OUT")
     a = ap.parse_args(argv)
-    if a.report_only:
+    if a.report_only or a.relaxed_only:
         with open(a.out) as fh:
             rec = json.load(fh)
+        if a.relaxed_only:
+            f = rec["fields"]
+            rec["relaxed"] = _relaxed(f["seed"], f["batch"], f["duration_s"], a.temperatures)
+            with open(a.out, "w") as fh:
+                json.dump(rec, fh, indent=1)
         _report(rec, a.fig)
         return 0
 
@@ -105,16 +117,45 @@ def main(argv=None) -> int:
                          "sign_agrees": {k: int(sum(np.sign(x["grad"][k]) == np.sign(fd[k]) for x in runs)) for k in NAMES},
                          "wall_s_warm_median": float(np.median([x["wall_s"] for x in runs[1:]] or [runs[0]["wall_s"]]))}
 
+    rec_relaxed = _relaxed(a.seed, a.batch, a.duration, a.temperatures)
     rec = {"machine": f"{platform.machine()} {os.cpu_count()} cores, jax {jax.__version__} {jax.default_backend()}",
            "point": {k: float(getattr(base, k)) for k in ("A_o", "A_r", "A_w0", "horizon")},
            "fields": {"seed": a.seed, "batch": a.batch, "duration_s": a.duration}, "step": h, "offsets": offsets.tolist(),
            "loss_at_point": l0, "scans": scans, "fd_slope": fd, "fd_slope_3h": fd3, "ls_slope_3h": ls3, "estimators": out_est,
-           "wall_s": time.perf_counter() - t_start}
+           "relaxed": rec_relaxed, "wall_s": time.perf_counter() - t_start}
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, "w") as fh:
         json.dump(rec, fh, indent=1)
     _report(rec, a.fig)
     return 0
+
+
+def _relaxed(seed: int, batch: int, duration: float, temperatures) -> dict:
+    """The relaxed estimator at each τ: the batch-mean gradient through the relaxed loop, the relaxed
+    loss, and the wall time of the (warm) call."""
+    from berthjax.tuning.vpm import relaxed_field_loss
+
+    ship = Ship.default()
+    base = default_base(ship)
+    fm = field_mission(ship, duration)
+    n = int(round(duration / 0.1))
+    fields, _ = sample_fields(jax.random.PRNGKey(seed), batch)
+    th0 = theta_from(base)
+    cfg = EstimatorConfig("relaxed")
+    per = partial(field_loss, base=base, fm=fm, n_steps=n)
+    rel = partial(relaxed_field_loss, base=base, fm=fm, n_steps=n)
+    f = jax.jit(lambda th, tau: estimate(cfg, per, th, fields, None, tau, relaxed_loss=rel))
+    soft = jax.jit(lambda th, tau: jnp.mean(jax.vmap(lambda fl: rel(th, fl, tau)[0])(fields)))
+    out = {}
+    for tau in temperatures:
+        t0 = time.perf_counter()
+        e = f(th0, jnp.float32(tau))
+        g = {k: float(getattr(e.grad, k)) for k in NAMES}
+        wall = time.perf_counter() - t0
+        out[f"{tau:g}"] = {"tau": tau, "grad": g, "nonfinite": int(e.nonfinite), "hard_loss": float(e.value),
+                           "relaxed_loss": float(soft(th0, jnp.float32(tau))), "wall_s": wall}
+        print(f"relaxed τ {tau:g}: {g} ({wall:.1f} s)", file=sys.stderr, flush=True)
+    return out
 
 
 def _report(rec, fig):
@@ -128,9 +169,13 @@ def _table(rec):
     print(f"{'parameter':<18}{'FD (h)':>9}{'FD (3h)':>9}{'LS ±3h':>9}{'AD':>10}{'smoothed':>18}{'blend':>18}{'α':>6}")
     for k in NAMES:
         s, b = est["smoothed"], est["blend"]
+        rx = "".join(f"{r['grad'][k]:>10.3f}" for r in rec.get("relaxed", {}).values())
         print(f"{LABELS[k]:<18}{rec['fd_slope'][k]:>9.3f}{rec['fd_slope_3h'][k]:>9.3f}{rec['ls_slope_3h'][k]:>9.3f}"
               f"{est['ad']['mean'][k]:>10.3f}{s['mean'][k]:>10.3f} ± {s['sd'][k]:<5.3f}{b['mean'][k]:>10.3f} ± {b['sd'][k]:<5.3f}"
-              f"{np.mean([x['alpha'] for x in b['runs']]):>6.2f}")
+              f"{np.mean([x['alpha'] for x in b['runs']]):>6.2f}{rx}")
+    if rec.get("relaxed"):
+        print("relaxed columns: τ = " + ", ".join(rec["relaxed"]) + "; relaxed loss at the point: "
+              + ", ".join(f"{r['relaxed_loss']:.3f}" for r in rec["relaxed"].values()) + f" (hard {rec['loss_at_point']:.3f})")
 
 
 def _figure(rec, path):
@@ -145,12 +190,16 @@ def _figure(rec, path):
     span = np.array([off[0], off[-1]]) * 0.6
     styles = {"fd": ("k", "--", "FD at the step h"), "ls": ("k", ":", "LS slope ±3h"), "ad": ("tab:red", "-", "AD"),
               "smoothed": ("tab:blue", "-", "smoothed"), "blend": ("tab:green", "-", "blend")}
+    relaxed = rec.get("relaxed", {})
+    for i, tau in enumerate(relaxed):
+        styles[f"relaxed {tau}"] = (("tab:purple", "tab:orange", "tab:brown", "tab:pink")[i % 4], "-.", f"relaxed τ={tau}")
     allv = np.concatenate([np.asarray(v) for v in rec["scans"].values()])
     pad = 0.25 * (allv.max() - allv.min())
     for ax, k in zip(axes, NAMES):
         ax.plot(off, rec["scans"][k], "o-", color="0.5", ms=3, label="hard loss")
         slopes = {"fd": rec["fd_slope"][k], "ls": rec["ls_slope_3h"][k], "ad": rec["estimators"]["ad"]["mean"][k],
                   "smoothed": rec["estimators"]["smoothed"]["mean"][k], "blend": rec["estimators"]["blend"]["mean"][k]}
+        slopes.update({f"relaxed {tau}": r["grad"][k] for tau, r in relaxed.items()})
         for name, s in slopes.items():
             c, ls, lab = styles[name]
             ax.plot(span, l0 + s * span, color=c, ls=ls, lw=1.5, label=f"{lab}: {s:+.3g}")

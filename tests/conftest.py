@@ -55,5 +55,7 @@ def cli():
 def pytest_collection_modifyitems(config, items):
     """Tests marked ``slow`` (each compiles a mission-sized program or runs a long mission) run
     first: the two xdist workers then end on short tests instead of one waiting on the other's
-    last long one.  ``pytest -m "not slow"`` leaves them out for a quick check."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    last long one.  ``pytest -m "not slow"`` leaves them out for a quick check.  Tests marked
+    ``primes_cache`` go first of all: later tests of their xdist group load what they compiled
+    from the persistent cache instead of compiling it again."""
+    items.sort(key=lambda item: (item.get_closest_marker("slow") is None, item.get_closest_marker("primes_cache") is None))

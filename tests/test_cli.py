@@ -60,6 +60,10 @@ def test_plot_is_written(tmp_path):
         (["tune", "vpm", "--estimator", "smoothed", "--sigma", "nan"], "--sigma nan: the smoothing scale"),
         (["tune", "vpm", "--pairs", "4"], "apply to --estimator smoothed or blend"),
         (["tune", "vpm", "--method", "random", "--estimator", "blend"], "apply to --method adam"),
+        (["tune", "vpm", "--temperature", "0.5"], "--temperature applies to --estimator relaxed"),
+        (["tune", "vpm", "--estimator", "relaxed", "--temperature", "nan"], "--temperature nan: the relaxation's temperature"),
+        (["tune", "vpm", "--estimator", "relaxed", "--pairs", "2"], "perturbs nothing"),
+        (["tune", "pathfollow", "--estimator", "relaxed"], "apply to 'tune vpm' only"),
         (["tune", "vpm", "--method", "cma", "--resume"], "a cma search is reproducible from its seed"),
         (["run", "bad\nname\nhere"], "unknown scenario 'bad\\nname\\nhere'"),
     ],
@@ -190,7 +194,7 @@ def test_one_flag_vocabulary(argv):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("demo-20s")  # with the GIF test: one worker traces the demo's programs once
+@pytest.mark.xdist_group("demo-20s")  # after the wheel's demo (its programs in the cache), with the GIF test
 def test_demo_writes_where_its_flags_say(tmp_path, capsys):
     """demo --out/--plot beside --out-dir; -q prints nothing; no empty default folder is left."""
     out, plot = tmp_path / "r.json", tmp_path / "fig.png"

@@ -112,3 +112,26 @@ def test_configuration_is_checked_and_sigma_anneals():
     cfg = EstimatorConfig("smoothed", sigma=0.3, sigma_final=0.05)
     assert sigma_at(cfg, 0, 10) == pytest.approx(0.3) and sigma_at(cfg, 9, 10) == pytest.approx(0.05)
     assert 0.05 < sigma_at(cfg, 4, 10) < 0.3
+
+
+def test_the_relaxed_estimate_is_the_relaxed_gradient_with_the_hard_value():
+    """kind "relaxed": the gradient of the relaxed loss (the switch as σ((θ − s)/τ)) at the τ passed,
+    the value the hard loss's; τ anneals by the cosine; the relaxed loss is required."""
+    from berthjax.tuning.estimators import scale_at, temperature_at
+
+    def relaxed(theta, s, tau):
+        x = theta["x"]
+        return jax.nn.sigmoid((x - s) / tau) + 0.5 * x * x, x
+
+    theta, s, tau = {"x": jnp.float32(0.1)}, jnp.zeros(4, jnp.float32), 0.2
+    cfg = EstimatorConfig("relaxed")
+    e = jax.jit(lambda th: estimate(cfg, _step_loss, th, s, None, jnp.float32(tau), relaxed_loss=relaxed))(theta)
+    sg = 1.0 / (1.0 + math.exp(-0.1 / tau))
+    assert float(e.grad["x"]) == pytest.approx(sg * (1 - sg) / tau + 0.1, rel=1e-5)
+    assert float(e.value) == pytest.approx(1.0 + 0.005) and int(e.nonfinite) == 0
+    assert temperature_at(cfg, 0, 5) == 1.0 and temperature_at(cfg, 4, 5) == pytest.approx(0.1)
+    assert scale_at(cfg, 4, 5) == temperature_at(cfg, 4, 5) and scale_at(EstimatorConfig("smoothed"), 4, 5) == pytest.approx(0.03)
+    with pytest.raises(ValueError, match="needs relaxed_loss"):
+        estimate(cfg, _step_loss, theta, s, None, 0.2)
+    with pytest.raises(ValueError, match="temperature"):
+        EstimatorConfig("relaxed", temperature=0.0)

@@ -15,6 +15,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.mark.slow
+@pytest.mark.primes_cache
+@pytest.mark.xdist_group("demo-20s")  # the demo's programs, compiled here, are loaded by test_cli's demo tests
 def test_wheel_installs_and_runs_the_demo(tmp_path):
     # build from a clean copy, so no stale build/ of the checkout can leak into the wheel
     src = tmp_path / "src"

@@ -31,6 +31,11 @@ Each (scenario, perturbation pair) is one sample j = (b, p), N = B·P.  The **lo
 the unperturbed, hard loop's** L(θ) (one more forward pass per scenario), never the smoothed one.
 Samples whose loss or gradient is not finite are dropped from the means and counted.
 
+A fourth kind, ``relaxed``, smooths the loop instead of the parameters: the exact gradient of the
+loss through the mission with its switches replaced by smooth forms at a temperature τ
+(:mod:`berthjax.relaxation`, τ annealed by a cosine from ``temperature`` to ``temperature_final``),
+the value still the hard loop's — B rollouts with gradient + B forward.
+
 Costs per estimate, in rollouts: ``ad`` B with gradient; ``smoothed`` 2·B·P forward + B forward;
 ``blend`` 2·B·P with gradient + B forward.  A forward rollout of the VPM tuner's mission costs about a
 quarter of one with gradient on this project's CPU (2.1 s vs 8.8 s for 8 fields of 2,400 s), so at
@@ -54,9 +59,10 @@ from jax.flatten_util import ravel_pytree
 
 from berthjax.pytree import pytree_dataclass
 
-__all__ = ["ESTIMATORS", "EstimatorConfig", "GradientEstimate", "estimate", "sigma_at", "alpha_order_weight"]
+__all__ = ["ESTIMATORS", "EstimatorConfig", "GradientEstimate", "estimate", "sigma_at", "temperature_at", "scale_at",
+           "alpha_order_weight"]
 
-ESTIMATORS = ("ad", "smoothed", "blend")
+ESTIMATORS = ("ad", "smoothed", "blend", "relaxed")
 Z95 = 1.959964  # two-sided 95 % normal quantile
 
 
@@ -65,18 +71,21 @@ class EstimatorConfig:
     """Which estimator and its scales.  ``sigma`` is in the tuner's unconstrained coordinates (the
     logits of :mod:`berthjax.tuning.vpm`: 0.1 there is about 0.1·(ln hi − ln lo)/4 in ln A);
     ``pairs`` antithetic perturbation pairs per scenario; ``gamma`` the blend's bias budget (None:
-    ‖ĝ⁰‖, see the module docstring)."""
+    ‖ĝ⁰‖, see the module docstring); ``temperature`` → ``temperature_final`` the annealed τ of the
+    ``relaxed`` estimator (:meth:`berthjax.relaxation.Relaxation.at`)."""
 
     kind: str = "ad"
     sigma: float = 0.1
     sigma_final: float = 0.03
     pairs: int = 2
     gamma: float | None = None
+    temperature: float = 1.0
+    temperature_final: float = 0.1
 
     def __post_init__(self):
         if self.kind not in ESTIMATORS:
             raise ValueError(f"unknown gradient estimator {self.kind!r} (one of {', '.join(ESTIMATORS)})")
-        for name in ("sigma", "sigma_final"):
+        for name in ("sigma", "sigma_final", "temperature", "temperature_final"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"estimator {name} = {v!r} must be a positive number")
@@ -86,10 +95,24 @@ class EstimatorConfig:
             raise ValueError(f"estimator gamma = {self.gamma!r} must be a non-negative number")
 
 
+def _cosine(start: float, final: float, k: int, steps: int) -> float:
+    frac = 0.0 if steps <= 1 else min(max(k / (steps - 1), 0.0), 1.0)
+    return float(final + (start - final) * 0.5 * (1.0 + math.cos(math.pi * frac)))
+
+
 def sigma_at(cfg: EstimatorConfig, k: int, steps: int) -> float:
     """σ at step ``k`` of ``steps`` (0-based): a cosine from ``cfg.sigma`` to ``cfg.sigma_final``."""
-    frac = 0.0 if steps <= 1 else min(max(k / (steps - 1), 0.0), 1.0)
-    return float(cfg.sigma_final + (cfg.sigma - cfg.sigma_final) * 0.5 * (1.0 + math.cos(math.pi * frac)))
+    return _cosine(cfg.sigma, cfg.sigma_final, k, steps)
+
+
+def temperature_at(cfg: EstimatorConfig, k: int, steps: int) -> float:
+    """τ of the ``relaxed`` estimator at step ``k``: a cosine from ``cfg.temperature`` to ``cfg.temperature_final``."""
+    return _cosine(cfg.temperature, cfg.temperature_final, k, steps)
+
+
+def scale_at(cfg: EstimatorConfig, k: int, steps: int) -> float:
+    """The smoothing scale :func:`estimate` takes at step ``k``: τ for ``relaxed``, σ otherwise."""
+    return temperature_at(cfg, k, steps) if cfg.kind == "relaxed" else sigma_at(cfg, k, steps)
 
 
 @pytree_dataclass
@@ -133,7 +156,8 @@ def _masked_mean_var(x, ok):
     return mean, jnp.where(n > 1, var, jnp.inf)
 
 
-def estimate(cfg: EstimatorConfig, loss: Callable, theta, samples, key, sigma, batch_loss: Callable | None = None) -> GradientEstimate:
+def estimate(cfg: EstimatorConfig, loss: Callable, theta, samples, key, sigma, batch_loss: Callable | None = None,
+             relaxed_loss: Callable | None = None) -> GradientEstimate:
     """The gradient of the batch-mean loss at ``theta`` by ``cfg.kind``.
 
     ``loss(theta, sample) → (ℓ, aux)`` is the per-scenario loss (a scalar) and any auxiliary output;
@@ -141,8 +165,25 @@ def estimate(cfg: EstimatorConfig, loss: Callable, theta, samples, key, sigma, b
     perturbations; ``sigma`` the smoothing scale now (a traced scalar is fine).  ``batch_loss(theta,
     samples) → (L, aux)``, if given, is the batch mean the ``ad`` estimate differentiates (a tuner's
     own, so that its plain-AD numbers stay bit-for-bit what they were); by default the mean of
-    ``loss`` over ``samples``.  Jittable (``cfg`` static)."""
+    ``loss`` over ``samples``.  ``relaxed_loss(theta, sample, tau) → (ℓ_τ, aux)`` (``relaxed`` only):
+    the same loss through the loop with its switches relaxed at temperature ``tau`` (passed as
+    ``sigma``; :mod:`berthjax.relaxation`) — the estimate is its exact batch-mean gradient, the
+    value the hard ``loss``'s.  Jittable (``cfg`` static)."""
     batched = jax.vmap(loss, in_axes=(None, 0))
+    if cfg.kind == "relaxed":
+        if relaxed_loss is None:
+            raise ValueError("the relaxed estimator needs relaxed_loss(theta, sample, tau)")
+        l_hard, aux = batched(theta, samples)
+
+        def relaxed_mean(th):
+            return jnp.mean(jax.vmap(lambda s: relaxed_loss(th, s, sigma)[0])(samples))
+
+        g = jax.grad(relaxed_mean)(theta)
+        flat, unravel = ravel_pytree(g)
+        ok = jnp.all(jnp.isfinite(flat))
+        nan = jnp.float32(jnp.nan)
+        return GradientEstimate(jnp.mean(l_hard), unravel(jnp.where(jnp.isfinite(flat), flat, 0.0)), aux, jnp.float32(1.0),
+                                (~ok).astype(jnp.int32), nan, nan)
     if cfg.kind == "ad":
         def mean_loss(th):
             l, aux = batched(th, samples)

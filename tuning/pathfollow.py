@@ -194,6 +194,8 @@ def tune_pathfollow(ship: Ship | None = None, steps: int = 12, lr: float = 0.3, 
     base = LOSParams.thesis(ship)
     cases = thesis_cases() if cases is None else cases
     est = EstimatorConfig() if estimator is None else estimator
+    if est.kind == "relaxed":
+        raise ValueError("the relaxed estimator applies to the VPM tuner (the path follower's loop has no relaxed form)")
     theta = theta_from(base)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     state = opt.init(theta)

@@ -55,16 +55,17 @@ import optax
 
 from berthjax import mission as M
 from berthjax.pytree import pytree_dataclass
+from berthjax.relaxation import Relaxation
 from berthjax.runner import prepare
 from berthjax.scenario_file import MissionSpec
 from berthjax.simulate import PlantState, Ship
 from berthjax.vpm import Circles, VPMParams
 
 from .checkpoint import load_checkpoint, run_identity, save_checkpoint
-from .estimators import EstimatorConfig, estimate, sigma_at
+from .estimators import EstimatorConfig, estimate, scale_at
 
 __all__ = ["VPMTheta", "BOUNDS", "theta_from", "to_vpm", "sample_fields", "field_spec", "FieldMission",
-           "field_mission", "default_base", "vpm_rollout", "vpm_loss", "field_loss", "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search",
+           "field_mission", "default_base", "vpm_rollout", "vpm_loss", "field_loss", "relaxed_field_loss", "VPMTuneConfig", "tune_vpm", "evaluate_fields", "grid_search",
            "random_search", "cma_search", "K_MAX", "DURATION_S", "PROGRESS_M"]
 
 K_MAX = 6  # circles per field (padded)
@@ -183,11 +184,13 @@ def _fold(acc, rec):
             jnp.maximum(emax, ae))
 
 
-def vpm_rollout(vpm: VPMParams, fm: FieldMission, circles: Circles, n_steps: int, ideal: bool = False, dt: float = 0.1):
+def vpm_rollout(vpm: VPMParams, fm: FieldMission, circles: Circles, n_steps: int, ideal: bool = False, dt: float = 0.1,
+                relax: Relaxation | None = None):
     """One field's mission with ``vpm`` in the mission's gains.  Returns a dict of scalars: soft-min
     and min hull clearance (m; to the obstacles and land), soft-max and max |e| (m), distance made
-    good along the path (m), and the mission's status code (:data:`berthjax.mission.STATUSES`)."""
-    gains = fm.gains.replace(vpm=vpm)
+    good along the path (m), and the mission's status code (:data:`berthjax.mission.STATUSES`).
+    ``relax``: the VPM's switches relaxed (:mod:`berthjax.relaxation`; None: the mission as it flies)."""
+    gains = fm.gains.replace(vpm=vpm, relax=relax)
     world = fm.world.replace(circles=circles)
     m0 = M.mission_init(fm.ship, world, gains, fm.x0, M.TRANSIT, n_steps)
     z = jnp.float32(0.0)
@@ -213,11 +216,18 @@ def vpm_loss(theta: VPMTheta, base: VPMParams, fm: FieldMission, fields: Circles
     return jnp.mean(_field_loss(m)), m
 
 
-def field_loss(theta: VPMTheta, field: Circles, base: VPMParams, fm: FieldMission, n_steps: int, ideal: bool = False):
+def field_loss(theta: VPMTheta, field: Circles, base: VPMParams, fm: FieldMission, n_steps: int, ideal: bool = False,
+               relax: Relaxation | None = None):
     """(one field's loss, its metrics): the per-scenario loss the gradient estimators
-    (:mod:`berthjax.tuning.estimators`) perturb; its batch mean is :func:`vpm_loss`."""
-    m = vpm_rollout(to_vpm(theta, base), fm, field, n_steps, ideal)
+    (:mod:`berthjax.tuning.estimators`) perturb; its batch mean is :func:`vpm_loss`.  ``relax``:
+    through the relaxed loop (the ``relaxed`` estimator's gradient)."""
+    m = vpm_rollout(to_vpm(theta, base), fm, field, n_steps, ideal, relax=relax)
     return _field_loss(m), m
+
+
+def relaxed_field_loss(theta: VPMTheta, field: Circles, tau, base: VPMParams, fm: FieldMission, n_steps: int, ideal: bool = False):
+    """:func:`field_loss` through the loop relaxed at temperature τ (:meth:`Relaxation.at`)."""
+    return field_loss(theta, field, base, fm, n_steps, ideal, relax=Relaxation.at(tau))
 
 
 @dataclass
@@ -231,15 +241,18 @@ class VPMTuneConfig:
     ideal: bool = False
     resample: bool = False
     pass_margin: float | None = None  # the VPM's course test (None: the mission's own setting)
-    estimator: str = "ad"  # the gradient estimator (berthjax.tuning.estimators): ad, smoothed or blend
+    estimator: str = "ad"  # the gradient estimator (berthjax.tuning.estimators): ad, smoothed, blend or relaxed
     sigma: float = 0.1  # smoothing scale in the logits, annealed by a cosine to sigma_final
     sigma_final: float = 0.03
     pairs: int = 2  # antithetic perturbation pairs per field (smoothed, blend)
+    temperature: float = 1.0  # the relaxed estimator's τ (berthjax.relaxation), annealed to temperature_final
+    temperature_final: float = 0.1
     checkpoint_path: str | None = None
     checkpoint_every: int = 1
 
     def estimator_config(self) -> EstimatorConfig:
-        return EstimatorConfig(self.estimator, self.sigma, self.sigma_final, self.pairs)
+        return EstimatorConfig(self.estimator, self.sigma, self.sigma_final, self.pairs, temperature=self.temperature,
+                               temperature_final=self.temperature_final)
 
 
 def _optimizer(lr: float, steps: int, clip: float):
@@ -258,7 +271,8 @@ def _update(theta, opt_state, fields, base, fm, key, sigma, n: int, ideal: bool,
             est: EstimatorConfig):
     """One Adam step on the gradient ``est`` estimates; returns (θ', state', the estimate)."""
     e = estimate(est, partial(field_loss, base=base, fm=fm, n_steps=n, ideal=ideal), theta, fields, key, sigma,
-                 batch_loss=lambda t, f: vpm_loss(t, base, fm, f, n, ideal))
+                 batch_loss=lambda t, f: vpm_loss(t, base, fm, f, n, ideal),
+                 relaxed_loss=partial(relaxed_field_loss, base=base, fm=fm, n_steps=n, ideal=ideal))
     upd, opt_state = _optimizer(lr, steps, clip).update(e.grad, opt_state, theta)
     return optax.apply_updates(theta, upd), opt_state, e
 
@@ -273,7 +287,9 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
     (:mod:`berthjax.tuning.estimators`): ``ad`` the exact derivative of the hard loop (the default),
     ``smoothed`` the antithetic randomised-smoothing estimate with σ from ``cfg.sigma`` annealed to
     ``cfg.sigma_final`` (logit units; perturbations from ``fold_in(fold_in(PRNGKey(seed), 1000003), k)``),
-    ``blend`` the α-order blend of the two; the loss recorded is always the hard loop's at θ.
+    ``blend`` the α-order blend of the two, ``relaxed`` the exact gradient through the loop with its
+    switches relaxed (:mod:`berthjax.relaxation`, τ from ``cfg.temperature`` annealed to
+    ``cfg.temperature_final``); the loss recorded is always the hard loop's at θ.
     Returns (VPMParams of the step with the lowest loss, history: per step the loss, the parameters,
     the gradient used, the estimator's α and σ, and ``nonfinite``, the samples whose loss or gradient
     was not finite and were dropped); plain-JSON checkpoints every ``checkpoint_every`` steps."""
@@ -291,12 +307,12 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
     root = jax.random.PRNGKey(cfg.seed)
     t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
     est = cfg.estimator_config()
-    per_step = cfg.batch * (1 if est.kind == "ad" else 1 + 2 * est.pairs)  # rollouts per step (forward or with gradient)
+    per_step = cfg.batch * {"ad": 1, "relaxed": 2}.get(est.kind, 1 + 2 * est.pairs)  # rollouts per step (forward or with gradient)
     perturb = jax.random.fold_in(root, 1_000_003)  # the perturbations' stream, apart from the fields'
     for k in range(k0, cfg.steps):
         v = to_vpm(theta, base)
         fields = sample_fields(jax.random.fold_in(root, k) if cfg.resample else root, cfg.batch)[0]
-        sig = sigma_at(est, k, cfg.steps)
+        sig = scale_at(est, k, cfg.steps)  # σ, or τ for the relaxed estimator
         new_theta, opt_state, e = _update(theta, opt_state, fields, base, fm, jax.random.fold_in(perturb, k), jnp.float32(sig),
                                           n, cfg.ideal, cfg.lr, cfg.steps, cfg.clip, est)
         l, m = e.value, e.aux
@@ -305,7 +321,7 @@ def tune_vpm(cfg: VPMTuneConfig, ship: Ship | None = None, base: VPMParams | Non
                "max_dev_m": float(np.max(np.asarray(m["max_dev_m"]))),
                "params": {name: float(getattr(v, name)) for name in BOUNDS}, "z": [float(a) for a in jax.tree_util.tree_leaves(theta)],
                "grad": [float(a) for a in jax.tree_util.tree_leaves(e.grad)], "nonfinite": int(e.nonfinite),
-               "estimator": est.kind, "sigma": sig, "alpha": float(e.alpha)}
+               "estimator": est.kind, ("temperature" if est.kind == "relaxed" else "sigma"): sig, "alpha": float(e.alpha)}
         history.append(rec)
         theta = new_theta
         if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.steps):

@@ -39,8 +39,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         _check_count("--batch", args.batch, 1, MAX_BATCH)
     if args.ship and args.what != "dp":
         raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
-    if args.what != "vpm" and (args.estimator != "ad" or args.sigma is not None or args.pairs is not None):
-        raise UserError(f"--estimator, --sigma and --pairs apply to 'tune vpm' only (tune {args.what} uses the exact gradient)")
+    if args.what != "vpm" and (args.estimator != "ad" or args.sigma is not None or args.pairs is not None
+                               or args.temperature is not None):
+        raise UserError(f"--estimator, --sigma, --pairs and --temperature apply to 'tune vpm' only (tune {args.what} uses the exact "
+                        "gradient)")
     if args.what == "pathfollow":
         return _tune_pathfollow(args)
     if args.what == "vpm":
@@ -170,13 +172,22 @@ def _tune_vpm(args: argparse.Namespace) -> int:
         raise UserError(f"--resume applies to --method adam (a {args.method} search is reproducible from its seed)")
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
-    if args.method != "adam" and (args.estimator != "ad" or args.sigma is not None or args.pairs is not None):
-        raise UserError(f"--estimator, --sigma and --pairs apply to --method adam ({args.method} search uses no gradient)")
-    if args.estimator == "ad" and (args.sigma is not None or args.pairs is not None):
-        raise UserError("--sigma and --pairs apply to --estimator smoothed or blend (the exact gradient has neither)")
+    if args.method != "adam" and (args.estimator != "ad" or args.sigma is not None or args.pairs is not None
+                                  or args.temperature is not None):
+        raise UserError(f"--estimator, --sigma, --pairs and --temperature apply to --method adam ({args.method} search uses no "
+                        "gradient)")
+    if args.estimator in ("ad", "relaxed") and (args.sigma is not None or args.pairs is not None):
+        raise UserError(f"--sigma and --pairs apply to --estimator smoothed or blend (--estimator {args.estimator} perturbs nothing)")
+    if args.estimator != "relaxed" and args.temperature is not None:
+        raise UserError("--temperature applies to --estimator relaxed")
     if args.pairs is not None:
         _check_count("--pairs", args.pairs, 1, 64)
     est = {"estimator": args.estimator}
+    if args.temperature is not None:
+        if not (0.0 < args.temperature <= 100.0):  # NaN fails too
+            raise UserError(f"--temperature {args.temperature!r}: the relaxation's temperature must be in (0, 100]")
+        est["temperature"] = args.temperature
+        est["temperature_final"] = min(VPMTuneConfig.temperature_final, args.temperature)
     if args.pairs is not None:
         est["pairs"] = args.pairs
     if args.sigma is not None:
@@ -184,7 +195,7 @@ def _tune_vpm(args: argparse.Namespace) -> int:
             raise UserError(f"--sigma {args.sigma!r}: the smoothing scale must be in (0, 10] (logit units)")
         est["sigma"] = args.sigma
         est["sigma_final"] = min(VPMTuneConfig.sigma_final, args.sigma)
-    if args.estimator != "ad" and batch * est.get("pairs", VPMTuneConfig.pairs) < 2:
+    if args.estimator in ("smoothed", "blend") and batch * est.get("pairs", VPMTuneConfig.pairs) < 2:
         raise UserError(f"--estimator {args.estimator} needs at least two samples (--batch × --pairs ≥ 2)")
     cfg = VPMTuneConfig(steps=steps, batch=batch, seed=args.seed, checkpoint_path=ckpt, **est)
     ship = Ship.default()
@@ -196,7 +207,8 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     def progress(k, loss, rec):
         bar = "#" * int(30 * k / steps) + "-" * (30 - int(30 * k / steps))
         p = rec["params"]
-        est = "" if rec["estimator"] == "ad" else f"  σ {rec['sigma']:.3f} α {rec['alpha']:.2f}"
+        est = {"ad": "", "relaxed": f"  τ {rec.get('temperature', 0.0):.3f}"}.get(rec["estimator"],
+                                                                                f"  σ {rec.get('sigma', 0.0):.3f} α {rec['alpha']:.2f}")
         bad = f"  non-finite {rec['nonfinite']}" if rec["nonfinite"] else ""
         print(f"tune vpm [{bar}] {k}/{steps} loss {loss:.3f}  collisions {rec['collisions']}/{batch}  max dev {rec['max_dev_m']:.0f} m  "
               f"A_o {p['A_o']:.0f} A_r {p['A_r']:.0f} A_w0 {p['A_w0']:.3f} T {p['horizon']:.2f}{est}{bad}  ({_elapsed_eta(t0, k / steps)})",
@@ -211,7 +223,8 @@ def _tune_vpm(args: argparse.Namespace) -> int:
     fields, _ = sample_fields(jax.random.PRNGKey(10_000 + args.seed), 64)  # held out: never a training key
     ev = evaluate_fields(vpm, fields, ship)
     g = MissionGains.default(ship).replace(vpm=vpm)
-    flags = "" if cfg.estimator == "ad" else f" --estimator {cfg.estimator} --sigma {cfg.sigma:g} --pairs {cfg.pairs}"
+    flags = {"ad": "", "relaxed": f" --estimator relaxed --temperature {cfg.temperature:g}"}.get(
+        cfg.estimator, f" --estimator {cfg.estimator} --sigma {cfg.sigma:g} --pairs {cfg.pairs}")
     nonfinite = sum(r["nonfinite"] for r in hist)
     comment = (f"berthjax tune vpm --steps {steps} --batch {batch} --seed {args.seed}{flags}: {time.perf_counter() - t0:.0f} s, "
                f"{hist[-1]['rollouts'] if hist else 0} rollouts, {nonfinite} non-finite samples; "
@@ -279,11 +292,13 @@ def register(sub) -> None:
     t.add_argument("--method", choices=("adam", "random", "cma"), default="adam",
                    help="vpm only: Adam through the rollouts (default), random search or CMA-ES (pip install 'berthjax[tune]') "
                         "with --steps loss evaluations")
-    t.add_argument("--estimator", choices=("ad", "smoothed", "blend"), default="ad",
+    t.add_argument("--estimator", choices=("ad", "smoothed", "blend", "relaxed"), default="ad",
                    help="vpm, --method adam: the gradient — ad (exact, blind to switches; default), smoothed "
-                        "(randomised smoothing, antithetic pairs) or blend (α-order, Suh et al. 2022); see berthjax.tuning.estimators")
+                        "(randomised smoothing, antithetic pairs), blend (α-order, Suh et al. 2022) or relaxed (exact, through "
+                        "the loop with its switches smoothed, berthjax.relaxation); see berthjax.tuning.estimators")
     t.add_argument("--sigma", type=float, help="vpm, smoothed/blend: smoothing scale in logit units (default 0.1, annealed to 0.03)")
     t.add_argument("--pairs", type=int, help="vpm, smoothed/blend: antithetic perturbation pairs per field (default 2)")
+    t.add_argument("--temperature", type=float, help="vpm, relaxed: the switches' temperature τ (default 1, annealed to 0.1)")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
     t.add_argument("--out", help="gains TOML to write (for 'berthjax run ... --gains'; default ./tune-WHAT.toml)")

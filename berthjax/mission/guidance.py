@@ -11,7 +11,8 @@ from ..land import ray_to_land, sample_sdf
 from ..path import arc_interp
 from ..path_following import los_command
 from ..simulate import PlantState, Ship
-from ..vpm import course_relevance, obstacle_accel, vpm_accel, yaw_rate_command
+from ..relaxation import soft_any, soft_clip
+from ..vpm import course_relevance, course_weight, obstacle_accel, vpm_accel, yaw_rate_command
 from .types import Guidance, MissionGains, MissionParams, MissionState, MissionWorld, _has_polygons
 from .speed import _obstacle_brake, _path_end, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
@@ -55,16 +56,24 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     chi = eta[2] + trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
     prefer = land_aware_rotor(world, vpm, eta[:2], w)
     hull_d_c, hull_d_p = m.hull_d_c, m.hull_d_p
-    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi)
+    relax = gains.relax  # None: the hard laws; a Relaxation: the circles' switches smoothed (tuning)
+    relevant = blocking_obstacles(params, world, vpm, s_arc, hull_d_c, hull_d_p, eta[:2], chi, relax=relax)
     # obstacles the path was re-planned round engage the VPM only as the last resort
-    relevant = (relevant[0] & (~m.planned_c | (hull_d_c < params.vpm_planned_clearance)),
+    last_resort_c = ~m.planned_c | (hull_d_c < params.vpm_planned_clearance)
+    relevant = (relevant[0] & last_resort_c if relax is None else jnp.where(last_resort_c, relevant[0], 0.0),
                 relevant[1] & (~m.planned_p | (hull_d_p < params.vpm_planned_clearance)))
     half_b = 0.5 * ship.vessel.B  # and the VPM's course test (off at Table 8.2's values)
     polys = world.polygons if _has_polygons(world) else None
-    relevant = (relevant[0] & course_relevance(vpm, eta[:2], chi, half_b, world.circles),
+    course_c = (course_relevance(vpm, eta[:2], chi, half_b, world.circles) if relax is None
+                else course_weight(vpm, eta[:2], chi, half_b, world.circles, relax))
+    relevant = (relevant[0] & course_c if relax is None else relevant[0] * course_c,
                 relevant[1] if polys is None else relevant[1] & course_relevance(vpm, eta[:2], chi, half_b, polys))
     hull_d = (hull_d_c, hull_d_p)
-    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=polys, prefer=prefer, hull_d=hull_d, relevant=relevant)
+    a, vis = vpm_accel(vpm, eta[:2], chi, world.circles, w, polygons=polys, prefer=prefer, hull_d=hull_d, relevant=relevant,
+                       relax=relax)
+    if relax is not None:  # weights: the VPM's share of the command (soft "any"); masks at ½ for the rest
+        share = soft_any(vis)
+        vis = vis > 0.5
     # land, which the planner went round but the VPM's waypoint attraction does not know, repels
     # like an obstacle (6.5) from the hull point nearest to it (no rotor: land has no "other side")
     d_land, n_land = m.land_d, m.land_n
@@ -87,12 +96,24 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     active = jnp.any(vis) & following
     w_max = yaw_rate_capability(params, nu[0])
     vpm_u = vpm.replace(omega_max=w_max, alpha_max=vpm.alpha_max * w_max / vpm.omega_max)
-    r_vpm = yaw_rate_command(vpm_u, a, chi, U_g, jnp.where(m.vpm_steps > 0, m.r_prev, nu[2]), dt)
-    r_vpm = jnp.where(active, r_vpm, 0.0)
-    r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -w_max, w_max)
+    r_prev = jnp.where(m.vpm_steps > 0, m.r_prev, nu[2])
     u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
     u_d = jnp.minimum(u_d, _obstacle_brake(params, world, eta, vis[:K], vis[K:]))
-    u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
+    if relax is None:
+        r_vpm = yaw_rate_command(vpm_u, a, chi, U_g, r_prev, dt)
+        r_vpm = jnp.where(active, r_vpm, 0.0)
+        r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -w_max, w_max)
+        u_d = jnp.where(active, jnp.minimum(u_d, params.vpm_speed), u_d)
+    else:
+        # the blend of the VPM's command (6.23, 6.27) and the LOS command, rate-limited (6.28) in
+        # proportion to the VPM's share: limiting the VPM's part alone against the blended previous
+        # command would pin a partial share's command near zero (r = s·(r + α dt) has r ≈ 0)
+        share = jnp.where(following, share, 0.0)
+        r_blend = share * yaw_rate_command(vpm_u, a, chi, U_g, None, dt, relax=relax) + (1.0 - share) * r_los
+        step = vpm_u.alpha_max * dt
+        r_lim = soft_clip(r_blend, r_prev - step, r_prev + step, relax.clip * step)
+        r_d = jnp.clip(r_blend + share * (r_lim - r_blend), -w_max, w_max)
+        u_d = share * jnp.minimum(u_d, params.vpm_speed) + (1.0 - share) * u_d
     u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
     u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
@@ -104,4 +125,4 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     e_int = jnp.where(integrate,
                       jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
                                params.los_integral_limit), m.e_int)
-    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts)
+    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts, None if relax is None else share)

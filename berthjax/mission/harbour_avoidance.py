@@ -8,6 +8,7 @@ import jax.numpy as jnp
 
 from .. import trig
 from ..path import arc_interp
+from ..relaxation import Relaxation, soft_le
 from ..vpm import Polygons, VPMParams, pass_side_vector, polygon_edges, rotor_direction
 from .types import MissionParams, MissionWorld, _has_polygons
 from .speed import _path_end
@@ -41,12 +42,15 @@ def land_aware_rotor(world: MissionWorld, vpm: VPMParams, x, w):
 
 
 @named
-def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParams, s_arc, hull_d_c, hull_d_p, x=None, chi=None):
+def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParams, s_arc, hull_d_c, hull_d_p, x=None, chi=None,
+                       relax: Relaxation | None = None):
     """((K,), (P,)) masks of the obstacles that block the way ahead — boundary within
     ``vpm_trigger`` of any of 24 points of the planned path over the next sensor range or, given
     the position ``x`` (N, E) and course over ground ``chi``, of 12 points of the ship's own
     course line over the next ``vpm_activation`` metres (a ship that lags behind a bend of the
-    path sweeps water the path does not) — and within ``vpm_activation`` of the hull."""
+    path sweeps water the path does not) — and within ``vpm_activation`` of the hull.  With
+    ``relax`` (:mod:`berthjax.relaxation`) the circles' mask is the weight
+    σ((vpm_trigger − d)/s)·σ((vpm_activation − d_hull)/s) instead."""
     path = world.path
     s_q = jnp.minimum(s_arc + jnp.linspace(0.0, 1.0, 24) * vpm.sensor_range, _path_end(path))
     qn, qe = arc_interp(path, s_q, [path.points[:, 0], path.points[:, 1]])
@@ -62,7 +66,11 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
         dn, de = cn - qn[k], ce - qe[k]
         d2 = dn * dn + de * de if d2 is None else jnp.minimum(d2, dn * dn + de * de)
     d_c = jnp.sqrt(d2 + 1e-9) - c.radii
-    rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
+    if relax is not None:
+        rel_c = jnp.where(c.mask, soft_le(d_c, params.vpm_trigger, relax.distance) * soft_le(hull_d_c, params.vpm_activation,
+                                                                                              relax.distance), 0.0)
+    else:
+        rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
     if not _has_polygons(world):
         return rel_c, jnp.zeros((0,), bool)
     d_p = _polygon_path_distance(world.polygons, jnp.stack([qn, qe], axis=-1))

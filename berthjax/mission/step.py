@@ -110,7 +110,10 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
-    Y = jnp.where(active | m.stop, 0.0, Y)
+    if g.share is None:
+        Y = jnp.where(active | m.stop, 0.0, Y)
+    else:  # relaxed (berthjax.relaxation): the assist fades as the VPM's share of the command grows
+        Y = jnp.where(m.stop, 0.0, (1.0 - g.share) * Y)
     return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
 
 
@@ -143,7 +146,7 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
         g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
     if guidance:  # a stop asked for: brake, heading held, until DP takes over to hold; a speed cap from the host
         g = g._replace(u_d=jnp.where(m.stop, 0.0, jnp.minimum(g.u_d, m.u_cap)), r_d=jnp.where(m.stop, 0.0, g.r_d))
-    idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts = g
+    idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts, _ = g
     if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
         ts = ts.replace(min_cpa=m.traffic.min_cpa)
     tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)

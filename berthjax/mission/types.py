@@ -217,7 +217,10 @@ class MissionGains:
     APPROACH/BERTH/DONE phases by any :class:`berthjax.control.Controller` — yours included — with
     ``dp_params`` as its params: at every DP step it gets an :class:`~berthjax.control.Observation`
     whose ``reference`` is the mission's reference model (7.1) and ``tau_wind`` the measured wind load,
-    and returns τ; its state is re-initialised (``dp_law.init``) at the handover to DP."""
+    and returns τ; its state is re-initialised (``dp_law.init``) at the handover to DP.
+
+    ``relax`` (default None = the hard laws) a :class:`berthjax.relaxation.Relaxation`: the VPM's
+    switches smoothed for gradient tuning (:mod:`berthjax.relaxation`; never in a flown mission)."""
 
     los: LOSParams
     low_level: LowLevelGains
@@ -227,6 +230,7 @@ class MissionGains:
     wind_ff: jnp.ndarray
     dp_params: Any = None
     dp_law: Any = static_field(default=None)
+    relax: Any = None
 
     @classmethod
     def default(cls, ship: Ship) -> "MissionGains":
@@ -377,7 +381,8 @@ class Guidance(NamedTuple):
     path segment ``idx``, cross-track error ``e`` (m), path course χ_p and curvature κ (rad, 1/m),
     remaining path ``s_rem`` (m), the stopping-profile speed ``u_stop`` (m/s), the speed and
     yaw-rate set-points ``u_d`` (m/s), ``r_d`` (rad/s), whether the VPM is in command, the
-    integral-LOS state ``e_int`` (m) after this step, and the traffic state."""
+    integral-LOS state ``e_int`` (m) after this step, the traffic state, and — only with
+    :attr:`MissionGains.relax` — the VPM's share of the command in [0, 1] (None: ``active`` decides)."""
 
     idx: jnp.ndarray
     e: jnp.ndarray
@@ -390,6 +395,7 @@ class Guidance(NamedTuple):
     active: jnp.ndarray
     e_int: jnp.ndarray
     traffic: "TrafficState | None"
+    share: Any = None
 
 
 def _has_polygons(world: MissionWorld) -> bool:

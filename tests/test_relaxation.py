@@ -1,0 +1,108 @@
+"""Smooth relaxations of the VPM's switches (berthjax.relaxation): each tends to its hard law as the
+temperature goes to 0, the relaxed mission's loss is smooth in the VPM's parameters (AD matches
+finite differences at the tuner's step size, where the hard loop's AD does not), and the default
+(no relaxation) is the mission's own code path."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax.relaxation import Relaxation, soft_any, soft_clip, soft_le, soft_sign
+from berthjax.vpm import Circles, VPMParams, local_space, local_weight, vpm_accel, yaw_rate_command
+
+
+def test_each_relaxed_form_tends_to_its_hard_law():
+    x = jnp.linspace(-3.0, 3.0, 61)
+    for s in (1e-2, 1e-4):
+        np.testing.assert_allclose(np.asarray(soft_clip(x, -1.0, 2.0, s)), np.clip(np.asarray(x), -1.0, 2.0), atol=s)
+        far = np.abs(np.asarray(x) - 0.5) > 0.05
+        np.testing.assert_array_equal(np.asarray(soft_le(x, 0.5, s))[far] > 0.5, np.asarray(x)[far] <= 0.5)
+        np.testing.assert_allclose(np.asarray(soft_le(x, 0.5, s))[far], (np.asarray(x) <= 0.5)[far].astype(float), atol=1e-3)
+        nz = np.abs(np.asarray(x)) > 0.05
+        np.testing.assert_allclose(np.asarray(soft_sign(x, s))[nz], np.sign(np.asarray(x))[nz], atol=1e-3)
+    w = jnp.array([0.0, 0.2, 0.5])
+    assert float(soft_any(w)) == pytest.approx(1 - 0.8 * 0.5)
+    assert float(soft_any(jnp.zeros(3))) == 0.0 and float(soft_any(jnp.array([0.0, 1.0]))) == 1.0
+
+
+def _field():
+    # in range / out of range / outside the field of view / padding
+    return Circles(jnp.array([[800.0, 50.0], [2600.0, 0.0], [-900.0, 0.0], [0.0, 0.0]]), jnp.array([100.0, 100.0, 100.0, 1.0]),
+                   jnp.array([True, True, True, False]))
+
+
+def test_the_relaxed_vpm_tends_to_the_hard_vpm():
+    p = VPMParams.thesis().replace(horizon=jnp.float32(30.0))
+    x, psi, w = jnp.array([0.0, 0.0]), jnp.float32(0.1), jnp.array([1500.0, 0.0])
+    obs = _field()
+    hard = local_space(p, x, psi, obs)
+    soft = local_weight(p, x, psi, obs, Relaxation.at(1e-3))
+    np.testing.assert_allclose(np.asarray(soft), np.asarray(hard).astype(float), atol=1e-4)
+    a_h, vis_h = vpm_accel(p, x, psi, obs, w)
+    a_s, vis_s = vpm_accel(p, x, psi, obs, w, relax=Relaxation.at(1e-3))
+    np.testing.assert_allclose(np.asarray(a_s), np.asarray(a_h), rtol=1e-3, atol=1e-7)
+    np.testing.assert_array_equal(np.asarray(vis_s) > 0.5, np.asarray(vis_h))
+    r_h = yaw_rate_command(p, a_h, psi, jnp.float32(4.0), jnp.float32(0.0), 0.1)
+    r_s = yaw_rate_command(p, a_s, psi, jnp.float32(4.0), jnp.float32(0.0), 0.1, relax=Relaxation.at(1e-3))
+    assert abs(float(r_s) - float(r_h)) <= 1e-3 * float(p.omega_max) + 1e-9
+    # warm: every switch blurred, the gradient in A_o and the position finite and non-zero
+    g = jax.grad(lambda A, xx: vpm_accel(p.replace(A_o=A), xx, psi, obs, w, relax=Relaxation.at(1.0))[0][1], argnums=(0, 1))(
+        p.A_o, x)
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in g) and float(g[0]) != 0.0
+
+
+def test_a_ship_exactly_at_an_obstacle_has_finite_relaxed_gradients():
+    p = VPMParams.thesis()
+    obs = Circles(jnp.array([[0.0, 0.0]]), jnp.array([100.0]), jnp.array([True]))
+    for x in (jnp.array([0.0, 0.0]), jnp.array([100.0, 0.0])):  # at the centre, on the boundary
+        f = lambda xx, A: jnp.sum(vpm_accel(p.replace(A_o=A), xx, jnp.float32(0.0), obs, jnp.array([1500.0, 0.0]),  # noqa: E731
+                                            relax=Relaxation.at(0.5))[0])
+        g = jax.grad(f, argnums=(0, 1))(x, p.A_o)
+        assert all(np.all(np.isfinite(np.asarray(v))) for v in g)
+
+
+@pytest.mark.slow
+def test_the_relaxed_mission_is_smooth_where_the_hard_one_switches():
+    """Through the VPM tuner's mission (one obstacle 1.2 km ahead, 300 s): the relaxed loss's AD
+    gradient in the logits of A_o and A_w0 matches its central difference at the tuner's step (0.1)
+    at τ = 0.3, the VPM still steers round the obstacle at τ = 1 (the blend's rate limit), and at a
+    small τ the relaxed loop is the hard one (loss within 1 %)."""
+    from berthjax.simulate import Ship
+    from berthjax.tuning.vpm import default_base, field_loss, field_mission, theta_from, vpm_rollout
+
+    ship = Ship.default()
+    fm, base = field_mission(ship), default_base(ship)
+    field = Circles(jnp.array([[1200.0, -60.0], [0.0, 0.0]]), jnp.array([120.0, 1.0]), jnp.array([True, False]))
+    th = theta_from(base)
+    n = 3000
+    vg = jax.jit(jax.value_and_grad(lambda t, tau: field_loss(t, field, base, fm, n, relax=Relaxation.at(tau))[0]))
+    hard = float(jax.jit(lambda t: field_loss(t, field, base, fm, n)[0])(th))
+    tau = jnp.float32(0.3)
+    l1, g1 = vg(th, tau)
+    assert np.isfinite(float(l1)) and all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g1))
+    h = 0.1
+    for name in ("z_Ao", "z_Aw"):
+        at = lambda d: th.replace(**{name: getattr(th, name) + d})  # noqa: E731
+        fd = (float(vg(at(h), tau)[0]) - float(vg(at(-h), tau)[0])) / (2 * h)
+        # the same sign and within a factor 2 (the hard loop's AD misses the loss's slope by ×100 and more on
+        # the tuner's fields: README, "Gradients that see the switches")
+        assert abs(float(getattr(g1, name))) > 1e-4 and float(getattr(g1, name)) == pytest.approx(fd, rel=0.5)
+    warm = jax.jit(lambda: vpm_rollout(base, fm, field, n, relax=Relaxation.at(1.0)))()
+    assert float(warm["max_dev_m"]) > 5.0  # the VPM's partial share still turns the ship
+    cold = float(vg(th, jnp.float32(0.01))[0])
+    assert cold == pytest.approx(hard, rel=0.01)
+
+
+@pytest.mark.slow
+def test_the_vpm_tuner_runs_the_relaxed_estimator_and_reports_the_hard_loss():
+    """tune_vpm with estimator="relaxed": τ annealed 1 → 0.1 by the cosine, every gradient finite
+    (that the value is the hard loop's is estimate()'s contract, tests/test_estimators.py)."""
+    from berthjax.tuning.vpm import VPMTuneConfig, tune_vpm
+
+    opts = dict(steps=2, batch=1, duration=20.0, lr=0.3)
+    _, hist = tune_vpm(VPMTuneConfig(**opts, estimator="relaxed"))
+    assert [h["estimator"] for h in hist] == ["relaxed", "relaxed"]
+    assert hist[0]["temperature"] == pytest.approx(1.0) and hist[1]["temperature"] == pytest.approx(0.1)
+    assert all(h["nonfinite"] == 0 and all(np.isfinite(h["grad"])) for h in hist) and hist[-1]["rollouts"] == 2 * 2
+    assert all(np.isfinite(h["loss"]) for h in hist)  # (20 s: no obstacle reached yet, so no gradient to follow)
