@@ -19,7 +19,7 @@ import time
 def _scalars(res: dict) -> dict:
     out = {}
     for k, v in res.items():
-        if k == "trajectory" or k.endswith("wall_time_s") or k in ("runtime_s", "wall_s", "plan_s", "compile_s"):  # timings
+        if k == "trajectory" or k.endswith("wall_time_s") or k in ("runtime_s", "wall_s", "plan_s", "compile_s", "replan_s"):  # timings
             continue
         if isinstance(v, (bool, int, float, str)) or v is None:
             out[k] = v
