@@ -64,20 +64,21 @@ def test_a_ship_exactly_at_an_obstacle_has_finite_relaxed_gradients():
 
 @pytest.mark.slow
 def test_the_relaxed_mission_is_smooth_where_the_hard_one_switches():
-    """Through the VPM tuner's mission (one obstacle 1.2 km ahead, 300 s): the relaxed loss's AD
-    gradient in the logits of A_o and A_w0 matches its central difference at the tuner's step (0.1)
-    at τ = 0.3, the VPM still steers round the obstacle at τ = 1 (the blend's rate limit), and at a
-    small τ the relaxed loop is the hard one (loss within 1 %)."""
+    """Through the VPM tuner's mission (one obstacle 1.2 km ahead, 300 s; ideal actuators, to keep
+    the compile small — the loop's switches are the same with TA): the relaxed loss's AD gradient in
+    the logits of A_o and A_w0 matches its central difference at the tuner's step (0.1) at τ = 0.3,
+    the loss still depends on A_o at τ = 1 (the VPM's partial share still steers: the blended
+    command's rate limit), and at a small τ the relaxed loop is the hard one (loss within 1 %)."""
     from berthjax.simulate import Ship
-    from berthjax.tuning.vpm import default_base, field_loss, field_mission, theta_from, vpm_rollout
+    from berthjax.tuning.vpm import default_base, field_loss, field_mission, theta_from
 
     ship = Ship.default()
     fm, base = field_mission(ship), default_base(ship)
     field = Circles(jnp.array([[1200.0, -60.0], [0.0, 0.0]]), jnp.array([120.0, 1.0]), jnp.array([True, False]))
     th = theta_from(base)
     n = 3000
-    vg = jax.jit(jax.value_and_grad(lambda t, tau: field_loss(t, field, base, fm, n, relax=Relaxation.at(tau))[0]))
-    hard = float(jax.jit(lambda t: field_loss(t, field, base, fm, n)[0])(th))
+    vg = jax.jit(jax.value_and_grad(lambda t, tau: field_loss(t, field, base, fm, n, True, relax=Relaxation.at(tau))[0]))
+    hard = float(jax.jit(lambda t: field_loss(t, field, base, fm, n, True)[0])(th))
     tau = jnp.float32(0.3)
     l1, g1 = vg(th, tau)
     assert np.isfinite(float(l1)) and all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g1))
@@ -88,21 +89,20 @@ def test_the_relaxed_mission_is_smooth_where_the_hard_one_switches():
         # the same sign and within a factor 2 (the hard loop's AD misses the loss's slope by ×100 and more on
         # the tuner's fields: README, "Gradients that see the switches")
         assert abs(float(getattr(g1, name))) > 1e-4 and float(getattr(g1, name)) == pytest.approx(fd, rel=0.5)
-    warm = jax.jit(lambda: vpm_rollout(base, fm, field, n, relax=Relaxation.at(1.0)))()
-    assert float(warm["max_dev_m"]) > 5.0  # the VPM's partial share still turns the ship
+    assert abs(float(vg(th, jnp.float32(1.0))[1].z_Ao)) > 1e-3  # (1e-11 when the share's command was pinned at 0)
     cold = float(vg(th, jnp.float32(0.01))[0])
     assert cold == pytest.approx(hard, rel=0.01)
 
 
-@pytest.mark.slow
-def test_the_vpm_tuner_runs_the_relaxed_estimator_and_reports_the_hard_loss():
-    """tune_vpm with estimator="relaxed": τ annealed 1 → 0.1 by the cosine, every gradient finite
-    (that the value is the hard loop's is estimate()'s contract, tests/test_estimators.py)."""
-    from berthjax.tuning.vpm import VPMTuneConfig, tune_vpm
+def test_the_vpm_tuner_configures_the_relaxed_estimator():
+    """The tuner's relaxed estimator: τ annealed 1 → 0.1 by the cosine (what tune_vpm passes as the
+    estimate's scale each step; an end-to-end run is experiments/estimator_compare.py --methods
+    relaxed), two rollouts per field and step, and a non-positive temperature refused."""
+    from berthjax.tuning.estimators import scale_at
+    from berthjax.tuning.vpm import VPMTuneConfig
 
-    opts = dict(steps=2, batch=1, duration=20.0, lr=0.3)
-    _, hist = tune_vpm(VPMTuneConfig(**opts, estimator="relaxed"))
-    assert [h["estimator"] for h in hist] == ["relaxed", "relaxed"]
-    assert hist[0]["temperature"] == pytest.approx(1.0) and hist[1]["temperature"] == pytest.approx(0.1)
-    assert all(h["nonfinite"] == 0 and all(np.isfinite(h["grad"])) for h in hist) and hist[-1]["rollouts"] == 2 * 2
-    assert all(np.isfinite(h["loss"]) for h in hist)  # (20 s: no obstacle reached yet, so no gradient to follow)
+    est = VPMTuneConfig(estimator="relaxed", steps=5).estimator_config()
+    assert est.kind == "relaxed" and [round(scale_at(est, k, 5), 6) for k in (0, 4)] == [1.0, 0.1]
+    assert VPMTuneConfig(estimator="relaxed", temperature=2.0, temperature_final=0.5).estimator_config().temperature == 2.0
+    with pytest.raises(ValueError, match="temperature"):
+        VPMTuneConfig(estimator="relaxed", temperature=-1.0).estimator_config()

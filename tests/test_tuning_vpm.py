@@ -111,8 +111,9 @@ def test_the_tuner_scores_the_mission_that_berthjax_run_flies():
     from berthjax.runner import prepare, run_mission
 
     fields, _ = sample_fields(jax.random.PRNGKey(5), 4)
-    ev = evaluate_fields(default_base(Ship.default()), fields, duration=1200.0, chunk=4)
-    for i in (0, 3):
+    fields = jax.tree_util.tree_map(lambda a: a[jnp.array([0, 3])], fields)  # a single obstacle; two on the path
+    ev = evaluate_fields(default_base(Ship.default()), fields, duration=1200.0, chunk=2)
+    for i in (0, 1):
         f = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), fields)
         circles = [(c[0], c[1], r) for c, r, m in zip(f.centres, f.radii, f.mask) if m]
         res = run_mission(prepare(field_spec(1200.0, circles)), record=False)
