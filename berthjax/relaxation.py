@@ -25,9 +25,10 @@ by a smooth form with a temperature:
   half-range (ω_max, α_max·dt): a width beyond the half-range would flatten the clip's middle.
 
 Kept hard (documented, not relaxed): shadowing (a clustered field is merged first), the
-land-aware rotor's flip, the re-planned-obstacle mask, the obstacle brake (it reads the weights
-as masks at ½), the choice of the previous command, polygons' tests (the tuner's fields are
-circles), phase changes and the DP handover.  Every relaxed form tends to its hard law as the
+land-aware rotor's flip, the land probe ahead, the re-planned-obstacle mask, the obstacle brake
+and the integral-LOS freeze (they read the weights as masks at ½), the choice of the previous
+command, polygons' tests (the tuner's fields are circles), the SB-MPC against traffic, phase
+changes and the DP handover.  Every relaxed form tends to its hard law as the
 temperatures go to 0 (tested in ``tests/test_relaxation.py``), so a tuner anneals them and reports
 the loss of the hard loop — ``MissionGains.relax = None`` (the default) is the mission's own code
 path, untouched.  After the smoothing-by-relaxation idea of Suh, Simchowitz, Zhang & Tedrake (ICML
