@@ -1,7 +1,7 @@
 """Smooth relaxations of the VPM's switches (berthjax.relaxation): each tends to its hard law as the
 temperature goes to 0, the relaxed mission's loss is smooth in the VPM's parameters (AD matches
-finite differences at the tuner's step size, where the hard loop's AD does not), and the default
-(no relaxation) is the mission's own code path."""
+finite differences at the tuner's step size).  That the default (no relaxation) leaves the mission's
+numbers bit for bit is shown by ``experiments/fingerprint.py --compare`` before/after, not here."""
 
 import jax
 import jax.numpy as jnp
