@@ -313,12 +313,17 @@ def _circle_local_space(p: VPMParams, x, psi, obs: Circles):
     cf, sf = trig.cos(p.fov), trig.sin(p.fov)
     in_fov = (cos_b >= cf * ch - sf * sh) | (ch <= -cf) | inside  # (ch ≤ −cos FOV: FOV + h ≥ π)
     cand = in_range & in_fov
+    return cand & ~_circle_shadowed(cand, inside, rho, en, ee, sh, ch)
+
+
+def _circle_shadowed(cand, inside, rho, en, ee, sh, ch):
+    """(K,) circles completely shadowed by a nearer candidate (the cosine form of
+    :func:`_circle_local_space`)."""
     cos_ij = en[:, None] * en[None, :] + ee[:, None] * ee[None, :]
     contains = (sh[:, None] >= sh[None, :]) & (cos_ij >= ch[:, None] * ch[None, :] + sh[:, None] * sh[None, :])
     nearer = rho[:, None] < rho[None, :]
     shadow = cand[:, None] & nearer & contains & ~inside[None, :]
-    shadowed = jnp.any(shadow & ~jnp.eye(len(rho), dtype=bool), axis=0)
-    return cand & ~shadowed
+    return jnp.any(shadow & ~jnp.eye(len(rho), dtype=bool), axis=0)
 
 
 def local_weight(p: VPMParams, x, psi, obs: Circles, relax: Relaxation):
@@ -335,7 +340,7 @@ def local_weight(p: VPMParams, x, psi, obs: Circles, relax: Relaxation):
     cf, sf = trig.cos(p.fov), trig.sin(p.fov)
     w_range = soft_le(d, p.sensor_range, relax.distance)
     w_fov = soft_or(soft_le(cf * ch - sf * sh, cos_b, relax.cosine), soft_le(d, 0.0, relax.distance))
-    hard = _circle_local_space(p.replace(sensor_range=jnp.float32(jnp.inf), fov=jnp.float32(jnp.pi)), x, psi, obs)  # mask, shadowing
+    hard = obs.mask & ~_circle_shadowed(obs.mask, d <= 0.0, rho, en, ee, sh, ch)  # padding and shadowing, kept hard
     return jnp.where(hard, w_range * w_fov, 0.0)
 
 
