@@ -3,6 +3,8 @@ temperature goes to 0, the relaxed mission's loss is smooth in the VPM's paramet
 finite differences at the tuner's step size).  That the default (no relaxation) leaves the mission's
 numbers bit for bit is shown by ``experiments/fingerprint.py --compare`` before/after, not here."""
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -106,3 +108,18 @@ def test_the_vpm_tuner_configures_the_relaxed_estimator():
     assert VPMTuneConfig(estimator="relaxed", temperature=2.0, temperature_final=0.5).estimator_config().temperature == 2.0
     with pytest.raises(ValueError, match="temperature"):
         VPMTuneConfig(estimator="relaxed", temperature=-1.0).estimator_config()
+
+
+@pytest.mark.parametrize("psi, u", [(math.pi, 0.0), (-math.pi, 0.0), (math.pi, 4.0), (0.0, 0.0)])
+def test_relaxed_yaw_command_is_finite_at_zero_speed_and_at_plus_minus_pi(psi, u):
+    p = VPMParams.thesis().replace(horizon=jnp.float32(30.0))
+    obs = Circles(jnp.array([[500.0, 20.0]]), jnp.array([100.0]), jnp.array([True]))
+
+    def f(psi, u, A):
+        q = p.replace(A_o=A)
+        a, _ = vpm_accel(q, jnp.array([0.0, 0.0]), psi, obs, jnp.array([1500.0, 0.0]), relax=Relaxation.at(0.5))
+        return yaw_rate_command(q, a, psi, u, jnp.float32(0.0), 0.1, relax=Relaxation.at(0.5))
+
+    args = (jnp.float32(psi), jnp.float32(u), p.A_o)
+    assert np.isfinite(float(f(*args)))
+    assert all(np.isfinite(float(g)) for g in jax.grad(f, argnums=(0, 1, 2))(*args))
