@@ -27,6 +27,32 @@ Method (justified in the README's design notes):
    practice for slow azimuths).  The tunnel set-point is f_t / η_t(u).
 
 Slew limits and propeller lag act afterwards, in :func:`berthjax.thrusters.actuate`.
+
+**The redistributing alternative** (``mode="redistribute"``, :func:`redistribute`; a ship's
+``Ship.allocation``).  Scaling the whole vector has a cost at speed: the tunnel keeps 5.9 % of its
+side force at 4 m/s, so a yaw demand it cannot meet scales the *surge* force down with it — a ship
+that has to turn and brake at once does neither (measured in the harbour missions: X ≈ −0.5 MN
+produced against −4.8 MN commanded).  The redistributed pseudo-inverse (Durham 1993, §III-B;
+evaluated by Bodson 2002, "Evaluation of optimization methods for control allocation", J. Guid.
+Control Dyn. 25(4), §II-B) instead clips each thruster that exceeds its capacity to that capacity
+(an azimuth keeps its direction), freezes it, and re-allocates the remainder τ_r = τ_cmd − B f_frozen
+to the free thrusters; repeated a fixed number of times (3 = the number of thrusters), then every
+thruster is clipped to its capacity.  Redistribution is not optimal — a thruster frozen early can
+make a component overshoot — so the result is kept only where it meets τ_cmd at least as well as
+the scaled s·τ_cmd in the metric below (on 20,000 random demands: better on 99.5 % of the
+saturated ones, median error 18 % of scaling's; ``tests/test_allocation.py``).  The re-allocation is the weighted least-squares solution
+
+    f_free = argmin ‖Q (τ_r − B_free f)‖² + λ ‖f‖²_W,  Q = diag(q_X, q_Y, q_N / ℓ),
+
+ℓ the lever arm between the tunnel and the azimuths (N·m → N), λ = 10⁻³ (a feasible remainder is
+met to ~0.1 %, an infeasible one as well as the free thrusters can in Q's metric).  With
+``priority`` q = (1, 0.1, 1) surge force and yaw moment come first and the side force gives way —
+what a master does when turning hard (the stern is pushed sideways as the bow swings).  A τ_cmd
+within capacity gives exactly the pseudo-inverse's f (the same set-points bit for bit: the
+redistribution is selected by ``where`` only when some thruster saturates); ``scale`` keeps its
+meaning (the direction-preserving factor s, < 1 iff saturated) for anti-windup.  The 5×5 normal
+equations are solved by an unrolled Cholesky factorisation (element-wise operations that vectorise
+under ``vmap`` on XLA:CPU, unlike a batched LAPACK call).
 """
 
 from __future__ import annotations
@@ -37,7 +63,10 @@ from .thrusters import ThrusterParams, ThrusterState, configuration_matrix, tunn
 
 import jax.numpy as jnp
 
-__all__ = ["Allocation", "pseudo_inverse", "allocate", "max_yaw_moment"]
+__all__ = ["Allocation", "MODES", "pseudo_inverse", "allocate", "redistribute", "max_yaw_moment"]
+
+MODES = ("scale", "redistribute")  # Ship.allocation: direction-preserving scaling (the thesis-calibrated default) or redistribution
+PRIORITY = (1.0, 0.1, 1.0)  # q_X, q_Y, q_N of the redistribution (see the module docstring)
 
 
 @pytree_dataclass
@@ -48,7 +77,7 @@ class Allocation:
         alpha_c: (2,) azimuth angle set-points, rad.
         thrust_c: (3,) thrust set-points, N (azimuths, tunnel propeller).
         tau_alloc: (3,) the generalised force the set-points give in steady
-            state, s·τ_cmd (N, N, N·m).
+            state (N, N, N·m): s·τ_cmd when scaling, B f when redistributing.
         scale: saturation factor s ∈ (0, 1]; 1 = no saturation.
     """
 
@@ -71,12 +100,78 @@ def _capacities(thr: ThrusterParams, u):
     return thr.az_max, tunnel_effectiveness(thr, u) * thr.tun_max
 
 
-def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState, P=None) -> Allocation:
+def _clip(f, cap_az, cap_t):
+    """Each thruster of f = [f_x0, f_y0, f_x1, f_y1, f_t] clipped to its capacity (an azimuth's
+    force vector scaled to |f_i| ≤ cap_az[i], keeping its direction); returns (f, saturated (3,))."""
+    xp = xp_of(f)
+    mag = safe_norm2(xp.stack([f[0], f[2]]), xp.stack([f[1], f[3]]))
+    k_az = xp.minimum(1.0, cap_az / mag)
+    k_t = xp.minimum(1.0, cap_t / xp.sqrt(f[4] * f[4] + 1e-18))
+    k = xp.stack([k_az[0], k_az[0], k_az[1], k_az[1], k_t])
+    return f * k, xp.stack([mag[0] > cap_az[0], mag[1] > cap_az[1], xp.abs(f[4]) > cap_t])
+
+
+def _spd_solve(A, b):
+    """x = A⁻¹ b for a symmetric positive definite n×n A by an unrolled Cholesky factorisation
+    (n small and static: element-wise operations only)."""
+    xp = xp_of(A, b)
+    n = b.shape[0]
+    Lm = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = A[j, j] - sum(Lm[j][k] * Lm[j][k] for k in range(j))
+        Lm[j][j] = xp.sqrt(xp.maximum(d, 1e-30))
+        for i in range(j + 1, n):
+            Lm[i][j] = (A[i, j] - sum(Lm[i][k] * Lm[j][k] for k in range(j))) / Lm[j][j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = (b[i] - sum(Lm[i][k] * y[k] for k in range(i))) / Lm[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(Lm[k][i] * x[k] for k in range(i + 1, n))) / Lm[i][i]
+    return xp.stack(x)
+
+
+def _priority_weights(thr: ThrusterParams, dtype, priority=PRIORITY):
+    """q = (q_X, q_Y, q_N / ℓ) (1/N, 1/N, 1/(N·m)·m): the priority metric's weights, ℓ the lever arm
+    between the tunnel and the azimuths (m)."""
+    xp = xp_of(thr.az_x)
+    lever = thr.tun_x - 0.5 * (thr.az_x[0] + thr.az_x[1])
+    return xp.stack([xp.asarray(priority[0], dtype), xp.asarray(priority[1], dtype), (priority[2] / lever).astype(dtype)])
+
+
+def redistribute(thr: ThrusterParams, tau_cmd, f0, cap_az, cap_t, priority=PRIORITY, iterations: int = 3, lam: float = 1e-3):
+    """The redistributed pseudo-inverse (module docstring; Durham 1993, Bodson 2002 §II-B): from the
+    pseudo-inverse's f0 (5,), clip and freeze the saturated thrusters and re-allocate the remainder of
+    τ_cmd (N, N, N·m) to the free ones by weighted least squares with priorities q = ``priority``
+    (X, Y, N per lever arm), ``iterations`` times; then clip all.  Returns f (5,) within capacity."""
+    xp = xp_of(tau_cmd, f0, thr.az_x)
+    B = configuration_matrix(thr)
+    q = _priority_weights(thr, tau_cmd.dtype, priority)
+    Bq = B * q[:, None]  # Q B
+    reg = lam * thr.weights / xp.min(thr.weights)
+    frozen = xp.zeros(5, bool)
+    f = f0
+    for _ in range(iterations):
+        fc, sat = _clip(f, cap_az, cap_t)
+        frozen = frozen | xp.stack([sat[0], sat[0], sat[1], sat[1], sat[2]])
+        f_fix = xp.where(frozen, fc, 0.0)
+        r = q * (tau_cmd - B @ f_fix)  # the remainder, weighted
+        Bf = Bq * (~frozen)[None, :]
+        A = Bf.T @ Bf + xp.diag(reg)
+        f = xp.where(frozen, fc, _spd_solve(A, Bf.T @ r))
+    return _clip(f, cap_az, cap_t)[0]
+
+
+def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState, P=None, mode: str = "scale") -> Allocation:
     """Allocate τ_cmd (N, N, N·m) at surge speed u (m/s) given the actuators' state.
 
     ``P`` is :func:`pseudo_inverse` (thr), computed here if not given; rollouts pass
-    it in so it is computed once, outside the scanned step.
+    it in so it is computed once, outside the scanned step.  ``mode`` (static, :data:`MODES`):
+    ``"scale"`` scales the whole vector into capacity (direction-preserving); ``"redistribute"``
+    re-allocates what saturated thrusters cannot give to the others (:func:`redistribute`).
     """
+    if mode not in MODES:
+        raise ValueError(f"allocation mode must be one of {MODES}, got {mode!r}")
     xp = xp_of(tau_cmd, u, state.alpha, thr.az_x)
     P = pseudo_inverse(thr) if P is None else P
     f = P @ tau_cmd
@@ -88,7 +183,20 @@ def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState, P=None) -> A
     ratio_az = cap_az / mag
     ratio_t = cap_t / xp.sqrt(ft * ft + 1e-18)
     scale = xp.minimum(1.0, xp.minimum(xp.minimum(ratio_az[0], ratio_az[1]), ratio_t))
-    fx, fy, ft, mag = scale * fx, scale * fy, scale * ft, scale * mag
+    if mode == "scale":
+        fx, fy, ft, mag = scale * fx, scale * fy, scale * ft, scale * mag
+        tau_alloc = scale * tau_cmd
+    else:
+        B = configuration_matrix(thr)
+        fr = redistribute(thr, tau_cmd, f, cap_az, cap_t)
+        # safeguard: never worse than scaling in the priority metric (redistribution can overshoot
+        # a component when a thruster frozen early points the wrong way: 0.5 % of random demands)
+        q = _priority_weights(thr, tau_cmd.dtype)
+        better = xp.sum((q * (B @ fr - tau_cmd)) ** 2) <= (1.0 - scale) ** 2 * xp.sum((q * tau_cmd) ** 2)
+        f = xp.where(scale < 1.0, xp.where(better, fr, scale * f), f)
+        fx, fy, ft = xp.stack([f[0], f[2]]), xp.stack([f[1], f[3]]), f[4]
+        mag = safe_norm2(fx, fy)
+        tau_alloc = xp.where(scale < 1.0, B @ f, tau_cmd)
 
     alpha_f = safe_atan2(fy, fx)
     err_f = xp.abs(wrap_angle(alpha_f - state.alpha))
@@ -102,7 +210,7 @@ def allocate(thr: ThrusterParams, tau_cmd, u, state: ThrusterState, P=None) -> A
     return Allocation(
         alpha_c=alpha_c,
         thrust_c=xp.concatenate([F_c, T_c[None]]),
-        tau_alloc=scale * tau_cmd,
+        tau_alloc=tau_alloc,
         scale=scale,
     )
 

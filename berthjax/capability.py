@@ -14,6 +14,16 @@ planning take from the ship rather than from the seed's 294 m ship.
   (Tables 8.1, 8.4) scaled per degree of freedom by M_ii(ship)/M_ii(seed ship), so that each loop
   keeps its natural frequency (Fossen 2011 §12.2.6: K_p = M ω², K_d = 2ζ M ω).
 
+**Which allocation.** R(u) is measured with the scaling allocation (``Ship.allocation = "scale"``):
+the largest yaw moment that leaves the surge force untouched.  A ship whose allocation
+redistributes (:func:`berthjax.allocation.redistribute`) can turn tighter still — 247 m at 4 m/s
+for the seed's ship against 1515 m — but only by giving up side force, the stern swinging out;
+the guidance keeps that surplus as a reserve for braking and disturbances instead of planning
+with it.  Measured on the random harbour fields (``experiments/mission_obstacles.py --allocation
+redistribute`` with and without ``--reference-guidance``): planning with the tighter R(u) put
+the stern on pier ends in 3 of 80 calm port missions (the port and its mirror image) that the
+conservative R(u) berthed.
+
 For the seed's ship (:meth:`Ship.default`) every number is the shipped one — R(u) the table
 :data:`REFERENCE_TURN_RADII` (``python experiments/turning_capability.py`` measures it again and
 ``tests/test_capability.py`` checks it), ω_max = 4/1515 rad/s, α_max = 4·10⁻⁵ rad/s² (Table 8.2) —
@@ -70,6 +80,9 @@ class Capability:
 
 
 def _leaves(ship) -> tuple:
+    """The ship's identity for its capability: every parameter's bytes.  Its allocation mode (a static
+    field, not a leaf) is left out on purpose: the capability is measured with the scaling allocation
+    (module docstring)."""
     return tuple(np.asarray(x).tobytes() for x in jax.tree_util.tree_leaves(ship))
 
 
@@ -100,26 +113,28 @@ def _measure_radii(ship, speeds: tuple) -> tuple:
     return tuple(out)
 
 
-_MEASURED: dict = {}  # memo of the pure function above: (the ship's parameter bytes, speeds) → R(u)
+_MEASURED: dict = {}  # memo of the pure function above: (the ship's parameter bytes, mode, speeds) → R(u)
 
 
-def turning_radii(ship, speeds: tuple = TURN_SPEEDS) -> tuple:
-    """R(u) (m) of ``ship`` at ``speeds`` (m/s): the shipped table for the seed's ship, else measured
+def turning_radii(ship, speeds: tuple = TURN_SPEEDS, allocation: str = "scale") -> tuple:
+    """R(u) (m) of ``ship`` at ``speeds`` (m/s) with the ``allocation`` mode (default the scaling one,
+    whatever the ship's own: module docstring): the shipped table for the seed's ship, else measured
     (once per ship and process)."""
     speeds = tuple(float(u) for u in speeds)
-    if speeds == TURN_SPEEDS and is_reference_ship(ship):
+    if speeds == TURN_SPEEDS and allocation == "scale" and is_reference_ship(ship):
         return REFERENCE_TURN_RADII
-    key = (_leaves(ship), speeds)
+    key = (_leaves(ship), allocation, speeds)
     if key not in _MEASURED:
-        _MEASURED[key] = _measure_radii(ship, speeds)
+        _MEASURED[key] = _measure_radii(ship.replace(allocation=allocation), speeds)
     return _MEASURED[key]
 
 
-def capability(ship, cruise_speed: float = 4.0) -> Capability:
-    """The ship's :class:`Capability` (measured once per ship and process)."""
+def capability(ship, cruise_speed: float = 4.0, allocation: str = "scale") -> Capability:
+    """The ship's :class:`Capability` with the ``allocation`` mode (default the scaling one, what the
+    mission plans with: module docstring), measured once per ship and process."""
     L, B = float(ship.vessel.L), float(ship.vessel.B)
-    radii = turning_radii(ship)
-    if is_reference_ship(ship):
+    radii = turning_radii(ship, allocation=allocation)
+    if allocation == "scale" and is_reference_ship(ship):
         omega, alpha = REFERENCE_OMEGA_MAX, REFERENCE_ALPHA_MAX
     else:
         from .allocation import max_yaw_moment

@@ -9,6 +9,12 @@ the largest yaw moment the allocation delivers together with X_PI and Y = 0
 τ is produced instantly; with thrust allocation it goes through slew limits
 and lags, so both reach the same steady turn.
 
+A ship whose allocation redistributes (``Ship.allocation = "redistribute"``) is asked for more
+yaw moment than its thrusters have (twice the sum of each thruster's capacity times its lever
+arm); its allocation keeps X and gives the largest N the others can add once the tunnel
+saturates — the azimuths' side force — so its circle is its own (276 m at 4 m/s for the seed's
+ship against 1515 m with the scaling allocation: ``experiments/turning_capability.py``).
+
 The surge controller is the thesis's PI (eq. 3.9) acting on force,
 X = K_p^s((u_d − u) + K_i^s ∫(u_d − u) dt), with Table 8.1's gains
 K_p^s = 2·10⁶, K_i^s = 0.01.
@@ -45,11 +51,16 @@ def fit_circle(north: np.ndarray, east: np.ndarray) -> tuple[float, float, float
 def _turn(ship: Ship, env: Environment, speed, n_steps: int, dt, ideal: bool, turn_starboard: bool):
     sign = 1.0 if turn_starboard else -1.0
     P = pseudo_inverse(ship.thrusters)  # once, outside the scan
+    thr = ship.thrusters
+    N_ASK = 2.0 * (jnp.sum(thr.az_max * jnp.abs(thr.az_x)) + thr.tun_max * jnp.abs(thr.tun_x))  # beyond any layout's reach
 
     def controller(t, x, integ, rep):
         e = speed - x.nu[0]
         X = KP_SURGE * (e + KI_SURGE * integ)
-        N = sign * max_yaw_moment(ship.thrusters, X, x.nu[0], P)
+        if ship.allocation == "scale":  # the largest N the scaling allocation gives unscaled (X held)
+            N = sign * max_yaw_moment(ship.thrusters, X, x.nu[0], P)
+        else:  # a redistributing allocation gives what the thrusters can: ask for more than they have
+            N = sign * N_ASK * jnp.ones_like(X)
         return jnp.stack([X, jnp.zeros_like(X), N]), integ + e * dt
 
     x0 = PlantState.initial(speed=speed)

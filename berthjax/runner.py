@@ -174,7 +174,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
             params: M.MissionParams | None = None, harbour: HarbourMap | None = None) -> Prepared:
     """Load the map (or use ``harbour``), plan, and build the world.  Raises ScenarioError / MapError /
     PlanError with one line."""
-    ship = (spec.ship.build() if spec.ship is not None else Ship.default()) if ship is None else ship
+    ship = spec.build_ship() if ship is None else ship
     gains = M.MissionGains.default(ship) if gains is None else gains
     p = M.MissionParams.for_ship(ship)
     if spec.mission:

@@ -7,6 +7,8 @@ A scenario file (every key optional except where a pose is needed)::
     duration = 5400.0            # simulated seconds at most
     dt = 0.1
     thrust_allocation = true     # false = ideal actuators
+    allocation = "scale"         # beyond the thrusters' capacity: "scale" the whole τ (default) or
+                                 # "redistribute" what a saturated thruster cannot give (berthjax.allocation)
     start_phase = "transit"      # or "berth": DP from [start] straight to [berth]
     block = 8                    # missions are computed in blocks of this many (bit-identical runs need the same block;
                                  # `berthjax montecarlo` writes the block it used into the worst cases it saves)
@@ -35,6 +37,11 @@ Every error — missing or unreadable file, bad TOML, unknown key, wrong type,
 non-finite number — raises :class:`ScenarioError` with one line naming the
 file and the key.  Poses on land are caught when the mission is prepared
 (:mod:`berthjax.runner`), with the same kind of message.
+
+Why one file: scenario and gains files are read and written by the same small TOML
+helpers (reading with one-line errors, the number and table checks, the exact writer) — the
+contract is one module so that both file kinds refuse bad input the same way; the ship table
+and the Monte-Carlo table, which stand alone, are their own modules.
 """
 
 from __future__ import annotations
@@ -70,6 +77,7 @@ class MissionSpec:
     duration: float = 5400.0
     dt: float = 0.1
     thrust_allocation: bool = True
+    allocation: str = "scale"  # Ship.allocation (berthjax.allocation.MODES)
     start_phase: str = "transit"
     start: dict | None = None
     berth: dict | None = None
@@ -90,10 +98,11 @@ class MissionSpec:
         """The plant this scenario sails: its ``[ship]`` table's ship, or the seed's (:meth:`Ship.default`)."""
         from .simulate import Ship
 
-        return self.ship.build() if self.ship is not None else Ship.default()
+        ship = self.ship.build() if self.ship is not None else Ship.default()
+        return ship if self.allocation == "scale" else ship.replace(allocation=self.allocation)
 
 
-_TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "start_phase", "start", "berth", "obstacles",
+_TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "allocation", "start_phase", "start", "berth", "obstacles",
         "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic", "ship"}
 _TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
 _START = {"north", "east", "heading_deg", "speed"}
@@ -283,6 +292,12 @@ def load_scenario(source) -> MissionSpec:
     if not isinstance(ta, bool):
         raise ScenarioError(f"{w}: 'thrust_allocation' must be true or false, got {ta!r}")
     spec.thrust_allocation = ta
+    from .allocation import MODES
+
+    al = raw.get("allocation", "scale")
+    if al not in MODES:
+        raise ScenarioError(f"{w}: 'allocation' must be one of {', '.join(map(repr, MODES))}, got {al!r}")
+    spec.allocation = al
     blk = raw.get("block", 8)
     if isinstance(blk, bool) or not isinstance(blk, int) or not 1 <= blk <= 4096:
         raise ScenarioError(f"{w}: 'block' must be an integer from 1 to 4096, got {blk!r}")
@@ -499,6 +514,8 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
         out.append(f"map = {_toml_value(spec.map)}")
     out += [f"duration = {_toml_value(float(spec.duration))}", f"dt = {_toml_value(float(spec.dt))}",
             f"thrust_allocation = {_toml_value(spec.thrust_allocation)}", f"start_phase = {_toml_value(spec.start_phase)}"]
+    if spec.allocation != "scale":
+        out.append(f"allocation = {_toml_value(spec.allocation)}")
     if spec.block != 8:
         out.append(f"block = {int(spec.block)}")
     for table in ("start", "berth", "start_offset", "environment", "model", "planner", "mission", "montecarlo"):

@@ -152,7 +152,7 @@ def _run(trial, nominal: Ship, truth_ship: Ship, cmd_scale, env: Environment, x0
     P = pseudo_inverse(nominal.thrusters)
     # the actuators start where the first set-points put them (a steady start)
     tau0, _ = law(jnp.zeros((), jnp.int32), x0, c0)
-    al0 = allocate(nominal.thrusters, tau0, x0.nu[0], x0.thr, P)
+    al0 = allocate(nominal.thrusters, tau0, x0.nu[0], x0.thr, P, nominal.allocation)
     t = truth_ship.thrusters
     lo = jnp.concatenate([-t.az_rev, -t.tun_max[None]])
     hi = jnp.concatenate([t.az_max, t.tun_max[None]])
@@ -162,7 +162,7 @@ def _run(trial, nominal: Ship, truth_ship: Ship, cmd_scale, env: Environment, x0
     def sample(carry, k):
         x, c = carry
         tau, c_new = law(k, x, c)
-        al = allocate(nominal.thrusters, tau, x.nu[0], x.thr, P)
+        al = allocate(nominal.thrusters, tau, x.nu[0], x.thr, P, nominal.allocation)
         if trial in ("dp-box", "sway-step"):  # the DP integrator freezes while the allocation saturates
             c_new = (c_new[0], c_new[1], al.scale < 1.0)
 

@@ -103,7 +103,6 @@ def apply(theta, names: tuple[str, ...], ship0: Ship):
     Pure and differentiable in θ (jit/vmap/grad)."""
     import jax.numpy as jnp
 
-    from .simulate import Ship
 
     vessel, thr = ship0.vessel, ship0.thrusters
     e_az = jnp.ones((), thr.az_max.dtype)
@@ -125,7 +124,7 @@ def apply(theta, names: tuple[str, ...], ship0: Ship):
         else:
             cur[0 if p.field == "north" else 1] = th
     thr_changes.update(az_max=thr.az_max * e_az, az_rev=thr.az_rev * e_az, tun_max=thr.tun_max * e_t)
-    ship = Ship(vessel.replace(**hull_changes), thr.replace(**thr_changes))
+    ship = ship0.replace(vessel=vessel.replace(**hull_changes), thrusters=thr.replace(**thr_changes))
     return ship, jnp.stack([e_az, e_az, e_t]), jnp.stack(cur)
 
 

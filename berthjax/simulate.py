@@ -32,9 +32,9 @@ import jax
 import jax.numpy as jnp
 
 from ._xp import xp_of
-from .allocation import Allocation, allocate, pseudo_inverse
+from .allocation import MODES as ALLOCATION_MODES, Allocation, allocate, pseudo_inverse
 from .environment import Environment
-from .pytree import pytree_dataclass
+from .pytree import pytree_dataclass, static_field
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
 from .vessel import VesselParams, current_ned, hull_derivative, wind_force
 
@@ -43,10 +43,17 @@ __all__ = ["Ship", "PlantState", "StepReport", "step", "step_setpoints", "hull_r
 
 @pytree_dataclass
 class Ship:
-    """All plant parameters: hull and thrusters (one pytree)."""
+    """All plant parameters: hull and thrusters (one pytree).
+
+    ``allocation`` (static, :data:`berthjax.allocation.MODES`): how a τ_cmd beyond the thrusters'
+    capacity is met — ``"scale"`` (the default: the whole vector scaled into capacity, the
+    direction-preserving saturation the seed's 1500 m turning circle is calibrated with) or
+    ``"redistribute"`` (what the saturated thrusters cannot give goes to the others, surge and yaw
+    first: :func:`berthjax.allocation.redistribute`)."""
 
     vessel: VesselParams
     thrusters: ThrusterParams
+    allocation: str = static_field("scale")
 
     @classmethod
     def default(cls) -> "Ship":
@@ -63,6 +70,8 @@ class Ship:
         return cls(hull, ThrusterParams.scaled(L, B, float(hull.m)))
 
     def validate(self) -> "Ship":
+        if self.allocation not in ALLOCATION_MODES:
+            raise ValueError(f"Ship.allocation must be one of {ALLOCATION_MODES}, got {self.allocation!r}")
         self.vessel.validate()
         self.thrusters.validate()
         return self
@@ -126,7 +135,7 @@ def step(ship: Ship, state: PlantState, tau_cmd, env: Environment, dt=0.1, ideal
         tau = tau_cmd if thrust_scale is None else tau_cmd * thrust_scale
         report = StepReport(tau_cmd, tau_cmd, tau, xp.ones_like(u))
         return PlantState(*_hull_step(ship.vessel, state.eta, state.nu, tau, env, dt), state.thr), report
-    al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr, P)
+    al: Allocation = allocate(ship.thrusters, tau_cmd, u, state.thr, P, ship.allocation)
     x, tau = step_setpoints(ship, state, al.alpha_c, al.thrust_c, env, dt, thrust_scale)
     return x, StepReport(tau_cmd, al.tau_alloc, tau, al.scale)
 

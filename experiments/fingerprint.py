@@ -3,7 +3,7 @@
 scenario, as one JSON, and the comparison of two such files (exactly equal, within float32
 rounding, or different) — so a change that should move nothing can show that it moved nothing.
 
-    python experiments/fingerprint.py --out before.json [--only pf-,vpm-,dp-] [--no-missions]
+    python experiments/fingerprint.py --out before.json [--only pf-,vpm-,dp-] [--no-missions] [--allocation scale]
     python experiments/fingerprint.py --compare before.json after.json
 """
 
@@ -30,7 +30,7 @@ def _scalars(res: dict) -> dict:
     return out
 
 
-def collect(only: list[str] | None, missions: bool) -> dict:
+def collect(only: list[str] | None, missions: bool, allocation: str | None = None) -> dict:
     from berthjax.scenarios import SCENARIOS, run_scenario
 
     out = {}
@@ -50,7 +50,10 @@ def collect(only: list[str] | None, missions: bool) -> dict:
             if only and not name.startswith(tuple(only)):
                 continue
             t0 = time.perf_counter()
-            out[f"mission {name}"] = _scalars(run_mission(prepare(load_scenario(path))))
+            spec = load_scenario(path)
+            if allocation is not None:  # the shipped missions flown with another allocation (their own by default)
+                spec.allocation = allocation
+            out[f"mission {name}"] = _scalars(run_mission(prepare(spec)))
             print(f"mission {name:24s} {out[f'mission {name}'].get('status')}  ({time.perf_counter() - t0:.1f} s)", flush=True)
     return out
 
@@ -95,6 +98,8 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--only", help="comma-separated name prefixes (e.g. pf-,vpm-,dp-,demo)")
     ap.add_argument("--no-missions", action="store_true", help="leave out the shipped mission scenarios")
+    ap.add_argument("--allocation", choices=("scale", "redistribute"),
+                    help="fly the shipped missions with this thrust allocation (default: each scenario's own)")
     ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
     a = ap.parse_args()
     if a.compare:
@@ -103,7 +108,7 @@ def main():
         print("\n".join(r["changes"]) or "no change")
         print(r["counts"])
         return
-    res = collect(a.only.split(",") if a.only else None, not a.no_missions)
+    res = collect(a.only.split(",") if a.only else None, not a.no_missions, a.allocation)
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, "w") as f:
         json.dump(res, f, indent=1)

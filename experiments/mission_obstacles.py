@@ -3,7 +3,7 @@ mission, calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, side b
 avoidance methods on the same fields.
 
     python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm]
-        [--scenarios demo,kiel] [--polygons 0.3]
+        [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance]
 
 Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
 of the route; ``--polygons`` the fraction that are polygons), each classified *passable* or not by
@@ -11,7 +11,10 @@ re-running the planner with the field burnt in (:func:`berthjax.obstacle_fields.
 Methods: ``replan`` — the mission default: re-plan round sensed obstacles between 30 s segments,
 stop where no passage is left (:mod:`berthjax.replan`), the mission's VPM underneath; ``vpm`` — the
 mission's harbour VPM alone (the method before re-planning).  With ``--mirror`` every harbour is
-mirrored east–west (an unseen layout: nothing was tuned on it).
+mirrored east–west (an unseen layout: nothing was tuned on it).  ``--allocation`` sets the ship's
+thrust allocation (the scenario key ``allocation``: the shipped harbour scenarios redistribute);
+``--tight-guidance`` plans with that allocation's own, tighter turning capability (the variant
+measured and not chosen: :mod:`berthjax.capability`).
 
 Writes experiments/out/mission_obstacles[_mirrored].json: per scenario × weather × method the
 status counts, berthed among passable, stopped among impassable, the 1st-percentile hull
@@ -67,6 +70,21 @@ def field_world(world: M.MissionWorld, fld, env) -> M.MissionWorld:
     return w
 
 
+def _tight_guidance(ship) -> dict:
+    """Gains and mission parameters that plan with the turning capability of the ship's own allocation
+    (the redistributing one turns on 247 m at 4 m/s instead of 1515 m: berthjax.capability)."""
+    from berthjax.capability import capability
+    from berthjax.vpm import VPMParams
+
+    cap = capability(ship, allocation=ship.allocation)
+    gains = M.MissionGains.default(ship)
+    gains = gains.replace(vpm=VPMParams.thesis(omega_max=cap.omega_max, alpha_max=cap.alpha_max, min_gap=cap.vpm_min_gap))
+    f = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+    params = M.MissionParams.for_ship(ship).replace(turn_radii=f(cap.turn_radii), vpm_trigger=f(cap.blocking_margin),
+                                                     traffic_omega_max=f(cap.omega_max))
+    return {"gains": gains, "params": params}
+
+
 def _obstacle_clearance(prep, worlds, records):
     """Smallest hull clearance (m) to the unforeseen obstacles over each mission's record."""
     from berthjax.collision import hull_circle_clearance, hull_polygon_clearance
@@ -110,6 +128,11 @@ def main(argv=None) -> int:
     ap.add_argument("--polygons", type=float, default=0.0, help="fraction of the obstacles that are polygons")
     ap.add_argument("--obstacles", default="1,3", help="fewest,most obstacles per field (default 1,3)")
     ap.add_argument("--radii", default="20,80", help="smallest,largest radius (m; default 20,80)")
+    ap.add_argument("--allocation", choices=("scale", "redistribute"),
+                    help="the ship's thrust allocation (default: the scenario's key `allocation`; Ship.allocation)")
+    ap.add_argument("--tight-guidance", action="store_true",
+                    help="plan with the R(u) and VPM ω_max of --allocation itself (default: of the scaling allocation, "
+                         "berthjax.capability) — the variant measured and not chosen")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
     methods = [s for s in a.method.split(",") if s]
@@ -118,13 +141,18 @@ def main(argv=None) -> int:
               "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons}, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
+        if a.allocation is not None:
+            spec.allocation = a.allocation
         spec.circles = []
         if a.polygons > 0:
             spec.polygons = [[(1e7, 1e7), (1e7 + 1, 1e7), (1e7, 1e7 + 1)]]  # polygon slots in the world; filled per field
         harbour = load_map(spec.map)
         if a.mirror:
             harbour = harbour.mirrored()
-        prep = prepare(spec, harbour=harbour)
+        if a.tight_guidance:
+            prep = prepare(spec, harbour=harbour, **_tight_guidance(spec.build_ship()))
+        else:
+            prep = prepare(spec, harbour=harbour)
         if a.polygons > 0:
             prep.world = prep.world.replace(polygons=prep.world.polygons.replace(mask=jnp.zeros_like(prep.world.polygons.mask)))
         opts = PlannerOptions.for_map(harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
@@ -173,6 +201,7 @@ def main(argv=None) -> int:
                 stopped_i = sum(1 for i in range(len(st)) if not ok[i] and st[i] == "stopped")
                 key = f"{name}{' (mirrored)' if a.mirror else ''} / {wname} / {method}"
                 report["cases"][key] = {
+                    "allocation": spec.allocation, "tight_guidance": bool(a.tight_guidance),
                     "counts": counts, "fields": len(fields), "passable": int(ok.sum()), "berthed_among_passable": berthed_p,
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),

@@ -119,3 +119,78 @@ def test_idle_azimuths_hold_their_angle(ship):
     al = allocation.allocate(ship.thrusters, jnp.zeros(3), jnp.float32(0.0), s)
     np.testing.assert_allclose(np.asarray(al.alpha_c), [0.7, -1.2], rtol=1e-6)
     assert np.all(np.isfinite(np.asarray(al.thrust_c)))
+
+
+# --- the redistributing allocation (Ship.allocation = "redistribute") -----------------------------
+
+def _both(thr, tau, u):
+    tau = jnp.asarray(tau, jnp.float32)
+    u = jnp.asarray(u, jnp.float32)
+    st0 = ThrusterState.zero()
+    return (allocation.allocate(thr, tau, u, st0, None, "scale"), allocation.allocate(thr, tau, u, st0, None, "redistribute"))
+
+
+def test_redistribution_is_the_pseudo_inverse_within_capacity(ship):
+    """A τ within capacity gets the same set-points bit for bit: redistribution only acts on saturation."""
+    rng = np.random.default_rng(1)
+    taus = rng.normal(size=(200, 3)) * np.array([3e5, 1e5, 1e7])
+    us = rng.uniform(0.0, 1.0, 200)
+    a, b = jax.vmap(lambda t, u: _both(ship.thrusters, t, u))(jnp.asarray(taus, jnp.float32), jnp.asarray(us, jnp.float32))
+    keep = np.asarray(a.scale) == 1.0
+    assert keep.sum() > 150
+    for f in ("alpha_c", "thrust_c", "tau_alloc", "scale"):
+        np.testing.assert_array_equal(np.asarray(getattr(a, f))[keep], np.asarray(getattr(b, f))[keep])
+
+
+def test_redistribution_keeps_surge_when_the_tunnel_saturates(ship):
+    """Turning hard and braking at 4 m/s: scaling gives ~5 % of the astern force, redistribution all of
+    it, the yaw moment from the azimuths' side force; every thruster within its capacity."""
+    thr = ship.thrusters
+    a, b = _both(thr, (-2.0e6, 0.0, 2.0e8), 4.0)
+    assert float(a.tau_alloc[0]) > -0.2e6  # the scaled allocation starves the brake
+    np.testing.assert_allclose(float(b.tau_alloc[0]), -2.0e6, rtol=0.02)
+    assert float(b.tau_alloc[2]) > 5 * float(a.tau_alloc[2])
+    f = np.asarray(allocation.pseudo_inverse(thr)) @ np.asarray((-2.0e6, 0.0, 2.0e8))
+    assert float(b.scale) == float(a.scale) < 1.0  # the saturation report is the same
+    assert np.all(np.abs(np.asarray(b.thrust_c[:2])) <= np.asarray(thr.az_max) * (1 + 1e-5))
+    cap_t = float(thrusters.tunnel_effectiveness(thr, 4.0) * thr.tun_max)
+    assert abs(float(b.thrust_c[2]) * float(thrusters.tunnel_effectiveness(thr, 4.0))) <= cap_t * (1 + 1e-5)
+    assert abs(f[4]) > cap_t  # (the case does saturate the tunnel)
+
+
+def test_redistribution_never_worse_than_scaling(ship):
+    """On random demands beyond capacity the produced τ is at least as close to τ_cmd as the scaled one
+    in the priority metric (the safeguard), and much closer at the median."""
+    thr = ship.thrusters
+    rng = np.random.default_rng(0)
+    taus = rng.normal(size=(4000, 3)) * np.array([3e6, 2e6, 3e8])
+    us = rng.uniform(0.0, 5.0, 4000)
+    a, b = jax.jit(jax.vmap(lambda t, u: _both(thr, t, u)))(jnp.asarray(taus, jnp.float32), jnp.asarray(us, jnp.float32))
+    q = np.asarray(allocation._priority_weights(thr, jnp.float32))
+    ea = np.linalg.norm((np.asarray(a.tau_alloc) - taus) * q, axis=1)
+    eb = np.linalg.norm((np.asarray(b.tau_alloc) - taus) * q, axis=1)
+    sat = np.asarray(a.scale) < 1.0
+    assert sat.sum() > 3000
+    assert np.all(eb[sat] <= ea[sat] * (1 + 1e-4) + 1.0)
+    assert np.median(eb[sat] / ea[sat]) < 0.3
+
+
+def test_redistribution_gradients_finite_at_the_edges(ship):
+    thr = ship.thrusters
+    st0 = ThrusterState.zero()
+
+    def total(tau, u):
+        al = allocation.allocate(thr, tau, u, st0, None, "redistribute")
+        return jnp.sum(al.tau_alloc) + jnp.sum(al.thrust_c) + jnp.sum(al.alpha_c)
+
+    g = jax.grad(total, argnums=(0, 1))
+    for tau, u in (((0.0, 0.0, 0.0), 0.0), ((-2e6, 0.0, 2e8), 4.0), ((3e6, -2e6, -3e8), 5.0), ((1e5, 0.0, 0.0), 0.0)):
+        gt, gu = g(jnp.asarray(tau, jnp.float32), jnp.float32(u))
+        assert np.all(np.isfinite(np.asarray(gt))) and np.isfinite(float(gu))
+
+
+def test_allocation_mode_is_checked():
+    with pytest.raises(ValueError, match="allocation"):
+        bj.Ship.default().replace(allocation="greedy").validate()
+    with pytest.raises(ValueError, match="allocation mode"):
+        allocation.allocate(bj.Ship.default().thrusters, jnp.zeros(3), 0.0, ThrusterState.zero(), None, "greedy")

@@ -77,6 +77,7 @@ def test_shipped_scenarios_load():
         ("duration = 'long'\n", "'duration' must be a number"),
         ("duration = nan\n", "'duration' must be finite"),
         ("thrust_allocation = 1\n", "'thrust_allocation' must be true or false"),
+        ("allocation = 'greedy'\n", "'allocation' must be one of 'scale', 'redistribute'"),
         ("start_phase = 'dock'\n", "'start_phase'"),
         ("[start]\nnorth = 1.0\neast = 2.0\nspeed = -1.0\n", "'start.speed' must be >= 0"),
         ("[environment]\ncurrent_speed = inf\n", "environment.current_speed"),
@@ -94,6 +95,17 @@ def test_bad_files_name_the_key(tmp_path, text, needle):
     with pytest.raises(ScenarioError) as e:
         load_scenario(path)
     assert needle in str(e.value) and path in str(e.value)
+
+
+def test_allocation_key_reads_writes_and_builds_the_ship(tmp_path):
+    from berthjax.scenario_file import spec_to_toml
+
+    spec = load_scenario(write(tmp_path, 'allocation = "redistribute"\n' + SHORT))
+    assert spec.allocation == "redistribute" and spec.build_ship().allocation == "redistribute"
+    again = load_scenario(spec_to_toml(spec))
+    assert again.allocation == "redistribute"
+    plain = load_scenario(write(tmp_path, SHORT))
+    assert plain.build_ship().allocation == "scale" and "allocation =" not in spec_to_toml(plain).replace("thrust_allocation", "")
 
 
 def test_guidance_every_reads_writes_and_reaches_the_mission(tmp_path):

@@ -89,7 +89,7 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
 
 def true_plant(ship: Ship, world: MissionWorld) -> Ship:
     """The ship the hull integrates: the controllers' nominal ``ship`` with ``world.model``'s error."""
-    return Ship(world.model.apply(ship.vessel), ship.thrusters)
+    return ship.replace(vessel=world.model.apply(ship.vessel))
 
 
 def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, g: Guidance,
