@@ -32,9 +32,9 @@ Slew limits and propeller lag act afterwards, in :func:`berthjax.thrusters.actua
 ``Ship.allocation``).  Scaling the whole vector has a cost at speed: the tunnel keeps 5.9 % of its
 side force at 4 m/s, so a yaw demand it cannot meet scales the *surge* force down with it — a ship
 that has to turn and brake at once does neither (measured in the harbour missions: X ≈ −0.5 MN
-produced against −4.8 MN commanded).  The redistributed pseudo-inverse (Durham 1993, §III-B;
-evaluated by Bodson 2002, "Evaluation of optimization methods for control allocation", J. Guid.
-Control Dyn. 25(4), §II-B) instead clips each thruster that exceeds its capacity to that capacity
+produced against −4.8 MN commanded).  The redistributed pseudo-inverse (Virnig & Bodson 2000;
+compared with the optimal methods in Bodson 2002, "Evaluation of optimization methods for control
+allocation", J. Guid. Control Dyn. 25(4)) instead clips each thruster that exceeds its capacity to that capacity
 (an azimuth keeps its direction), freezes it, and re-allocates the remainder τ_r = τ_cmd − B f_frozen
 to the free thrusters; repeated a fixed number of times (3 = the number of thrusters), then every
 thruster is clipped to its capacity.  Redistribution is not optimal — a thruster frozen early can
@@ -140,7 +140,7 @@ def _priority_weights(thr: ThrusterParams, dtype, priority=PRIORITY):
 
 
 def redistribute(thr: ThrusterParams, tau_cmd, f0, cap_az, cap_t, priority=PRIORITY, iterations: int = 3, lam: float = 1e-3):
-    """The redistributed pseudo-inverse (module docstring; Durham 1993, Bodson 2002 §II-B): from the
+    """The redistributed pseudo-inverse (module docstring; Virnig & Bodson 2000, Bodson 2002): from the
     pseudo-inverse's f0 (5,), clip and freeze the saturated thrusters and re-allocate the remainder of
     τ_cmd (N, N, N·m) to the free ones by weighted least squares with priorities q = ``priority``
     (X, Y, N per lever arm), ``iterations`` times; then clip all.  Returns f (5,) within capacity."""

@@ -20,7 +20,7 @@ redistributes (:func:`berthjax.allocation.redistribute`) can turn tighter still 
 for the seed's ship against 1515 m — but only by giving up side force, the stern swinging out;
 the guidance keeps that surplus as a reserve for braking and disturbances instead of planning
 with it.  Measured on the random harbour fields (``experiments/mission_obstacles.py --allocation
-redistribute`` with and without ``--reference-guidance``): planning with the tighter R(u) put
+redistribute`` with and without ``--tight-guidance``): planning with the tighter R(u) put
 the stern on pier ends in 3 of 80 calm port missions (the port and its mirror image) that the
 conservative R(u) berthed.
 
