@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .collision import hull_circle_clearance, hull_polygon_clearance
 from .control import Controller, Observation
+from .geometry import Circles, Polygons, hull_circle_clearance, hull_polygon_clearance
 from .guidance import LOSParams
 from .low_level import LowLevelGains, low_level_tau
 from .path import Path
@@ -32,7 +32,7 @@ from .path_following import cruise_integrator, los_command
 from .pytree import pytree_dataclass
 from .simulate import PlantState, Ship, StepReport
 from .vessel import VesselParams
-from .vpm import Circles, Polygons, VPMParams, cluster, course_relevance, vpm_accel, yaw_rate_command
+from .vpm import VPMParams, cluster, course_relevance, vpm_accel, yaw_rate_command
 
 __all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "hull_clearance", "AvoidanceParams", "VPMAvoidanceState",
            "vpm_avoidance"]

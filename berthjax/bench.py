@@ -367,7 +367,7 @@ def profile_gradient(n_steps: int, batch: int) -> dict:
 
 def run_benchmarks(repeats: int = 3, quick: bool = False, log: Callable[[str], None] = print) -> dict:
     """All benchmarks; ``quick`` shrinks horizons (for tests of the command, not for numbers)."""
-    from .montecarlo import device_mesh
+    from .batching import device_mesh
 
     t_all = time.perf_counter()
     rows = []

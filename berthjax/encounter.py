@@ -27,10 +27,11 @@ import numpy as np
 from . import trig
 from ._xp import safe_atan2, wrap_angle
 from .avoidance import AvoidanceState, avoidance_control, avoidance_init
-from .collision import hull_polygon_clearance
+from .batching import in_blocks
 from .colregs import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, ENCOUNTERS, HEAD_ON, OVERTAKEN, OVERTAKING, SAFE, ColregsParams, classify,
                       give_way, rotor_preference)
 from .environment import Environment
+from .geometry import Circles, hull_polygon_clearance
 from .guidance import LOSParams
 from .low_level import LowLevelGains, low_level_tau
 from .path import make_path, project, straight_path
@@ -39,7 +40,7 @@ from .pytree import pytree_dataclass
 from .sbmpc import SBMPCParams, select_behaviour
 from .simulate import PlantState, Ship, rollout
 from .traffic import Targets, cpa, poa_polygons, propagate
-from .vpm import Circles, VPMParams
+from .vpm import VPMParams
 
 __all__ = ["encounter", "encounter_batch", "EncounterStats", "traffic_vpm", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
 
@@ -342,13 +343,14 @@ def encounter(targets: list[dict], duration: float = 2400.0, ideal: bool = False
     return res
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "method"))
-def _batch(args, targets: Targets, consts, n_steps: int, tail, ideal: bool, method: str):
-    """:func:`_rollout` without recording, ``vmap``-ed over a leading axis of ``targets``."""
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "method", "block", "mesh"))
+def _batch(args, targets: Targets, consts, n_steps: int, tail, ideal: bool, method: str, block: int, mesh=None):
+    """:func:`_rollout` without recording over a leading axis of ``targets``, in blocks of ``block``
+    (:func:`berthjax.batching.in_blocks`; with a ``mesh``, the blocks spread over its devices)."""
     x0, u_d = consts
     dt, poa_horizon, poa_margin = tail
-    return jax.vmap(lambda tg: _rollout(*args, tg, x0, u_d, n_steps, dt, ideal, poa_horizon, poa_margin, record=False,
-                                        method=method))(targets)
+    return in_blocks(lambda tg: _rollout(*args, tg, x0, u_d, n_steps, dt, ideal, poa_horizon, poa_margin, record=False, method=method),
+                     (targets,), (0,), block, mesh)
 
 
 def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bool = False, ship: Ship | None = None,
@@ -361,7 +363,7 @@ def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bo
     trajectories are recorded — the metrics are kept as running :class:`EncounterStats`).  Each
     result equals :func:`encounter`'s without its ``trajectory`` (to float rounding: the batch is
     compiled separately).  ``progress(done, total)`` is called after each chunk.  With a 1-D
-    ``mesh`` (:func:`berthjax.montecarlo.device_mesh`) each chunk is sharded over its devices.
+    ``mesh`` (:func:`berthjax.batching.device_mesh`) each chunk's blocks are spread over its devices.
     ``pad_to``: pad every chunk to this many rollouts (a caller streaming its own chunks through
     here keeps one compiled shape, that of a single call over all of them)."""
     ship, vpm, cp, sb = _defaults(ship, vpm, colregs, sbmpc, method)
@@ -377,13 +379,12 @@ def encounter_batch(cases: list[list[dict]], duration: float = 2400.0, ideal: bo
         part = cases[i:i + chunk]
         size = chunk if len(cases) > chunk else len(part)  # one shape for every chunk
         size = max(size, pad_to or 0)
-        if mesh is not None:
-            size = -(-size // mesh.devices.size) * mesh.devices.size
+        nd = 1 if mesh is None else mesh.devices.size
+        size = -(-size // nd) * nd  # as many rollouts on each device
+        block = size // nd  # and one block of them per device
         pad = part + [[]] * (size - len(part))
         tg = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[Targets.from_lists(c, m) for c in pad])
-        if mesh is not None:
-            tg = jax.device_put(tg, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(mesh.axis_names[0])))
-        st = jax.device_get(_batch(args, tg, consts, n, tail, ideal, method))
+        st = jax.device_get(_batch(args, tg, consts, n, tail, ideal, method, block, mesh))
         for k, specs in enumerate(part):
             out.append(_summarise(jax.tree_util.tree_map(lambda a: a[k], st), specs, dt, duration, ideal, speed, method))
         if progress is not None:

@@ -18,7 +18,6 @@ Outside the map the field is extended by its value at the nearest edge cell.
 
 from __future__ import annotations
 
-import math
 
 import cv2
 import jax
@@ -27,6 +26,7 @@ import numpy as np
 
 from . import trig
 from ._xp import first_argmin
+from .geometry import hull_perimeter_body
 from .pytree import pytree_dataclass, static_field
 
 __all__ = ["LandField", "land_field", "open_water", "sample_sdf", "sdf_gradient", "hull_perimeter_body", "hull_land_clearance",
@@ -90,17 +90,6 @@ def sample_sdf(field: LandField, north, east):
     top = (1 - fc) * f00 + fc * f01
     bot = (1 - fc) * f10 + fc * f11
     return (1 - fr) * top + fr * bot
-
-
-def hull_perimeter_body(L: float, B: float, spacing: float = 10.0) -> np.ndarray:
-    """(P, 2) points [x forward, y starboard] (m) along the L × B rectangle's perimeter, ≤ ``spacing`` apart."""
-    nx = max(2, int(math.ceil(L / spacing)) + 1)
-    ny = max(2, int(math.ceil(B / spacing)) + 1)
-    xs = np.linspace(-L / 2, L / 2, nx)
-    ys = np.linspace(-B / 2, B / 2, ny)[1:-1]
-    pts = np.concatenate([np.column_stack([xs, np.full(nx, B / 2)]), np.column_stack([xs, np.full(nx, -B / 2)]),
-                          np.column_stack([np.full(len(ys), L / 2), ys]), np.column_stack([np.full(len(ys), -L / 2), ys])])
-    return pts.astype(np.float32)
 
 
 def hull_land_clearance(field: LandField, eta, perimeter_body):

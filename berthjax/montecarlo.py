@@ -45,10 +45,12 @@ import numpy as np
 
 from . import mission as M
 from .montecarlo_spec import _REL_KEYS, MonteCarloSpec
+from .batching import device_mesh  # re-exported (montecarlo.device_mesh)
 from .lookahead import host as _to_host  # a (possibly multi-process sharded) result on the host
+from .metrics import BATCH_METRICS, final_metrics
 from .replan import ReplanOptions
 from .runner import Prepared, apply_values, mission_values, replans, stack_values
-from .scenario_file import MissionSpec
+from .scenario_file import MAX_CIRCLES, MAX_POLYGONS, MissionSpec
 from .uncertainty import N_GUST
 
 __all__ = ["MonteCarloSpec", "default_block", "field_source", "sample_spec", "run_montecarlo", "MonteCarloResult", "summarise", "worst_samples", "device_mesh",
@@ -59,7 +61,7 @@ from .montecarlo_spec import LARGE_BLOCK, LARGE_BLOCK_FROM, SMALL_BLOCK, default
 
 def field_source(prep: Prepared, mc: MonteCarloSpec) -> Callable | None:
     """The random unforeseen-obstacle fields of a study with ``mc.random_obstacles`` > 0: a function
-    of a generator drawing 1…N circles near the prepared mission's route
+    of a generator drawing 1…N obstacles (circles, and polygons in the fraction ``mc.random_polygons``) near the prepared mission's route
     (:func:`berthjax.obstacle_fields.draw_field`); None when the study draws none."""
     if mc.random_obstacles <= 0:
         return None
@@ -68,9 +70,18 @@ def field_source(prep: Prepared, mc: MonteCarloSpec) -> Callable | None:
     from .costmap import distance_to_obstacles
     from .obstacle_fields import draw_field
 
+    n, spec = mc.random_obstacles, prep.spec
+    if len(spec.circles) + n > MAX_CIRCLES:
+        raise ValueError(f"{spec.path}: {len(spec.circles)} circles and up to {n} random obstacles exceed the {MAX_CIRCLES} circle slots "
+                         f"(draw at most {MAX_CIRCLES - len(spec.circles)})")
+    if mc.random_polygons > 0 and len(spec.polygons) + n > MAX_POLYGONS:
+        raise ValueError(f"{spec.path}: {len(spec.polygons)} polygons and up to {n} random polygons exceed the {MAX_POLYGONS} polygon "
+                         f"slots (draw at most {MAX_POLYGONS - len(spec.polygons)} random obstacles with random_polygons > 0)")
+
     dist = distance_to_obstacles(prep.harbour.free, prep.harbour.resolution)
     route, goal = prep.plan_points, prep.berth_initial[:2]
-    return lambda rng: draw_field(rng, prep.harbour, route, route[0], goal, n_obstacles=(1, mc.random_obstacles), land_distance=dist)
+    return lambda rng: draw_field(rng, prep.harbour, route, route[0], goal, n_obstacles=(1, mc.random_obstacles),
+                                 polygon_fraction=mc.random_polygons, land_distance=dist)
 
 
 def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_xy, berth_xy, L: float,
@@ -128,15 +139,7 @@ def sample_spec(base: MissionSpec, mc: MonteCarloSpec, seed: int, i: int, start_
                    description=f"Monte-Carlo sample {i} of scenario {base.name!r} with seed {seed}")
 
 
-def device_mesh(devices=None):
-    """A 1-D mesh over ``devices`` (default all of ``jax.devices()``), or None for one device."""
-    devices = jax.devices() if devices is None else devices
-    if len(devices) <= 1:
-        return None
-    return jax.sharding.Mesh(np.array(devices), ("mc",))
-
-
-METRICS = ("berth_position_error_m", "berth_heading_error_deg", "max_heading_deviation_deg", "min_clearance_m", "time_to_berth_s")
+METRICS = BATCH_METRICS  # the per-sample metrics a study keeps (berthjax.metrics)
 
 
 @dataclass
@@ -288,19 +291,11 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
         sl = slice(c0, c0 + k)
         st = np.asarray(m.status)[:k]
         status[sl] = st
+        fm = final_metrics(m, x, prep.berth_final, L, n_total * dt)
         t_end = np.asarray(m.t_end, float)[:k]
         steps[sl] = np.where(t_end >= 0, np.round(t_end / dt), n_total).astype(np.int64)
-        eta = np.asarray(x.eta, float)[:k]
-        finite = np.all(np.isfinite(eta), axis=1)
-        b = prep.berth_final
-        met["berth_position_error_m"][sl] = np.where(finite, np.hypot(eta[:, 0] - b[0], eta[:, 1] - b[1]), np.nan)
-        met["berth_heading_error_deg"][sl] = np.where(
-            finite, np.degrees(np.abs((eta[:, 2] - b[2] + np.pi) % (2 * np.pi) - np.pi)), np.nan)
-        met["max_heading_deviation_deg"][sl] = np.where(np.asarray(m.dp_on)[:k], np.degrees(np.asarray(m.max_heading_dev, float)[:k]),
-                                                        np.nan)
-        mc_ = np.asarray(m.min_clearance, float)[:k]
-        met["min_clearance_m"][sl] = np.where(mc_ < 1e5, mc_, np.nan)
-        met["time_to_berth_s"][sl] = np.where(st == M.BERTHED, np.asarray(m.t_berth, float)[:k], np.nan)
+        for name in METRICS:
+            met[name][sl] = fm[name][:k]
         tr = np.stack(trk, axis=1)  # (k, T, 3)
         kept = {}
         for j, i in enumerate(ids):

@@ -32,9 +32,13 @@ class MonteCarloSpec:
     normal jitter: ``start_position_std`` (m, per axis), ``start_heading_std_deg``,
     ``start_speed_std`` (m/s, transit starts only), ``obstacle_jitter_std`` (m, per axis, per
     obstacle).  ``random_obstacles`` = N > 0 adds to every sample a random field of 1…N unforeseen
-    circles (radius 20–80 m within ±120 m of the planned route,
+    obstacles (radius 20–80 m within ±120 m of the planned route,
     :func:`berthjax.obstacle_fields.draw_field`), drawn from the sample's own generator, and judges
-    each sample passable or not (``berthjax montecarlo --random-obstacles N``)."""
+    each sample passable or not (``berthjax montecarlo --random-obstacles N``); of them the fraction
+    ``random_polygons`` (0–1, default 0: circles only) are convex polygons of 3–6 vertices
+    (``--random-polygons F``).  A scenario whose table asks for random polygons has polygon slots in
+    its world even where a sample drew none, so every sample — and every worst case written out,
+    which keeps the key — runs the same program."""
 
     current_speed: tuple = (0.0, 0.3)
     current_towards_deg: tuple = (0.0, 360.0)
@@ -50,6 +54,7 @@ class MonteCarloSpec:
     start_speed_std: float = 0.1
     obstacle_jitter_std: float = 25.0
     random_obstacles: int = 0
+    random_polygons: float = 0.0
 
     @staticmethod
     def keys() -> set[str]:
@@ -85,6 +90,8 @@ class MonteCarloSpec:
                     check_bound(f"montecarlo.{k}", v)
                 except BoundError as e:
                     raise ScenarioError(f"{where}: {e}") from None
+                if k == "random_polygons" and v > 1:
+                    raise ScenarioError(f"{where}: 'montecarlo.random_polygons' is a fraction of the random obstacles, from 0 to 1, got {v!r}")
                 if k in _REL_KEYS and v >= 1:
                     raise ScenarioError(f"{where}: 'montecarlo.{k}' is a relative half-width and must be < 1, got {v!r}")
                 out[k] = float(v)

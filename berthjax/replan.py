@@ -55,7 +55,8 @@ from .lookahead import host, rollout
 from .maps import HarbourMap
 from .planner import PlannerOptions
 from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
-from .vpm import Circles, Polygons, VPMParams, local_space
+from .geometry import Circles, Polygons
+from .vpm import VPMParams, local_space
 
 __all__ = ["ReplanOptions", "ReplanLog", "run_batch", "sense", "replan_route", "stop_reason_text"]
 

@@ -24,6 +24,7 @@ from . import mission as M
 from .environment import Environment
 from .land import hull_perimeter_body, land_field, open_water
 from .maps import HarbourMap, Pose, load_map
+from .metrics import result_metrics  # result.json's metrics (re-exported: runner.result_metrics)
 from .path import make_path
 from .planner import PlannerOptions, PlanError, approach_point, plan
 from .scenario_file import MAX_CIRCLES, MAX_POLYGONS, MissionSpec, ScenarioError  # the file's bounds are the mission's slots
@@ -32,7 +33,7 @@ from .thrusters import ThrusterState
 from .mission import traffic_clearance  # the hull-to-hull clearance the mission's collision check uses
 from .traffic import Targets
 from .uncertainty import N_GUST, Gusts, ModelError
-from .vpm import Circles, Polygons
+from .geometry import Circles, Polygons
 
 __all__ = ["Prepared", "prepare", "run_mission", "replans", "has_unforeseen_obstacles", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
 
@@ -83,10 +84,11 @@ def _obstacles(spec: MissionSpec) -> dict:
     for i, (n, e, r) in enumerate(spec.circles):
         cen[i], rad[i], mask[i] = (n, e), r, True
     cen[len(spec.circles):] = 1e7  # far away, masked out
-    # the layout of vpm.Polygons.from_lists, built in numpy (this runs once per Monte-Carlo sample)
+    # the layout of geometry.Polygons.from_lists, built in numpy (this runs once per Monte-Carlo sample)
     # no polygon slots at all when the scenario has none: the mission step then traces no polygon
     # geometry (a static shape; every sample of a Monte-Carlo study shares its scenario's count)
-    n_poly = MAX_POLYGONS if spec.polygons else 0
+    # (a Monte-Carlo table drawing random polygons has slots whether or not a sample drew one)
+    n_poly = MAX_POLYGONS if (spec.polygons or spec.montecarlo.get("random_polygons", 0) > 0) else 0
     V = max([8] + [len(p) for p in spec.polygons])
     verts = np.zeros((n_poly, V, 2), np.float32)
     vm = np.zeros((n_poly, V), bool)
@@ -404,65 +406,3 @@ def _run_replanning(prep: Prepared, ideal: bool, record: bool, progress, n_total
     out["trajectory"] = traj
     out["route"] = log.routes[0]
     return out
-
-
-def _stop_reason(m, prep: Prepared) -> str:
-    from .replan import stop_reason_text
-
-    return stop_reason_text(int(m.stop_reason), int(m.stop_obstacle), int(np.asarray(prep.world.circles.mask).shape[-1]))
-
-
-def result_metrics(prep: Prepared, m, x, duration: float) -> dict:
-    """result.json metrics from the final mission state (numpy)."""
-    status = int(m.status)
-    name = M.outcome(status)
-    eta = np.asarray(x.eta, float)
-    finite = bool(np.all(np.isfinite(eta)))
-    b = prep.berth_final
-    pos_err = float(np.hypot(eta[0] - b[0], eta[1] - b[1]))
-    head_err = float(np.degrees(abs((eta[2] - b[2] + math.pi) % (2 * math.pi) - math.pi)))
-    t_end = float(m.t_end) if float(m.t_end) >= 0 else duration
-    te = np.asarray(m.t_enter, float)
-    phase_times = {}
-    for i, ph in enumerate(M.PHASES[:3]):
-        if te[i] < 0:
-            phase_times[ph] = None
-            continue
-        later = [te[j] for j in range(i + 1, 4) if te[j] >= 0]
-        phase_times[ph] = float((min(later) if later else t_end) - te[i])
-    n_f = int(m.n_follow)
-    L = float(prep.ship.vessel.L)
-    return {
-        "scenario": prep.spec.name,
-        "status": name,
-        "collided": status == M.COLLIDED,
-        # open water without obstacles: nothing to clear (the field's 10⁶ m is not a clearance)
-        "min_clearance_m": float(m.min_clearance) if float(m.min_clearance) < 1e5 else None,
-        "duration_s": t_end,
-        "cross_track_rms_m": float(math.sqrt(float(m.sum_e2) / n_f)) if n_f else None,
-        "cross_track_max_m": float(m.max_abs_e) if n_f else None,
-        "max_heading_deviation_deg": float(np.degrees(float(m.max_heading_dev))) if bool(m.dp_on) else None,
-        "max_bow_stern_offset_m": float(0.5 * L * math.sin(float(m.max_heading_dev))) if bool(m.dp_on) else None,
-        "berth_position_error_m": pos_err if finite else None,
-        "berth_heading_error_deg": head_err if finite else None,
-        "time_to_berth_s": float(m.t_berth) if status == M.BERTHED else None,
-        # the DP target's sway-speed limit is scored within 5 m of the berth (None: never that close)
-        "max_lateral_speed_near_berth_m_s": float(m.max_v_near_berth) if float(m.max_v_near_berth) >= 0 else None,
-        # what "berthed" meant in this run (MissionParams; a scenario's [mission] table can tighten it)
-        "berth_tolerance": {k: float(f"{v:.6g}") for k, v in (
-            ("position_m", float(prep.params.berth_position)), ("heading_deg", math.degrees(float(prep.params.berth_heading))),
-            ("speed_m_s", float(prep.params.berth_speed)), ("yaw_rate_deg_s", math.degrees(float(prep.params.berth_yaw_rate))),
-            ("dwell_s", float(prep.params.berth_dwell)))},
-        "turning_radius_m": None,
-        "phase_times_s": phase_times,
-        "path_length_m": float(np.sum(np.hypot(*np.diff(prep.plan_points, axis=0).T))),
-        "sailed_m": float(m.sailed),
-        "vpm_active_s": float(int(m.vpm_steps) * prep.spec.dt),
-        "berth_gap_m": prep.berth_gap if math.isfinite(prep.berth_gap) and prep.berth_gap < 1e5 else None,
-        "plan_s": prep.plan_seconds,
-        "environment": dict(prep.spec.environment),
-        "obstacles": len(prep.spec.circles) + len(prep.spec.polygons),
-        "traffic": len(prep.spec.traffic),
-        "stop_reason": _stop_reason(m, prep) if status == M.STOPPED else None,
-        "min_cpa_m": (float(m.traffic.min_cpa) if m.traffic is not None and float(m.traffic.min_cpa) < 1e5 else None),
-    }

@@ -198,13 +198,14 @@ def collision_avoidance(points_ne, obstacles, start, duration, ideal=False, clus
     ``obstacles``: list of (north, east, radius) circles and ``polygons``: list of vertex lists
     [[north, east], ...], all unknown to the planner; ``vpm`` / ``los`` default to Tables 8.2 / 8.1.
     """
-    from .vpm import Polygons
+    from .geometry import Polygons
 
     polys = Polygons.from_lists(list(polygons or []))
     from .guidance import LOSParams
     from .low_level import LowLevelGains
+    from .geometry import Circles
     from .path import make_path
-    from .vpm import Circles, VPMParams
+    from .vpm import VPMParams
 
     ship = Ship.default() if ship is None else ship
     path = make_path(points_ne)

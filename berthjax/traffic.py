@@ -21,7 +21,7 @@ import numpy as np
 from . import trig
 from ._xp import safe_norm2
 from .pytree import pytree_dataclass
-from .vpm import Polygons
+from .geometry import Polygons
 
 __all__ = ["Targets", "propagate", "cpa", "poa_polygons"]
 

@@ -60,6 +60,8 @@ import jax.numpy as jnp
 
 from . import trig
 from ._xp import ordered_sum, safe_atan2, safe_norm2, wrap_angle
+from .geometry import (Circles, Polygons, circle_geometry, obstacle_geometry, point_segment_distance, polygon_edges,
+                       polygon_geometry)
 from .pytree import pytree_dataclass
 from .relaxation import Relaxation, soft_clip, soft_le, soft_or, soft_sign
 
@@ -94,106 +96,6 @@ class VPMParams:
         f = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
         return cls(f(1000.0), f(2000.0), f(0.3), f(100.0), f(1500.0), f(math.radians(45.0)), f(omega_max), f(alpha_max), f(min_gap),
                    f(horizon), f(pass_margin))
-
-
-@pytree_dataclass
-class Circles:
-    """Padded circular obstacles: centres (K, 2) [north, east] m, radii (K,) m, mask (K,) bool."""
-
-    centres: jnp.ndarray
-    radii: jnp.ndarray
-    mask: jnp.ndarray
-
-
-def circle_geometry(x, obs: Circles):
-    """Boundary distance d (K,) (m, negative inside), outward normal n̂ (K, 2), centre distance ρ (K,)."""
-    rel = x[None, :] - obs.centres
-    rho = safe_norm2(rel[:, 0], rel[:, 1])
-    n = rel / rho[:, None]
-    return rho - obs.radii, n, rho
-
-
-@pytree_dataclass
-class Polygons:
-    """Padded polygons: vertices (P, V, 2) [north, east] m, vmask (P, V) bool (valid vertices first,
-    at least 3), mask (P,) bool."""
-
-    vertices: jnp.ndarray
-    vmask: jnp.ndarray
-    mask: jnp.ndarray
-
-    @classmethod
-    def from_lists(cls, polys, n_max: int | None = None, v_max: int | None = None) -> "Polygons":
-        """From a list of vertex lists [[north, east], ...] (m)."""
-        import numpy as np
-
-        P = max(1, len(polys) if n_max is None else n_max)
-        V = max([3] + [len(p) for p in polys]) if v_max is None else v_max
-        verts = np.zeros((P, V, 2), np.float32)
-        vm = np.zeros((P, V), bool)
-        for i, poly in enumerate(polys):
-            a = np.asarray(poly, np.float32)
-            if a.ndim != 2 or a.shape[1] != 2 or len(a) < 3:
-                raise ValueError(f"polygon {i} needs at least 3 [north, east] points")
-            verts[i, : len(a)] = a
-            verts[i, len(a):] = a[-1]
-            vm[i, : len(a)] = True
-        mask = np.arange(P) < len(polys)
-        return cls(jnp.asarray(verts), jnp.asarray(vm), jnp.asarray(mask))
-
-
-def polygon_edges(polys: Polygons):
-    """Edge start and end points (a, b), each (P, V, 2): edge i runs from vertex i to the next valid
-    vertex, the last valid one wrapping to the first (padding vertices repeat the last point)."""
-    V = polys.vertices.shape[1]
-    idx = jnp.arange(V)
-    nxt = (idx + 1) % V
-    nxt = jnp.where(polys.vmask[:, nxt], nxt[None, :], 0)  # wrap to the first vertex after the last valid one
-    return polys.vertices, jnp.take_along_axis(polys.vertices, nxt[:, :, None], axis=1)
-
-
-def polygon_geometry(x, polys: Polygons):
-    """Signed boundary distance d (P,) (negative inside), outward normal n̂ (P, 2), centroid (P, 2),
-    centroid distance ρ (P,), angular half-width (P,) rad."""
-    a, b = polygon_edges(polys)
-    ab = b - a
-    L2 = jnp.maximum(jnp.sum(ab * ab, axis=-1), 1e-9)
-    t = jnp.clip(jnp.sum((x - a) * ab, axis=-1) / L2, 0.0, 1.0)
-    q = a + t[..., None] * ab
-    dq = x - q
-    dist = jnp.where(polys.vmask, safe_norm2(dq[..., 0], dq[..., 1]), jnp.inf)
-    k = jnp.argmin(dist, axis=1)
-    dmin = jnp.take_along_axis(dist, k[:, None], axis=1)[:, 0]
-    qk = jnp.take_along_axis(q, k[:, None, None], axis=1)[:, 0]
-    # crossing number (ray towards +east)
-    ya, yb = a[..., 0], b[..., 0]
-    cond = (ya > x[0]) != (yb > x[0])
-    den = jnp.where(jnp.abs(yb - ya) > 1e-12, yb - ya, 1e-12)
-    xint = a[..., 1] + (x[0] - ya) * (b[..., 1] - a[..., 1]) / den
-    crossings = jnp.sum(polys.vmask & cond & (x[1] < xint), axis=1)
-    inside = (crossings % 2) == 1
-    d = jnp.where(inside, -dmin, dmin)
-    rel = x - qk
-    n = rel / safe_norm2(rel[:, 0], rel[:, 1])[:, None] * jnp.where(inside, -1.0, 1.0)[:, None]
-    cnt = jnp.maximum(jnp.sum(polys.vmask, axis=1), 1)
-    centre = ordered_sum(jnp.where(polys.vmask[..., None], a, 0.0), axis=1) / cnt[:, None]
-    rc = centre - x
-    rho = safe_norm2(rc[:, 0], rc[:, 1])
-    bc = safe_atan2(rc[:, 1], rc[:, 0])
-    rv = a - x
-    bv = safe_atan2(rv[..., 1], rv[..., 0])
-    half = jnp.max(jnp.where(polys.vmask, jnp.abs(wrap_angle(bv - bc[:, None])), 0.0), axis=1)
-    half = jnp.where(inside, jnp.pi, half)
-    return d, n, centre, rho, half
-
-
-def obstacle_geometry(x, obs):
-    """(d, n̂, centre, ρ, angular half-width) for :class:`Circles` or :class:`Polygons`."""
-    if isinstance(obs, Polygons):
-        return polygon_geometry(x, obs)
-    d, n, rho = circle_geometry(x, obs)
-    half = jnp.arcsin(jnp.clip(obs.radii / jnp.maximum(rho, 1e-6), 0.0, 1.0))
-    return d, n, obs.centres, rho, half
 
 
 def _exp_gain(A, d):
@@ -344,12 +246,6 @@ def local_weight(p: VPMParams, x, psi, obs: Circles, relax: Relaxation):
     return jnp.where(hard, w_range * w_fov, 0.0)
 
 
-def _point_segment_distance(p, a, b):
-    abn, abe = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
-    t = jnp.clip(((p[..., 0] - a[..., 0]) * abn + (p[..., 1] - a[..., 1]) * abe) / jnp.maximum(abn * abn + abe * abe, 1e-9), 0.0, 1.0)
-    return safe_norm2(a[..., 0] + t * abn - p[..., 0], a[..., 1] + t * abe - p[..., 1])
-
-
 def course_distance(p: VPMParams, x, psi, obs):
     """(K,) distance (m) from the course line — the segment from x along ψ, one sensor range
     long — to each obstacle's boundary (exact; 0 when the segment enters it or the ship is
@@ -358,14 +254,14 @@ def course_distance(p: VPMParams, x, psi, obs):
     end = x + p.sensor_range * u
     if isinstance(obs, Polygons):
         a, b = polygon_edges(obs)
-        d = jnp.minimum(jnp.minimum(_point_segment_distance(x, a, b), _point_segment_distance(end, a, b)),
-                        jnp.minimum(_point_segment_distance(a, x, end), _point_segment_distance(b, x, end)))
+        d = jnp.minimum(jnp.minimum(point_segment_distance(x, a, b), point_segment_distance(end, a, b)),
+                        jnp.minimum(point_segment_distance(a, x, end), point_segment_distance(b, x, end)))
         cross = lambda o, q, r: (q[..., 0] - o[..., 0]) * (r[..., 1] - o[..., 1]) - (q[..., 1] - o[..., 1]) * (r[..., 0] - o[..., 0])  # noqa: E731
         hits = ((cross(x, end, a) > 0) != (cross(x, end, b) > 0)) & ((cross(a, b, x) > 0) != (cross(a, b, end) > 0))
         d = jnp.where(obs.vmask & ~hits, d, jnp.where(obs.vmask, 0.0, jnp.inf))
         inside = polygon_geometry(x, obs)[0] <= 0.0
         return jnp.where(inside, 0.0, jnp.min(d, axis=1))
-    return jnp.maximum(_point_segment_distance(obs.centres, x[None, :], end[None, :]) - obs.radii, 0.0)
+    return jnp.maximum(point_segment_distance(obs.centres, x[None, :], end[None, :]) - obs.radii, 0.0)
 
 
 def course_relevance(p: VPMParams, x, psi, half_beam, obs):
@@ -408,7 +304,7 @@ def vpm_accel(p: VPMParams, x, psi, obs, w, polygons: Polygons | None = None, pr
     ``prefer`` / ``prefer_polygons``: optional (K,) / (P,) forced rotor directions for the circles /
     polygons (see :func:`rotor_accel`).
     ``hull_d``: optional tuple of distances ((K,), (P,)) from the *hull outline* to each obstacle
-    (:mod:`berthjax.collision`) to use in the potentials instead of the distance from the point x:
+    (:mod:`berthjax.geometry`) to use in the potentials instead of the distance from the point x:
     a 294 m ship is not a point, and its stern swings 147 m from its centre.
     ``relevant``: optional tuple of masks ((K,), (P,)) ANDed with the local space.
     ``relax``: a :class:`~berthjax.relaxation.Relaxation` — the circles' local space, relevance

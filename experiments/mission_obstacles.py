@@ -87,7 +87,7 @@ def _tight_guidance(ship) -> dict:
 
 def _obstacle_clearance(prep, worlds, records):
     """Smallest hull clearance (m) to the unforeseen obstacles over each mission's record."""
-    from berthjax.collision import hull_circle_clearance, hull_polygon_clearance
+    from berthjax.geometry import hull_circle_clearance, hull_polygon_clearance
 
     L, B = prep.ship.vessel.L, prep.ship.vessel.B
     eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)  # (N, T, 3)

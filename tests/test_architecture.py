@@ -85,6 +85,30 @@ def test_long_files_say_why():
             assert "Why one file" in doc, f"{path.relative_to(ROOT)} has {len(lines)} lines and no 'Why one file' in its docstring"
 
 
+def _defined_functions(path: pathlib.Path) -> set[str]:
+    return {n.name for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+
+
+def test_one_geometry_module_and_one_metrics_module():
+    """Shapes and signed distances live in berthjax.geometry (the avoidance, every collision check and
+    the re-planner measure there); a mission's reported metrics in berthjax.metrics (run and
+    montecarlo finish the scan's reductions with the same expressions)."""
+    mods = _modules()
+    geometry = ("Circles", "Polygons", "circle_geometry", "polygon_geometry", "polygon_edges", "hull_circle_clearance",
+                "hull_polygon_clearance", "point_segment_distance", "polygon_points_distance", "hull_perimeter_body")
+    for name, path in mods.items():
+        if name in ("berthjax.geometry", "berthjax.metrics"):
+            continue
+        defs = _defined_functions(path)
+        assert not defs & set(geometry), f"{name} defines geometry of its own: {sorted(defs & set(geometry))}"
+        assert not defs & {"final_metrics", "result_metrics"}, f"{name} computes mission metrics of its own"
+    graph = {n: _imports(n, p, mods) for n, p in mods.items()}
+    for user in ("berthjax.vpm", "berthjax.mission.step", "berthjax.avoidance", "berthjax.encounter", "berthjax.replan"):
+        assert "berthjax.geometry" in graph[user], user
+    for user in ("berthjax.runner", "berthjax.montecarlo"):
+        assert "berthjax.metrics" in graph[user], user
+
+
 @pytest.mark.slow
 def test_the_pathfollow_tuner_scores_the_loop_run_flies():
     """tune pathfollow's Σe² on pf-straight is the one `berthjax run pf-straight` reports (same

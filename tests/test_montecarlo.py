@@ -132,6 +132,7 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     (["montecarlo", "no-such.toml", "--samples", "4"], "not found"),
     (["montecarlo", "demo", "--samples", "4", "--guidance-every", "7"], "--guidance-every"),
     (["montecarlo", "demo", "--samples", "4", "--random-obstacles", "9"], "--random-obstacles"),
+    (["montecarlo", "demo", "--samples", "4", "--random-polygons", "nan"], "--random-polygons"),
     (["montecarlo", "demo", "--samples", "4", "--devices", "1000"], "--devices must be from 1 to"),
     (["montecarlo", "encounters", "--samples", "1000000000"], "--samples must be from 1 to 10,000,000"),
     (["montecarlo", "demo", "--samples", "1000000000"], "--samples must be from 1 to"),
@@ -193,6 +194,37 @@ def test_random_obstacle_fields_are_part_of_the_sample_and_replay():
         for n, e, r in extra:
             assert 20.0 <= r <= 80.0 and np.min(np.hypot(route[:, 0] - n, route[:, 1] - e)) <= 120.0 * np.sqrt(2) + 1.0
     assert counts <= {1, 2, 3} and len(counts) >= 2
+
+
+def test_random_polygons_are_drawn_and_every_sample_has_the_same_obstacle_slots():
+    """``random_polygons`` = F makes that fraction of the random obstacles convex polygons; the world
+    of every sample (and of a worst case written out, which keeps the key) has polygon slots whether
+    or not the sample drew one, so all run one program; too many for the slots is refused up front."""
+    from dataclasses import replace
+
+    from berthjax.montecarlo import field_source
+    from berthjax.runner import mission_values
+    from berthjax.scenario_file import shipped_scenarios
+
+    spec = load_scenario(shipped_scenarios()["demo"])
+    spec.montecarlo = dict(spec.montecarlo, random_polygons=0.5)
+    prep = prepare(spec)
+    assert prep.world.polygons.mask.shape[-1] > 0 and not np.any(np.asarray(prep.world.polygons.mask))
+    mc = replace(MonteCarloSpec.from_table(spec.montecarlo), random_obstacles=3)
+    src = field_source(prep, mc)
+    args = ((0, 0), (0, 100), 294.0)
+    samples = [sample_spec(spec, mc, 5, i, *args, fields=src) for i in range(16)]
+    n_poly = [len(s.polygons) for s in samples]
+    assert min(n_poly) == 0 and max(n_poly) >= 1 and all(1 <= len(s.circles) - len(spec.circles) + len(s.polygons) <= 3 for s in samples)
+    shapes = {tuple((k, np.shape(v)) for k, v in sorted(mission_values(s, prep.start_pose).items())) for s in samples}
+    assert len(shapes) == 1  # with and without polygons: the same slots
+    replay = load_scenario(spec_to_toml(next(s for s in samples if not s.polygons)))
+    assert prepare(replay).world.polygons.mask.shape == prep.world.polygons.mask.shape
+    with pytest.raises(ValueError, match="polygon slots"):
+        field_source(prep, replace(mc, random_obstacles=5))
+    bad = SCENARIO.replace("mass = 0.1", "mass = 0.1\nrandom_polygons = 1.5")
+    with pytest.raises(ScenarioError, match="random_polygons"):
+        load_scenario(bad)
 
 
 def test_summary_judges_stops_against_passability():

@@ -88,7 +88,7 @@ def test_yaw_rate_command_limits():
 
 
 def test_hull_clearance_uses_the_outline():
-    from berthjax.collision import hull_circle_clearance
+    from berthjax.geometry import hull_circle_clearance
 
     eta = jnp.array([0.0, 0.0, 0.0])  # heading north, hull 294 × 37.9
     c = jnp.array([[0.0, 100.0], [200.0, 0.0], [0.0, 10.0]])
@@ -154,7 +154,7 @@ def test_vpm_with_a_polygon_repels_and_sees_it():
 
 
 def test_hull_polygon_clearance():
-    from berthjax.collision import hull_polygon_clearance
+    from berthjax.geometry import hull_polygon_clearance
     from berthjax.vpm import Polygons
 
     sq = Polygons.from_lists([[[200.0, -50.0], [200.0, 50.0], [300.0, 50.0], [300.0, -50.0]]])

@@ -59,7 +59,8 @@ from berthjax.relaxation import Relaxation
 from berthjax.runner import prepare
 from berthjax.scenario_file import MissionSpec
 from berthjax.simulate import PlantState, Ship
-from berthjax.vpm import Circles, VPMParams
+from berthjax.geometry import Circles
+from berthjax.vpm import VPMParams
 
 from .checkpoint import load_checkpoint, run_identity, save_checkpoint
 from .estimators import EstimatorConfig, estimate, scale_at

@@ -20,7 +20,7 @@ def _montecarlo_encounters(args: argparse.Namespace) -> int:
     _set_cpu_devices(args.devices)
     import jax
 
-    from ..montecarlo import device_mesh
+    from ..batching import device_mesh
     from ..scenario_file import MissionSpec, spec_to_toml
     from ..simulate import Ship
     from ..traffic_mc import run_encounter_mc
@@ -125,6 +125,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.random_obstacles is not None and not 0 <= args.random_obstacles <= MAX_RANDOM_OBSTACLES:
         raise UserError(f"--random-obstacles must be from 0 to {MAX_RANDOM_OBSTACLES}, got {args.random_obstacles}")
+    if args.random_polygons is not None and not 0.0 <= args.random_polygons <= 1.0:  # NaN fails too
+        raise UserError(f"--random-polygons is the fraction of the random obstacles that are polygons, from 0 to 1, got {args.random_polygons}")
     _check_outputs(args, ("out", "plot"), inputs=(args.scenario, args.gains))
     if args.resume and args.scenario == "encounters":
         raise UserError("--resume applies to mission studies ('montecarlo encounters' keeps no journal)")
@@ -146,7 +148,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     from ..maps import MapError
     from ..mission import MissionGains
-    from ..montecarlo import MonteCarloSpec, device_mesh, run_montecarlo, sample_spec, summarise, worst_samples
+    from ..batching import device_mesh
+    from ..montecarlo import MonteCarloSpec, run_montecarlo, sample_spec, summarise, worst_samples
     from ..planner import PlanError
     from ..runner import prepare
     from ..scenario_file import ScenarioError, check_duration, load_gains, load_scenario, spec_to_toml
@@ -158,6 +161,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                             "random encounters with 'berthjax montecarlo encounters'")
         if args.duration is not None:
             spec.duration = check_duration("--duration", "duration", args.duration, spec.dt)
+        if args.random_polygons is not None:  # before prepare(): the world then has polygon slots (kept in the worst cases)
+            spec.montecarlo = dict(spec.montecarlo, random_polygons=float(args.random_polygons))
         if args.guidance_every is not None:  # written into the worst cases' [mission] too, so they replay the same
             spec.mission = dict(spec.mission, guidance_every=int(args.guidance_every))
         ship = spec.build_ship()
@@ -303,6 +308,9 @@ def register(sub) -> None:
     mc.add_argument("--random-obstacles", type=int, metavar="N",
                     help="add a random field of 1..N unforeseen circles (20-80 m, within 120 m of the route) to every sample and "
                          "judge each sample passable or not (the [montecarlo] random_obstacles)")
+    mc.add_argument("--random-polygons", type=float, metavar="F",
+                    help="the fraction F (0-1) of those random obstacles that are convex polygons of 3-6 vertices instead of "
+                         "circles (the [montecarlo] random_polygons; default 0)")
     mc.add_argument("--gains", help="gains TOML file")
     mc.add_argument("--worst", type=int, default=5, help="write this many worst cases as scenario files (default 5)")
     mc.add_argument("--out", help="write mc.json here (and OUT_samples.csv, OUT-worst/*.toml); default: print it")

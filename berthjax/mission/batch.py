@@ -9,6 +9,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from ..batching import in_blocks
 from ..simulate import PlantState, Ship, StepReport
 from .types import MissionGains, MissionParams, MissionState, MissionWorld, TRANSIT
 from .step import mission_init
@@ -29,55 +30,6 @@ WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_ini
 path, the land field and the hull samples shared (one plan, one harbour)."""
 
 
-def _leaf_flags(tree, axes):
-    """A pytree like ``tree`` with True at the leaves that carry a batch axis (``axes`` is a prefix:
-    None = shared, 0 = batched, or a dataclass of those)."""
-    if axes is None or axes == 0:
-        return jax.tree_util.tree_map(lambda _: axes == 0, tree)
-    return jax.tree_util.tree_map(lambda ax, sub: _leaf_flags(sub, ax), axes, tree, is_leaf=lambda x: x is None or x == 0)
-
-
-def _in_blocks(fn, args, axes, block: int, mesh):
-    """Apply ``fn(*args)`` to a batch: leaves flagged by ``axes`` carry the batch on axis 0, the
-    rest are shared.  The batch is padded to whole blocks of ``block`` (copies of item 0), each
-    block is ``vmap``-ed, blocks run one after another (``lax.map``) — and, with a ``mesh``, the
-    blocks are split over its devices (``jax.shard_map`` on the mesh's first axis)."""
-    leaves, treedef = jax.tree_util.tree_flatten(args)
-    flags = jax.tree_util.tree_leaves(tuple(_leaf_flags(a, ax) for a, ax in zip(args, axes)))
-    assert len(flags) == len(leaves)
-    n = next(a.shape[0] for a, f in zip(leaves, flags) if f)
-    B = block
-    nd = 1 if mesh is None else mesh.devices.size
-    nb = -(-n // (B * nd)) * nd
-    n_pad = nb * B
-
-    def pad_block(a):
-        k = n_pad - a.shape[0]
-        a = a if k == 0 else jnp.concatenate([a, jnp.repeat(a[:1], k, axis=0)], axis=0)
-        return a.reshape((nb, B) + a.shape[1:])
-
-    mapped = [pad_block(a) for a, f in zip(leaves, flags) if f]
-    shared = [a for a, f in zip(leaves, flags) if not f]
-    in_axes = jax.tree_util.tree_unflatten(treedef, [0 if f else None for f in flags])
-    vm = jax.vmap(fn, in_axes=in_axes)
-
-    def blocks(mapped_, shared_):
-        def block_fn(items):
-            it, sh = iter(items), iter(shared_)
-            full = [next(it) if f else next(sh) for f in flags]
-            return vm(*jax.tree_util.tree_unflatten(treedef, full))
-
-        return jax.lax.map(block_fn, mapped_)
-
-    if mesh is None:
-        out = blocks(mapped, shared)
-    else:
-        from jax.sharding import PartitionSpec as P
-        spec = P(mesh.axis_names[0])
-        out = jax.shard_map(blocks, mesh=mesh, in_specs=(spec, P()), out_specs=spec, check_vma=False)(mapped, shared)
-    return jax.tree_util.tree_map(lambda a: a.reshape((n_pad,) + a.shape[2:])[:n], out)
-
-
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh", "guidance"))
 def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
                    rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
@@ -96,7 +48,7 @@ def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params:
         return simulate_mission(s_, w, g, p, x, m, r, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window,
                                 guidance=guidance)
 
-    return _in_blocks(one, (ship, world, gains, params, x0, m0, rep0), tuple(axes) + (0, 0, 0), block, mesh)
+    return in_blocks(one, (ship, world, gains, params, x0, m0, rep0), tuple(axes) + (0, 0, 0), block, mesh)
 
 
 def needs_guidance(m0: MissionState) -> bool:
@@ -119,4 +71,4 @@ def init_batch(ship: Ship, world: MissionWorld, gains: MissionGains, x0: PlantSt
     def one(s_, w, g, x, k):
         return mission_init(s_, w, g, x, start_phase, 0).replace(k_stop=k)
 
-    return _in_blocks(one, (ship, world, gains, x0, ks), tuple(axes) + (0, 0), block, mesh)
+    return in_blocks(one, (ship, world, gains, x0, ks), tuple(axes) + (0, 0), block, mesh)

@@ -9,7 +9,8 @@ import jax.numpy as jnp
 from .. import trig
 from ..path import arc_interp
 from ..relaxation import Relaxation, soft_le
-from ..vpm import Polygons, VPMParams, pass_side_vector, polygon_edges, rotor_direction
+from ..geometry import polygon_points_distance
+from ..vpm import VPMParams, pass_side_vector, rotor_direction
 from .types import MissionParams, MissionWorld, _has_polygons
 from .speed import _path_end
 from .parts import named
@@ -73,28 +74,6 @@ def blocking_obstacles(params: MissionParams, world: MissionWorld, vpm: VPMParam
         rel_c = (d_c <= params.vpm_trigger) & (hull_d_c <= params.vpm_activation)
     if not _has_polygons(world):
         return rel_c, jnp.zeros((0,), bool)
-    d_p = _polygon_path_distance(world.polygons, jnp.stack([qn, qe], axis=-1))
+    d_p = polygon_points_distance(world.polygons, jnp.stack([qn, qe], axis=-1))
     rel_p = (d_p <= params.vpm_trigger) & (hull_d_p <= params.vpm_activation)
     return rel_c, rel_p
-
-
-def _polygon_path_distance(polys: Polygons, q):
-    """(P,) smallest distance (m) from the points q (Q, 2) to each polygon's boundary, −1 where a
-    point lies inside."""
-    a, b = polygon_edges(polys)  # (P, V, 2)
-    ab = b - a
-    L2 = jnp.maximum(ab[..., 0] ** 2 + ab[..., 1] ** 2, 1e-9)  # (P, V)
-    qn, qe = q[None, None, :, 0], q[None, None, :, 1]  # (1, 1, Q)
-    an, ae = a[..., 0, None], a[..., 1, None]  # (P, V, 1)
-    t = jnp.clip(((qn - an) * ab[..., 0, None] + (qe - ae) * ab[..., 1, None]) / L2[..., None], 0.0, 1.0)
-    rn = qn - (an + t * ab[..., 0, None])
-    re = qe - (ae + t * ab[..., 1, None])
-    d2 = jnp.where(polys.vmask[..., None], rn * rn + re * re, jnp.inf)  # (P, V, Q)
-    bn = b[..., 0, None]
-    cond = (an > qn) != (bn > qn)
-    den = jnp.where(jnp.abs(bn - an) > 1e-12, bn - an, 1e-12)
-    xint = ae + (qn - an) * (b[..., 1, None] - ae) / den
-    crossings = jnp.sum((polys.vmask[..., None] & cond & (qe < xint)).astype(jnp.int32), axis=1)  # (P, Q)
-    inside = jnp.any((crossings % 2) == 1, axis=1)
-    d = jnp.sqrt(jnp.min(jnp.min(d2, axis=1), axis=1) + 1e-9)
-    return jnp.where(inside, -1.0, d)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from .. import trig
 from .._xp import interp
 from ..path import Path, arc_interp
-from ..vpm import obstacle_geometry
+from ..geometry import obstacle_geometry
 from .types import MissionParams, MissionWorld, _has_polygons
 from .parts import named
 

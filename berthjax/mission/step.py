@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from .. import trig
 from .._xp import wrap_angle
-from ..collision import hull_circle_clearance, hull_polygon_clearance
+from ..geometry import hull_circle_clearance, hull_polygon_clearance
 from ..control import Observation
 from ..dp import dp_control
 from ..land import hull_land_nearest

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from .. import trig
 from .._xp import wrap_angle
-from ..collision import hull_polygon_clearance
+from ..geometry import hull_polygon_clearance
 from ..land import sample_sdf
 from ..simulate import Ship
 from ..traffic import Targets, cpa

@@ -22,7 +22,8 @@ from ..reference_model import RefModelParams, RefModelState
 from ..simulate import PlantState, Ship
 from ..traffic import Targets
 from ..uncertainty import Gusts, ModelError
-from ..vpm import Circles, Polygons, VPMParams
+from ..geometry import Circles, Polygons
+from ..vpm import VPMParams
 
 
 TRANSIT, APPROACH, BERTH, DONE = 0, 1, 2, 3
