@@ -161,8 +161,8 @@ def _mission_inputs(prep, batch: int):
     vals = []
     for i in range(batch):  # every mission its own weather, so nothing is shared across the batch
         s = prep.spec
-        env = dict(s.environment, current_speed=0.3 * (i % 5) / 4, current_towards_deg=37.0 * i, wind_speed=2.0 * (i % 6),
-                   wind_from_deg=53.0 * i)
+        env = dict(s.environment, current_speed=0.3 * (i % 5) / 4, current_towards_deg=(37.0 * i) % 360.0,
+                   wind_speed=2.0 * (i % 6), wind_from_deg=(53.0 * i) % 360.0)
         vals.append(mission_values(replace(s, environment=env), prep.start_pose))
     world, x0 = apply_values(prep.world, stack_values(vals))
     m0 = init_batch(prep.ship, world, prep.gains, x0, 10**8, int(prep.m0.phase))

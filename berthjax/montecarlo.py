@@ -220,10 +220,9 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     reasons: list = [""] * samples
     if replan:
         from .obstacle_fields import ObstacleField, passable as is_passable
-        from .planner import PlannerOptions
         from .replan import run_batch
 
-        opts = PlannerOptions.for_map(prep.harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+        opts = spec.planner.options(prep.harbour, float(prep.ship.vessel.B))
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
     jr, done_chunks = None, set()
     if journal is not None:

@@ -32,7 +32,7 @@ from .simulate import PlantState, Ship
 from .thrusters import ThrusterState
 from .mission import traffic_clearance  # the hull-to-hull clearance the mission's collision check uses
 from .traffic import Targets
-from .uncertainty import N_GUST, Gusts, ModelError
+from .uncertainty import Gusts, ModelError
 from .geometry import Circles, Polygons
 
 __all__ = ["Prepared", "prepare", "run_mission", "replans", "has_unforeseen_obstacles", "mission_values", "stack_values", "apply_values", "result_metrics", "expand", "batch_world", "MAX_CIRCLES", "MAX_POLYGONS"]
@@ -108,19 +108,8 @@ def mission_values(spec: MissionSpec, start: Pose) -> dict[str, np.ndarray]:
     hold them.  :func:`prepare` and the Monte-Carlo sampler both go through here, which is what
     makes a sample written out as a scenario file replay bit for bit."""
     where = spec.path
-    env = spec.environment
-    for k, v in env.items():
-        vs = v if isinstance(v, list) else [v]
-        if not all(math.isfinite(float(x)) for x in vs):
-            raise ScenarioError(f"{where}: environment.{k} must be finite, got {v!r}")
-        if (k.endswith("speed") or k == "gust_std") and float(v) < 0:
-            raise ScenarioError(f"{where}: environment.{k} must be >= 0, got {v!r}")
+    env = spec.environment  # typed tables, validated when they were made (berthjax.scenario_tables)
     phases = env.get("gust_phases_deg", DEFAULT_GUST_PHASES_DEG)
-    if len(phases) != N_GUST:
-        raise ScenarioError(f"{where}: environment.gust_phases_deg needs {N_GUST} numbers, got {len(phases)}")
-    for k, v in spec.model.items():
-        if not (math.isfinite(float(v)) and float(v) > 0):
-            raise ScenarioError(f"{where}: model.{k} must be a positive number, got {v!r}")
     off = spec.start_offset
     speed0 = (start.speed if spec.start_phase == "transit" else 0.0) + off.get("speed", 0.0)
     if speed0 < 0:
@@ -133,7 +122,7 @@ def mission_values(spec: MissionSpec, start: Pose) -> dict[str, np.ndarray]:
         "wind_towards": f(math.radians(env.get("wind_from_deg", 0.0)) + math.pi),
         "gust_std": f(float(env.get("gust_std", 0.0))),
         "gust_phase": np.array([math.radians(p) for p in phases], np.float32),
-        "model": np.array([float(spec.model.get(k, 1.0)) for k in ("mass", "added_mass", "damping", "thrust")], np.float32),
+        "model": np.array(spec.model.factors(), np.float32),
         "eta0": np.array([start.north + off.get("north", 0.0), start.east + off.get("east", 0.0),
                           math.radians(start.heading_deg + off.get("heading_deg", 0.0))], np.float32),
         "u0": f(speed0),
@@ -178,10 +167,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     PlanError with one line."""
     ship = spec.build_ship() if ship is None else ship
     gains = M.MissionGains.default(ship) if gains is None else gains
-    p = M.MissionParams.for_ship(ship)
-    if spec.mission:
-        p = p.replace(**{k: (int(v) if k == "guidance_every" else jnp.asarray(v, jnp.float32)) for k, v in spec.mission.items()})
-    params = p if params is None else params
+    params = spec.mission.apply(M.MissionParams.for_ship(ship)) if params is None else params
     if harbour is None:
         harbour = load_map(spec.map) if spec.map is not None else None
     where = spec.path
@@ -199,7 +185,7 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
                 raise ScenarioError(f"{where}: {what} ({pose.north:.6g}, {pose.east:.6g}) is on land in {harbour.path}")
         land = land_field(harbour.free, harbour.resolution, harbour.origin)
         try:
-            opts = PlannerOptions.for_map(harbour, ship_beam=float(ship.vessel.B), **spec.planner)
+            opts = spec.planner.options(harbour, float(ship.vessel.B))
         except TypeError as e:
             raise ScenarioError(f"{where}: [planner]: {e}") from None
         try:
@@ -378,7 +364,7 @@ def _run_replanning(prep: Prepared, ideal: bool, record: bool, progress, n_total
     if prep.harbour is None:
         raise ValueError(f"{prep.spec.path}: re-planning needs a harbour map")
     spec = prep.spec
-    opts = PlannerOptions.for_map(prep.harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+    opts = spec.planner.options(prep.harbour, float(prep.ship.vessel.B))
     world1 = batch_world([prep.world])
     x0 = expand(prep.x0)
     m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)

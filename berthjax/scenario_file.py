@@ -38,10 +38,15 @@ non-finite number — raises :class:`ScenarioError` with one line naming the
 file and the key.  Poses on land are caught when the mission is prepared
 (:mod:`berthjax.runner`), with the same kind of message.
 
+The ``[environment]``, ``[model]``, ``[mission]`` and ``[planner]`` tables are typed
+(:mod:`berthjax.scenario_tables`, which also holds the number and table checks): a
+:class:`MissionSpec` validates a plain dict assigned to one of them from Python with the file
+reader's checks.
+
 Why one file: scenario and gains files are read and written by the same small TOML
-helpers (reading with one-line errors, the number and table checks, the exact writer) — the
-contract is one module so that both file kinds refuse bad input the same way; the ship table
-and the Monte-Carlo table, which stand alone, are their own modules.
+helpers (reading with one-line errors, the exact writer) — the contract is one module so that
+both file kinds refuse bad input the same way; the typed tables, the ship table and the
+Monte-Carlo table, which stand alone, are their own modules.
 """
 
 from __future__ import annotations
@@ -50,15 +55,17 @@ import json
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import shipped
 from .bounds import BoundError, check_integers
-from .bounds import check as check_bound
 from .errors import ScenarioError
 from .montecarlo_spec import MonteCarloSpec
+from .scenario_tables import GUIDANCE_SEGMENT, TABLES, EnvironmentTable, MissionTable, ModelTable, PlannerTable, check_guidance_every  # noqa: F401
+from .scenario_tables import number as _num
+from .scenario_tables import table as _table
 from .ship_spec import ShipSpec, load_ship_file, parse_ship_table, ship_table
 
 __all__ = ["ScenarioError", "MissionSpec", "load_scenario", "spec_to_toml", "load_gains", "gains_to_toml",
@@ -83,16 +90,22 @@ class MissionSpec:
     berth: dict | None = None
     circles: list = field(default_factory=list)   # (north, east, radius)
     polygons: list = field(default_factory=list)  # [[north, east], ...]
-    environment: dict = field(default_factory=dict)
-    planner: dict = field(default_factory=dict)
-    mission: dict = field(default_factory=dict)
+    environment: EnvironmentTable = field(default_factory=EnvironmentTable)  # typed tables (berthjax.scenario_tables):
+    planner: PlannerTable = field(default_factory=PlannerTable)              # a dict assigned to one is validated
+    mission: MissionTable = field(default_factory=MissionTable)              # into it, with the file reader's checks
     start_offset: dict = field(default_factory=dict)
-    model: dict = field(default_factory=dict)
+    model: ModelTable = field(default_factory=ModelTable)
     montecarlo: dict = field(default_factory=dict)
     description: str = ""
     block: int = 8
     traffic: list = field(default_factory=list)  # dicts: north, east, course_deg, speed, length, beam
     ship: ShipSpec | None = None  # the [ship] table (berthjax.ship_spec); None = the seed's ship
+
+    def __setattr__(self, name, value):
+        kind = TABLES.get(name)
+        if kind is not None and not isinstance(value, kind):  # a plain dict (or None): validated into its table
+            value = kind.parse(self.__dict__.get("path", "<memory>"), {} if value is None else value)
+        object.__setattr__(self, name, value)
 
     def build_ship(self):
         """The plant this scenario sails: its ``[ship]`` table's ship, or the seed's (:meth:`Ship.default`)."""
@@ -107,27 +120,8 @@ _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "al
 _TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
 _START = {"north", "east", "heading_deg", "speed"}
 _BERTH = {"north", "east", "heading_deg"}
-_ENV = {"current_speed", "current_towards_deg", "wind_speed", "wind_from_deg", "gust_std", "gust_phases_deg"}
-_MODEL = {"mass", "added_mass", "damping", "thrust"}
 _CIRCLE = {"shape", "north", "east", "radius"}
 _POLY = {"shape", "points"}
-
-
-def _num(where: str, key: str, v, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ScenarioError(f"{where}: '{key}' must be a number, got {v!r}")
-    x = float(v)
-    if not math.isfinite(x):
-        raise ScenarioError(f"{where}: '{key}' must be finite, got {v!r}")
-    if positive and x <= 0:
-        raise ScenarioError(f"{where}: '{key}' must be > 0, got {v!r}")
-    if nonneg and x < 0:
-        raise ScenarioError(f"{where}: '{key}' must be >= 0, got {v!r}")
-    try:  # finite in float32 (the simulator computes in float32) and inside the key's physical bound
-        check_bound(key, x)
-    except BoundError as e:
-        raise ScenarioError(f"{where}: {e}") from None
-    return x
 
 
 def _self_crossing(pts: list) -> tuple[int, int] | None:
@@ -149,20 +143,6 @@ def _self_crossing(pts: list) -> tuple[int, int] | None:
     return None
 
 
-GUIDANCE_SEGMENT = 1000
-"""Steps per scanned segment of run / montecarlo (100 s at dt = 0.1 s): ``mission.guidance_every``
-must divide it."""
-
-
-def check_guidance_every(where: str, v, name: str = "'mission.guidance_every'") -> int:
-    """``guidance_every`` (the scenario's ``[mission]`` key or ``--guidance-every``): a whole number
-    of steps ≥ 1 that divides the scanned segment; else a :class:`ScenarioError` naming ``where``."""
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1 or GUIDANCE_SEGMENT % v:
-        raise ScenarioError(f"{where}: {name} must be a whole number of steps >= 1 that divides "
-                            f"{GUIDANCE_SEGMENT}, got {v!r}")
-    return int(v)
-
-
 SEED_MAX = 2**32 - 1
 """Seeds are 0 … 2³² − 1 (what numpy's and JAX's generators take without wrapping)."""
 
@@ -172,18 +152,6 @@ def check_seed(where: str, seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
         raise ScenarioError(f"{where} must be a whole number in 0 … {SEED_MAX}, got {seed!r}")
     return int(seed)
-
-
-def _table(where: str, key: str, raw, allowed: set[str], required: tuple[str, ...] = ()) -> dict:
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{where}: [{key}] must be a table")
-    unknown = sorted(set(raw) - allowed)
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key '{key}.{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
-    for r in required:
-        if r not in raw:
-            raise ScenarioError(f"{where}: [{key}] needs '{r}'")
-    return raw
 
 
 def _no_huge_integer(where: str, raw) -> None:
@@ -258,9 +226,6 @@ def load_scenario(source) -> MissionSpec:
     TOML string (anything with a newline or an ``=``) or an already-parsed dict; a relative ``map``
     is relative to the file, or to the working directory for a string or a dict.  What
     :func:`spec_to_toml` writes reads back into the same spec, which runs bit for bit the same."""
-    from .mission import MissionParams
-    from .planner import PlannerOptions
-
     raw, path, is_file = _scenario_source(source)
     w = path
     _no_huge_integer(w, raw)
@@ -363,20 +328,9 @@ def load_scenario(source) -> MissionSpec:
         t = _table(w, "start_offset", raw["start_offset"], _START)
         spec.start_offset = {k: _num(w, f"start_offset.{k}", v) for k, v in t.items()}
     if "environment" in raw:
-        t = _table(w, "environment", raw["environment"], _ENV)
-        env = {}
-        for k, v in t.items():
-            if k == "gust_phases_deg":
-                from .uncertainty import N_GUST
-                if not isinstance(v, list) or len(v) != N_GUST:
-                    raise ScenarioError(f"{w}: 'environment.gust_phases_deg' must be a list of {N_GUST} numbers")
-                env[k] = [_num(w, "environment.gust_phases_deg", x) for x in v]
-            else:
-                env[k] = _num(w, f"environment.{k}", v, nonneg=k.endswith("speed") or k == "gust_std")
-        spec.environment = env
+        spec.environment = EnvironmentTable.parse(w, raw["environment"])
     if "model" in raw:
-        t = _table(w, "model", raw["model"], _MODEL)
-        spec.model = {k: _num(w, f"model.{k}", v, positive=True) for k, v in t.items()}
+        spec.model = ModelTable.parse(w, raw["model"])
     if "ship" in raw:
         if isinstance(raw["ship"], str):  # a ship file (as `berthjax identify` writes), relative to this file
             ref = raw["ship"]
@@ -392,14 +346,9 @@ def load_scenario(source) -> MissionSpec:
     if "montecarlo" in raw:
         spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
     if "planner" in raw:
-        allowed = {f.name for f in fields(PlannerOptions)}
-        spec.planner = dict(_table(w, "planner", raw["planner"], allowed))
+        spec.planner = PlannerTable.parse(w, raw["planner"])
     if "mission" in raw:
-        allowed = {f.name for f in fields(MissionParams) if f.name != "look_ahead"}
-        t = _table(w, "mission", raw["mission"], allowed)
-        spec.mission = {k: _num(w, f"mission.{k}", v, positive=True) for k, v in t.items() if k != "guidance_every"}
-        if "guidance_every" in t:
-            spec.mission["guidance_every"] = check_guidance_every(w, t["guidance_every"])
+        spec.mission = MissionTable.parse(w, raw["mission"])
     return spec
 
 

@@ -39,7 +39,6 @@ from berthjax.costmap import distance_to_obstacles
 from berthjax.environment import Environment
 from berthjax.maps import load_map
 from berthjax.obstacle_fields import draw_field, passable
-from berthjax.planner import PlannerOptions
 from berthjax.replan import run_batch
 from berthjax.runner import batch_world, expand, prepare
 from berthjax.scenario_file import load_scenario, shipped_scenarios
@@ -155,7 +154,7 @@ def main(argv=None) -> int:
             prep = prepare(spec, harbour=harbour)
         if a.polygons > 0:
             prep.world = prep.world.replace(polygons=prep.world.polygons.replace(mask=jnp.zeros_like(prep.world.polygons.mask)))
-        opts = PlannerOptions.for_map(harbour, ship_beam=float(prep.ship.vessel.B), **spec.planner)
+        opts = spec.planner.options(harbour, float(prep.ship.vessel.B))
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
         rng = np.random.default_rng([a.seed, sum(map(ord, name)), int(a.mirror)])
         dist = distance_to_obstacles(harbour.free, harbour.resolution)

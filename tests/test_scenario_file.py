@@ -233,3 +233,36 @@ def test_a_scenario_from_a_file_a_toml_string_or_a_dict_is_the_same():
         load_scenario("name = = 3\n")
     with pytest.raises(ScenarioError, match=r"unknown key 'a\\nb'"):
         load_scenario({"a\nb": 1})
+
+
+def test_tables_are_typed_and_validated_however_they_are_made():
+    """[environment], [model], [mission], [planner] are typed tables (berthjax.scenario_tables): the
+    given keys as a read-only mapping, typed attributes, and the file reader's checks whether they
+    come from a file or are assigned from Python; every shipped scenario dumps and reads back equal."""
+    import dataclasses
+
+    from berthjax.mission import MissionParams
+    from berthjax.scenario_tables import EnvironmentTable, MissionTable, ModelTable, PlannerTable
+
+    spec = load_scenario(SHORT + "[environment]\nwind_speed = 5\nwind_from_deg = 30.0\n[model]\nmass = 1.1\n"
+                         "[mission]\ncruise_speed = 3.0\n[planner]\nturn_penalty = 2.0\n")
+    env = spec.environment
+    assert isinstance(env, EnvironmentTable) and env.wind_speed == 5.0 and env.current_speed is None
+    assert dict(env) == {"wind_speed": 5.0, "wind_from_deg": 30.0} and "current_speed" not in env
+    assert isinstance(spec.model, ModelTable) and spec.model.factors() == (1.1, 1.0, 1.0, 1.0)
+    assert isinstance(spec.planner, PlannerTable) and dict(spec.planner) == {"turn_penalty": 2.0}
+    p = spec.mission.apply(MissionParams.for_ship(Ship.default()))
+    assert isinstance(spec.mission, MissionTable) and float(p.cruise_speed) == 3.0
+    with pytest.raises(TypeError):
+        env["wind_speed"] = 1.0  # read-only
+    # a plain dict assigned from Python (replace, attribute) becomes the table, with the same checks
+    s2 = dataclasses.replace(spec, environment={"current_speed": 0.2})
+    assert isinstance(s2.environment, EnvironmentTable) and s2.environment.current_speed == 0.2
+    for name, bad, needle in (("model", {"mass": -1.0}, "'model.mass' must be > 0"), ("environment", {"wind": 3.0}, "environment.wind"),
+                              ("mission", {"guidance_every": 7}, "guidance_every"), ("environment", {"wind_speed": float("nan")}, "finite")):
+        with pytest.raises(ScenarioError, match=needle):
+            setattr(spec, name, bad)
+    for name, path in shipped_scenarios().items():
+        a = load_scenario(path)
+        b = load_scenario(spec_to_toml(a))
+        assert all(getattr(a, f.name) == getattr(b, f.name) for f in dataclasses.fields(a) if f.name != "path"), name
