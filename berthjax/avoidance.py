@@ -34,7 +34,7 @@ from .simulate import PlantState, Ship, StepReport
 from .vessel import VesselParams
 from .vpm import VPMParams, cluster, course_relevance, vpm_accel, yaw_rate_command
 
-__all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "hull_clearance", "AvoidanceParams", "VPMAvoidanceState",
+__all__ = ["AvoidanceState", "avoidance_init", "avoidance_control", "thesis_vpm_command", "hull_clearance", "AvoidanceParams", "VPMAvoidanceState",
            "vpm_avoidance"]
 
 
@@ -53,6 +53,22 @@ def avoidance_init(ship: Ship, ll: LowLevelGains, u_d) -> AvoidanceState:
     return AvoidanceState(jnp.asarray(0, jnp.int32), cruise_integrator(ship.vessel, ll, u_d), jnp.float32(0.0))
 
 
+def thesis_vpm_command(vpm: VPMParams, x: PlantState, circles: Circles, polygons: Polygons | None, w, r_prev, dt, half_beam,
+                       prefer_polygons=None):
+    """The thesis's VPM yaw-rate command as the thesis states it (§6): the total control (6.4–6.18)
+    of the obstacles in the local space (sensor range, field of view, shadowing; point distances from
+    the ship's centre, the heading ψ as the direction of motion; intersected with the course test
+    of :func:`berthjax.vpm.course_relevance`, off at Table 8.2's values) and the waypoint ``w``
+    (2,) [N, E] m, turned into r_c (6.23) with the limits 6.27–6.28 against ``r_prev`` (rad/s; the
+    ship's own yaw rate when the VPM was not acting).  ``polygons`` may be None.  Returns
+    (r_VPM rad/s, whether any obstacle is in the local space)."""
+    relevant = (course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, circles),
+                None if polygons is None else course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, polygons))  # all at Table 8.2's values
+    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons, relevant=relevant, prefer_polygons=prefer_polygons)
+    active = jnp.any(vis)
+    return yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, r_prev, x.nu[2]), dt), active
+
+
 def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMParams, circles: Circles, polygons: Polygons,
                       x: PlantState, c: AvoidanceState, rep: StepReport, u_d, dt, half_beam,
                       prefer_polygons=None):
@@ -66,11 +82,7 @@ def avoidance_control(path: Path, los: LOSParams, ll: LowLevelGains, vpm: VPMPar
     idx, e, s_arc, r_los = lc.idx, lc.e, lc.s, lc.r_d
     s_w = jnp.minimum(s_arc + vpm.sensor_range, path.s[path.n_valid - 1])  # waypoint one sensor range ahead (§6.6)
     w = jnp.stack([jnp.interp(s_w, path.s, path.points[:, 0]), jnp.interp(s_w, path.s, path.points[:, 1])])
-    relevant = (course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, circles),
-                course_relevance(vpm, x.eta[:2], x.eta[2], half_beam, polygons))  # all of them at Table 8.2's values
-    a, vis = vpm_accel(vpm, x.eta[:2], x.eta[2], circles, w, polygons=polygons, relevant=relevant, prefer_polygons=prefer_polygons)
-    active = jnp.any(vis)
-    r_vpm = yaw_rate_command(vpm, a, x.eta[2], x.nu[0], jnp.where(active, c.r_prev, x.nu[2]), dt)
+    r_vpm, active = thesis_vpm_command(vpm, x, circles, polygons, w, c.r_prev, dt, half_beam, prefer_polygons)
     r_d = jnp.clip(jnp.where(active, r_vpm, r_los), -vpm.omega_max, vpm.omega_max)  # feasible yaw rate either way
     tau, integ = low_level_tau(ll, x.nu, r_d, u_d, c.integ, rep.scale < 1.0, dt)
     return tau, AvoidanceState(idx, integ, r_d), e, active, s_arc

@@ -167,6 +167,8 @@ def prepare(spec: MissionSpec, ship: Ship | None = None, gains: M.MissionGains |
     PlanError with one line."""
     ship = spec.build_ship() if ship is None else ship
     gains = M.MissionGains.default(ship) if gains is None else gains
+    if spec.avoidance != "harbour":  # the scenario's avoidance method (MissionGains.avoidance)
+        gains = gains.replace(avoidance=spec.avoidance)
     params = spec.mission.apply(M.MissionParams.for_ship(ship)) if params is None else params
     if harbour is None:
         harbour = load_map(spec.map) if spec.map is not None else None

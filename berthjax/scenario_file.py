@@ -9,6 +9,8 @@ A scenario file (every key optional except where a pose is needed)::
     thrust_allocation = true     # false = ideal actuators
     allocation = "scale"         # beyond the thrusters' capacity: "scale" the whole τ (default) or
                                  # "redistribute" what a saturated thruster cannot give (berthjax.allocation)
+    avoidance = "harbour"        # the mission's VPM (default) or "thesis": the thesis's VPM as it stands
+                                 # (berthjax.mission.MissionGains.avoidance; the baseline of the harbour method)
     start_phase = "transit"      # or "berth": DP from [start] straight to [berth]
     block = 8                    # missions are computed in blocks of this many (bit-identical runs need the same block;
                                  # `berthjax montecarlo` writes the block it used into the worst cases it saves)
@@ -85,6 +87,7 @@ class MissionSpec:
     dt: float = 0.1
     thrust_allocation: bool = True
     allocation: str = "scale"  # Ship.allocation (berthjax.allocation.MODES)
+    avoidance: str = "harbour"  # MissionGains.avoidance (berthjax.mission.AVOIDANCE_MODES)
     start_phase: str = "transit"
     start: dict | None = None
     berth: dict | None = None
@@ -115,7 +118,7 @@ class MissionSpec:
         return ship if self.allocation == "scale" else ship.replace(allocation=self.allocation)
 
 
-_TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "allocation", "start_phase", "start", "berth", "obstacles",
+_TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "allocation", "avoidance", "start_phase", "start", "berth", "obstacles",
         "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic", "ship"}
 _TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
 _START = {"north", "east", "heading_deg", "speed"}
@@ -263,6 +266,12 @@ def load_scenario(source) -> MissionSpec:
     if al not in MODES:
         raise ScenarioError(f"{w}: 'allocation' must be one of {', '.join(map(repr, MODES))}, got {al!r}")
     spec.allocation = al
+    from .mission.types import AVOIDANCE_MODES
+
+    av = raw.get("avoidance", "harbour")
+    if av not in AVOIDANCE_MODES:
+        raise ScenarioError(f"{w}: 'avoidance' must be one of {', '.join(map(repr, AVOIDANCE_MODES))}, got {av!r}")
+    spec.avoidance = av
     blk = raw.get("block", 8)
     if isinstance(blk, bool) or not isinstance(blk, int) or not 1 <= blk <= 4096:
         raise ScenarioError(f"{w}: 'block' must be an integer from 1 to 4096, got {blk!r}")
@@ -465,6 +474,8 @@ def spec_to_toml(spec: MissionSpec, comment: str = "") -> str:
             f"thrust_allocation = {_toml_value(spec.thrust_allocation)}", f"start_phase = {_toml_value(spec.start_phase)}"]
     if spec.allocation != "scale":
         out.append(f"allocation = {_toml_value(spec.allocation)}")
+    if spec.avoidance != "harbour":
+        out.append(f"avoidance = {_toml_value(spec.avoidance)}")
     if spec.block != 8:
         out.append(f"block = {int(spec.block)}")
     for table in ("start", "berth", "start_offset", "environment", "model", "planner", "mission", "montecarlo"):

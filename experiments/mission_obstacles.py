@@ -2,7 +2,7 @@
 mission, calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, side by side for the
 avoidance methods on the same fields.
 
-    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm]
+    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis]
         [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance]
 
 Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
@@ -10,7 +10,9 @@ of the route; ``--polygons`` the fraction that are polygons), each classified *p
 re-running the planner with the field burnt in (:func:`berthjax.obstacle_fields.passable`).
 Methods: ``replan`` — the mission default: re-plan round sensed obstacles between 30 s segments,
 stop where no passage is left (:mod:`berthjax.replan`), the mission's VPM underneath; ``vpm`` — the
-mission's harbour VPM alone (the method before re-planning).  With ``--mirror`` every harbour is
+mission's harbour VPM alone (the method before re-planning); ``thesis`` — the thesis's VPM as it
+stands (``MissionGains.avoidance = "thesis"``: point distances, heading, the waypoint one sensor
+range ahead, no harbour add-ons, no clustering) over the same path following, speed profile and DP.  With ``--mirror`` every harbour is
 mirrored east–west (an unseen layout: nothing was tuned on it).  ``--allocation`` sets the ship's
 thrust allocation (the scenario key ``allocation``: the shipped harbour scenarios redistribute);
 ``--tight-guidance`` plans with that allocation's own, tighter turning capability (the variant
@@ -135,6 +137,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
     methods = [s for s in a.method.split(",") if s]
+    if not methods or set(methods) - {"replan", "vpm", "thesis"}:
+        ap.error(f"--method: a comma-separated list of replan, vpm, thesis, got {a.method!r}")
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
               "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons}, "cases": {}}
@@ -176,12 +180,13 @@ def main(argv=None) -> int:
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
                                                      record=True)
                     replans, reasons = log.replans.tolist(), log.reasons
-                else:
+                else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
+                    gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")
                     recs = []
                     x, m, rep = x0, m0, None
                     seg = 300
                     for k in range(0, n, seg):
-                        (x, m, rep), rec = M.simulate_batch(prep.ship, wb, prep.gains, prep.params, x, m, rep, n_steps=seg, dt=jnp.float32(spec.dt),
+                        (x, m, rep), rec = M.simulate_batch(prep.ship, wb, gains, prep.params, x, m, rep, n_steps=seg, dt=jnp.float32(spec.dt),
                                                             record=True)
                         recs.append(jax.device_get(rec))
                         if not bool(np.any(np.asarray(m.status) == M.RUNNING)):

@@ -312,3 +312,31 @@ def test_traffic_in_a_mission_is_avoided_and_collides_when_it_hits():
     ram = dict(north=300.0, east=0.0, course_deg=180.0, speed=3.0, length=150.0, beam=25.0)  # head-on, 300 m ahead
     r2 = run_mission(prepare(open_water_transit(traffic=[ram], duration=200.0)), record=False)
     assert r2["status"] == "collided" and r2["min_cpa_m"] <= 0.0
+
+
+def test_thesis_avoidance_mode_flies_the_thesis_vpm_law():
+    """``MissionGains.avoidance = "thesis"``: the mission's guidance commands the thesis's VPM law
+    (berthjax.avoidance.thesis_vpm_command, the chapter-8 loop's) with the waypoint one sensor range
+    ahead, where the harbour VPM — on hull distances, with its add-ons — commands something else;
+    the default is untouched and an unknown mode is refused."""
+    import jax
+    import jax.numpy as jnp
+
+    from berthjax.avoidance import thesis_vpm_command
+    from berthjax.mission.guidance import _guidance
+    from berthjax.path import arc_interp
+    from berthjax.runner import prepare
+    from berthjax.tuning.vpm import field_spec
+
+    prep = prepare(field_spec(600.0, circles=[(900.0, 60.0, 80.0)]))
+    x = prep.x0.replace(eta=jnp.asarray([0.0, 0.0, 0.02], jnp.float32))
+    thesis = prep.gains.replace(avoidance="thesis")
+    g = jax.jit(lambda gains: _guidance(prep.ship, prep.world, gains, prep.params, x, prep.m0, 0.0, 0.1, 32))
+    g_t, g_h = g(thesis), g(prep.gains)
+    assert bool(g_t.active) and bool(g_h.active)
+    w = jnp.stack(arc_interp(prep.world.path, prep.gains.vpm.sensor_range, [prep.world.path.points[:, 0], prep.world.path.points[:, 1]]))
+    r_vpm, seen = thesis_vpm_command(prep.gains.vpm, x, prep.world.circles, None, w, prep.m0.r_prev, 0.1, 0.5 * prep.ship.vessel.B)
+    assert bool(seen) and float(g_t.r_d) == pytest.approx(float(jnp.clip(r_vpm, -prep.gains.vpm.omega_max, prep.gains.vpm.omega_max)), abs=1e-9)
+    assert float(g_t.r_d) != float(g_h.r_d)
+    with pytest.raises(ValueError, match="avoidance"):
+        _guidance(prep.ship, prep.world, prep.gains.replace(avoidance="greedy"), prep.params, x, prep.m0, 0.0, 0.1, 32)

@@ -266,3 +266,13 @@ def test_tables_are_typed_and_validated_however_they_are_made():
         a = load_scenario(path)
         b = load_scenario(spec_to_toml(a))
         assert all(getattr(a, f.name) == getattr(b, f.name) for f in dataclasses.fields(a) if f.name != "path"), name
+
+
+def test_avoidance_key_reads_writes_and_reaches_the_gains():
+    spec = load_scenario('avoidance = "thesis"\n' + SHORT)
+    assert spec.avoidance == "thesis" and load_scenario(spec_to_toml(spec)).avoidance == "thesis"
+    assert prepare(spec).gains.avoidance == "thesis"
+    plain = load_scenario(SHORT)
+    assert plain.avoidance == "harbour" and "avoidance" not in spec_to_toml(plain)
+    with pytest.raises(ScenarioError, match="'avoidance' must be one of 'harbour', 'thesis'"):
+        load_scenario('avoidance = "greedy"\n' + SHORT)

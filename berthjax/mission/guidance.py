@@ -7,13 +7,14 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .. import trig
+from ..avoidance import thesis_vpm_command
 from ..land import ray_to_land, sample_sdf
 from ..path import arc_interp
 from ..path_following import los_command
 from ..simulate import PlantState, Ship
 from ..relaxation import soft_any, soft_clip
 from ..vpm import course_relevance, course_weight, obstacle_accel, vpm_accel, yaw_rate_command
-from .types import Guidance, MissionGains, MissionParams, MissionState, MissionWorld, _has_polygons
+from .types import AVOIDANCE_MODES, Guidance, MissionGains, MissionParams, MissionState, MissionWorld, _has_polygons
 from .speed import _obstacle_brake, _path_end, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
 from .traffic import _traffic_control
@@ -48,6 +49,10 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
                                                      e_offset=jnp.where(ilos, m.e_int, 0.0))
     s_end = _path_end(path)
     s_rem = jnp.maximum(s_end - s_arc, 0.0)
+    if gains.avoidance == "thesis":
+        return _thesis_guidance(ship, world, gains, params, x, m, t, dt, idx, e, chi_p, kappa, s_arc, s_rem, r_los)
+    if gains.avoidance != "harbour":
+        raise ValueError(f"MissionGains.avoidance must be one of {AVOIDANCE_MODES}, got {gains.avoidance!r}")
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
     w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
     # The VPM is a kinematic law for the velocity vector (Barisic 2012): steer the course over
@@ -117,12 +122,43 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(d_land - params.land_margin, 0.0)))
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
     u_d = jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off)
+    return _finish(ship, world, params, x, m, t, dt, idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, following, w_max,
+                   None if relax is None else share)
+
+
+def _finish(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantState, m: MissionState, t, dt, idx, e, chi_p, kappa, s_rem,
+            u_stop, u_d, r_d, active, following, w_max, share) -> Guidance:
+    """The guidance's last part, whatever the avoidance: the SB-MPC against traffic, and the
+    integral-LOS state (conditional integration: only on straight-ish legs and near the path, no
+    wind-up in bends)."""
+    eta, nu = x.eta, x.nu
+    ilos = params.los_integral_time > 0
     ts = m.traffic
     if world.traffic is not None:
         r_d, u_d, ts = _traffic_control(ship, world, params, m, eta, nu, chi_p, t, following, active, r_d, u_d, w_max)
-    # conditional integration: only on straight-ish legs and near the path (no wind-up in bends)
     integrate = following & ~active & ilos & (jnp.abs(e) < 100.0) & (jnp.abs(kappa) < 1.0 / 1500.0)
     e_int = jnp.where(integrate,
                       jnp.clip(m.e_int + e * dt / jnp.maximum(params.los_integral_time, 1e-3), -params.los_integral_limit,
                                params.los_integral_limit), m.e_int)
-    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts, None if relax is None else share)
+    return Guidance(idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts, share)
+
+
+def _thesis_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, t, dt,
+                     idx, e, chi_p, kappa, s_arc, s_rem, r_los) -> Guidance:
+    """``MissionGains.avoidance = "thesis"``: the thesis's VPM as it stands
+    (:func:`berthjax.avoidance.thesis_vpm_command` — the law the chapter-8 ``vpm-*`` scenarios fly,
+    without their clustering, which was the thesis's proposed fix) over the mission's LOS, speed
+    profile and yaw-rate capability; none of the harbour add-ons (hull distances, course over
+    ground, land repulsion, bow ray, land-aware rotor, blocking test, obstacle brake, speed caps near
+    land and off the path)."""
+    path, vpm, nu = world.path, gains.vpm, x.nu
+    s_w = jnp.minimum(s_arc + vpm.sensor_range, _path_end(path))  # the waypoint one sensor range ahead (§6.6)
+    w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
+    polys = world.polygons if _has_polygons(world) else None
+    r_vpm, seen = thesis_vpm_command(vpm, x, world.circles, polys, w, m.r_prev, dt, 0.5 * ship.vessel.B)
+    following = ~m.dp_on
+    active = seen & following
+    w_max = yaw_rate_capability(params, nu[0])
+    u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
+    r_d = jnp.clip(jnp.where(active, jnp.clip(r_vpm, -vpm.omega_max, vpm.omega_max), r_los), -w_max, w_max)
+    return _finish(ship, world, params, x, m, t, dt, idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, following, w_max, None)

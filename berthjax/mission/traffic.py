@@ -23,6 +23,11 @@ sample_sdf = named(sample_sdf)
 TRAFFIC_DECIDE_EVERY = 50  # steps between SB-MPC decisions (5 s at dt = 0.1 s)
 
 
+COG_MIN_SPEED, COG_FULL_SPEED = 0.3, 1.0
+"""Surge speeds (m/s) between which the traffic course law fades in: no course command below the
+first (r_d = 0, the heading held as the mission's own stop holds it), all of it from the second."""
+
+
 LAND_COST = 20.0  # SB-MPC hazard of a behaviour predicted to bring the hull near land (at t_ref; falls as (t_ref/t)^p)
 
 
@@ -71,7 +76,13 @@ def _traffic_control(ship: Ship, world: MissionWorld, params: "MissionParams", m
     # the 27 predicted behaviours only at decision steps (a real branch for one mission; vmapped it evaluates both)
     decide = (m.k % TRAFFIC_DECIDE_EVERY) < params.guidance_every  # the tick whose hold spans the decision step
     off, fac = jax.lax.cond(decide, choose, lambda _: (ts.offset, ts.factor), None)
-    r_c = jnp.clip(COURSE_GAIN * wrap_angle(chi_p + off - chi), -w_max, w_max)
+    # the course law steers the course over ground, which exists only under way: below
+    # COG_FULL_SPEED it fades out to holding the yaw rate at zero (at a standstill the COG is the
+    # direction of a few cm/s of drift, or of the hull going astern after braking, and the law spun
+    # the waiting ship: port-ferry turned 60° at 0.43°/s while stopped for the ferry, then swung
+    # 220 m off its path turning back)
+    under_way = jnp.clip((nu[0] - COG_MIN_SPEED) / (COG_FULL_SPEED - COG_MIN_SPEED), 0.0, 1.0)
+    r_c = under_way * jnp.clip(COURSE_GAIN * wrap_angle(chi_p + off - chi), -w_max, w_max)
     r_d = jnp.where(on, r_c, r_d)
     u_d = jnp.where(on, jnp.minimum(u_d, fac * params.cruise_speed), u_d)
     return r_d, u_d, TrafficState(off, fac, engaged, ts.min_cpa)

@@ -37,6 +37,9 @@ RUNNING, BERTHED, COLLIDED, DIVERGED, STOPPED = 0, 1, 2, 3, 4
 
 
 STATUSES = ("running", "berthed", "collided", "diverged", "stopped")
+AVOIDANCE_MODES = ("harbour", "thesis")
+"""What :attr:`MissionGains.avoidance` may be."""
+
 OUTCOMES = ("timeout", "berthed", "collided", "diverged", "stopped")
 """A finished mission's outcome by its final status code (still running at the end = timeout): the
 ``status`` of result.json and the Monte-Carlo status counts.  ``stopped``: a stop was asked for
@@ -221,7 +224,16 @@ class MissionGains:
     and returns τ; its state is re-initialised (``dp_law.init``) at the handover to DP.
 
     ``relax`` (default None = the hard laws) a :class:`berthjax.relaxation.Relaxation`: the VPM's
-    switches smoothed for gradient tuning (:mod:`berthjax.relaxation`; never in a flown mission)."""
+    switches smoothed for gradient tuning (:mod:`berthjax.relaxation`; never in a flown mission).
+
+    ``avoidance`` (static, :data:`AVOIDANCE_MODES`): ``"harbour"`` (default) the mission's VPM — on
+    the hull-outline distances, steering the course over ground, with land repulsion, the bow ray to
+    land, the land-aware rotor, the blocking and course tests and the obstacle brake
+    (:mod:`berthjax.mission.guidance`); ``"thesis"`` the thesis's VPM as it stands (§6,
+    :func:`berthjax.avoidance.thesis_vpm_command`: point distances, heading, the waypoint one
+    sensor range ahead, every obstacle in the local space, none of the harbour add-ons, no
+    clustering) over the same path following, speed profile and DP — the baseline the harbour
+    method is measured against (``experiments/mission_obstacles.py --method thesis``)."""
 
     los: LOSParams
     low_level: LowLevelGains
@@ -232,6 +244,7 @@ class MissionGains:
     dp_params: Any = None
     dp_law: Any = static_field(default=None)
     relax: Any = None
+    avoidance: str = static_field(default="harbour")
 
     @classmethod
     def default(cls, ship: Ship) -> "MissionGains":
