@@ -133,6 +133,7 @@ def test_same_seed_same_result_for_any_chunk_and_device_count_and_worst_case_rep
     (["montecarlo", "demo", "--samples", "4", "--guidance-every", "7"], "--guidance-every"),
     (["montecarlo", "demo", "--samples", "4", "--random-obstacles", "9"], "--random-obstacles"),
     (["montecarlo", "demo", "--samples", "4", "--random-polygons", "nan"], "--random-polygons"),
+    (["montecarlo", "encounters", "--samples", "4", "--random-polygons", "0.5"], "does not apply"),
     (["montecarlo", "demo", "--samples", "4", "--devices", "1000"], "--devices must be from 1 to"),
     (["montecarlo", "encounters", "--samples", "1000000000"], "--samples must be from 1 to 10,000,000"),
     (["montecarlo", "demo", "--samples", "1000000000"], "--samples must be from 1 to"),

@@ -14,7 +14,8 @@ from .common import UserError, _check_outputs, _json_clean, _json_writer, _resol
 
 def _montecarlo_encounters(args: argparse.Namespace) -> int:
     """`berthjax montecarlo encounters`: random single-ship encounters (berthjax.traffic_mc)."""
-    for opt, what in (("gains", "--gains"), ("duration", "--duration")):
+    for opt, what in (("gains", "--gains"), ("duration", "--duration"), ("random_obstacles", "--random-obstacles"),
+                      ("random_polygons", "--random-polygons")):
         if getattr(args, opt) is not None:
             raise UserError(f"{what} does not apply to 'montecarlo encounters'")
     _set_cpu_devices(args.devices)
@@ -177,6 +178,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         from dataclasses import replace as _replace
 
         mc = _replace(mc, random_obstacles=int(args.random_obstacles))
+    if args.random_polygons is not None and args.random_polygons > 0 and mc.random_obstacles == 0:
+        raise UserError("--random-polygons F is the fraction of the random obstacles that are polygons: it needs --random-obstacles N "
+                        "(or random_obstacles in the scenario's [montecarlo] table)")
     from ..montecarlo import field_source
 
     try:
