@@ -5,6 +5,12 @@ rounding, or different) — so a change that should move nothing can show that i
 
     python experiments/fingerprint.py --out before.json [--only pf-,vpm-,dp-] [--no-missions] [--allocation scale]
     python experiments/fingerprint.py --compare before.json after.json
+
+For an earlier revision, install it into a virtual environment of its own
+(``git worktree add /tmp/old REV && python -m venv /tmp/venv-old && /tmp/venv-old/bin/pip install /tmp/old``)
+and run its own copy of this script there: with an editable install of the working tree in the
+environment, its import finder comes before ``PYTHONPATH``, so pointing ``PYTHONPATH`` at the old
+tree silently runs the new code.
 """
 
 from __future__ import annotations
