@@ -147,8 +147,8 @@ def main(argv=None) -> int:
         if a.allocation is not None:
             spec.allocation = a.allocation
         spec.circles = []
-        if a.polygons > 0:
-            spec.polygons = [[(1e7, 1e7), (1e7 + 1, 1e7), (1e7, 1e7 + 1)]]  # polygon slots in the world; filled per field
+        if a.polygons > 0:  # polygon slots in the world (empty, masked), filled per field: as a study drawing random polygons
+            spec.montecarlo = dict(spec.montecarlo, random_polygons=a.polygons)
         harbour = load_map(spec.map)
         if a.mirror:
             harbour = harbour.mirrored()
@@ -156,8 +156,6 @@ def main(argv=None) -> int:
             prep = prepare(spec, harbour=harbour, **_tight_guidance(spec.build_ship()))
         else:
             prep = prepare(spec, harbour=harbour)
-        if a.polygons > 0:
-            prep.world = prep.world.replace(polygons=prep.world.polygons.replace(mask=jnp.zeros_like(prep.world.polygons.mask)))
         opts = spec.planner.options(harbour, float(prep.ship.vessel.B))
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
         rng = np.random.default_rng([a.seed, sum(map(ord, name)), int(a.mirror)])

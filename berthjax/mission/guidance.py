@@ -50,7 +50,7 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     s_end = _path_end(path)
     s_rem = jnp.maximum(s_end - s_arc, 0.0)
     if gains.avoidance == "thesis":
-        return _thesis_guidance(ship, world, gains, params, x, m, t, dt, idx, e, chi_p, kappa, s_arc, s_rem, r_los)
+        return _thesis_guidance(ship, world, gains, params, x, m, t, dt, idx, e, chi_p, kappa, s_arc, s_end, s_rem, r_los)
     if gains.avoidance != "harbour":
         raise ValueError(f"MissionGains.avoidance must be one of {AVOIDANCE_MODES}, got {gains.avoidance!r}")
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
@@ -144,7 +144,7 @@ def _finish(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantStat
 
 
 def _thesis_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, t, dt,
-                     idx, e, chi_p, kappa, s_arc, s_rem, r_los) -> Guidance:
+                     idx, e, chi_p, kappa, s_arc, s_end, s_rem, r_los) -> Guidance:
     """``MissionGains.avoidance = "thesis"``: the thesis's VPM as it stands
     (:func:`berthjax.avoidance.thesis_vpm_command` — the law the chapter-8 ``vpm-*`` scenarios fly,
     without their clustering, which was the thesis's proposed fix) over the mission's LOS, speed
@@ -152,7 +152,7 @@ def _thesis_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, param
     ground, land repulsion, bow ray, land-aware rotor, blocking test, obstacle brake, speed caps near
     land and off the path)."""
     path, vpm, nu = world.path, gains.vpm, x.nu
-    s_w = jnp.minimum(s_arc + vpm.sensor_range, _path_end(path))  # the waypoint one sensor range ahead (§6.6)
+    s_w = jnp.minimum(s_arc + vpm.sensor_range, s_end)  # the waypoint one sensor range ahead (§6.6)
     w = jnp.stack(arc_interp(path, s_w, [path.points[:, 0], path.points[:, 1]]))
     polys = world.polygons if _has_polygons(world) else None
     r_vpm, seen = thesis_vpm_command(vpm, x, world.circles, polys, w, m.r_prev, dt, 0.5 * ship.vessel.B)
