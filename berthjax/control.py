@@ -17,7 +17,7 @@ What a controller is *for* — the path, the obstacles it avoids, the berth it h
 it is made (``path_following(path, u_d, …)``); its gains are ``params``, so one compiled loop tunes
 them by gradient, and a ``vmap`` over ``params`` runs a gain study.  :func:`run` closes the loop
 through the plant (:func:`berthjax.simulate.closed_loop`, the one scan every built-in scenario,
-encounter and tuner uses).
+the mission, the encounter simulator and every tuner use).
 
 Implementations: :func:`berthjax.path_following.path_following` (LOS 5.1–5.3 over the yaw-rate
 and surge loops 3.7/3.9), :func:`berthjax.avoidance.vpm_avoidance` (the same, with the VPM taking
@@ -87,7 +87,7 @@ def run(ship: Ship, controller: Controller, params, x0: PlantState, n_steps: int
         return controller.step(params, c, Observation(t, x, rep))
 
     f = None if fold is None else (lambda acc, k, t, x, rep, info: fold(acc, k, Observation(t, x, rep), info))
-    return RunResult(*closed_loop(ship, x0, law, state0, n_steps, env, dt, ideal, record, checkpoint, f, acc0))
+    return RunResult(*closed_loop(ship, x0, law, state0, n_steps, env, dt, ideal, record, checkpoint, f, acc0)[:4])
 
 
 def with_info(controller: Controller, extra: Callable[[Observation], dict]) -> Controller:

@@ -38,7 +38,7 @@ from .path import make_path, project, straight_path
 from .path_following import los_command
 from .pytree import pytree_dataclass
 from .sbmpc import SBMPCParams, select_behaviour
-from .simulate import PlantState, Ship, rollout
+from .simulate import PlantState, Ship, closed_loop
 from .traffic import Targets, cpa, poa_polygons, propagate
 from .vpm import VPMParams
 
@@ -130,9 +130,9 @@ def _update_stats(s: EncounterStats, t, clear, code, beta, act, other, past, dev
 @partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "method", "decide_every"))
 def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targets, x0: PlantState, u_d, n_steps: int, dt,
              ideal: bool, poa_horizon, poa_margin, record: bool = True, method: str = "sbmpc", decide_every: int = 50):
-    """The encounter loop: an outer ``lax.scan`` over decision periods of ``decide_every`` steps (the
-    SB-MPC re-selects its behaviour at the start of each), an inner :func:`~berthjax.simulate.rollout`
-    over the steps.  Returns the final :class:`EncounterStats` (and, with ``record``, the
+    """The encounter loop, :func:`berthjax.simulate.closed_loop` multi-rate: the SB-MPC re-selects
+    its behaviour (the ``tick``) at the start of each decision period of ``decide_every`` steps, the
+    own ship's path following with the VPM or the SB-MPC's offsets runs every step.  Returns the final :class:`EncounterStats` (and, with ``record``, the
     trajectory)."""
     none = Circles(jnp.zeros((1, 2)), jnp.ones(1), jnp.zeros(1, bool))
     L, B = ship.vessel.L, ship.vessel.B
@@ -150,7 +150,7 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
         return chi, U, t_cpa, d_cpa, rng, code, beta
 
     def controller(_, x, c, rep):
-        av, tg, st, beh, time, _ = c
+        av, tg, st, beh, time = c
         chi, U, t_cpa, d_cpa, rng, code, beta = kinematics(x, tg)
         act = give_way(cp, code, t_cpa, d_cpa) & tg.mask
         past = (t_cpa <= 0.0) & (rng > PAST_AND_CLEAR_M)
@@ -174,39 +174,34 @@ def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targe
         other = ((jnp.sum(busy) - busy.astype(jnp.int32)) > 0) | returning  # manoeuvring for another target
         st = _update_stats(st, time + dt, clear, code, beta, act, other, past, dev, x.nu[0], e, active, finite)
         out = (time + dt, tg.position, clear, code, act, e, active, beh.offset, beh.factor) if record else ()
-        return tau, (av1, propagate(tg, dt), st, beh, time + dt, out)
+        return tau, (av1, propagate(tg, dt), st, beh, time + dt), out
 
-    def period(carry, _):
-        x, c = carry
-        av, tg, st, beh, time, out = c
-        if method == "sbmpc":
-            chi, U, _, _, _, code, beta = kinematics(x, tg)
-            _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
-            engaged = jnp.any(beh.engaged)
-            returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
-            chi_ref = jnp.where(returning, chi_p + trig.atan(-e / los.delta), chi_p)
-            off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
-                                           _port_barred(code, st, beh, beta),
-                                           beh.offset, beh.factor, chi_p)
-            on = engaged | returning
-            beh = beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning)
-        x, c, traj = rollout(ship, x, controller, (av, tg, st, beh, time, out), decide_every, Environment.calm(), dt, ideal,
-                             record=record, record_controller=record)
-        return (x, c), (traj[1], traj[3][5]) if record else None
+    def decide(_, x, c):  # the SB-MPC re-selects its behaviour at the start of each decision period
+        if method != "sbmpc":
+            return c
+        av, tg, st, beh, time = c
+        chi, U, _, _, _, code, beta = kinematics(x, tg)
+        _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
+        engaged = jnp.any(beh.engaged)
+        returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
+        chi_ref = jnp.where(returning, chi_p + trig.atan(-e / los.delta), chi_p)
+        off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
+                                       _port_barred(code, st, beh, beta),
+                                       beh.offset, beh.factor, chi_p)
+        on = engaged | returning
+        beh = beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning)
+        return av, tg, st, beh, time
 
     m = targets.mask.shape[0]
-    z = jnp.zeros(m)
-    out0 = (jnp.float32(0.0), targets.position, z, jnp.zeros(m, jnp.int32), jnp.zeros(m, bool), jnp.float32(0.0),
-            jnp.asarray(False), jnp.float32(0.0), jnp.float32(1.0)) if record else ()
     beh0 = Behaviour(jnp.float32(0.0), jnp.float32(1.0), jnp.zeros(m, bool), jnp.asarray(False))
-    c0 = (avoidance_init(ship, ll, u_d), targets, EncounterStats.init(m), beh0, jnp.float32(0.0), out0)
+    c0 = (avoidance_init(ship, ll, u_d), targets, EncounterStats.init(m), beh0, jnp.float32(0.0))
     n_periods = -(-n_steps // decide_every)
-    (_, c), traj = jax.lax.scan(period, (x0, c0), None, length=n_periods)
+    res = closed_loop(ship, x0, controller, c0, n_periods * decide_every, Environment.calm(), dt, ideal, record=record,
+                      every=decide_every, tick=decide)
     if not record:
-        return c[2]
-    flat = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), traj)
-    xs, outs = flat
-    return c[2], (outs[0], xs) + tuple(outs[1:])
+        return res.state[2]
+    _, xs, _, outs = res.trajectory
+    return res.state[2], (outs[0], xs) + tuple(outs[1:])
 
 
 def _port_barred(code, st: "EncounterStats", beh, beta):

@@ -26,7 +26,7 @@ static).
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -38,7 +38,7 @@ from .pytree import pytree_dataclass, static_field
 from .thrusters import ThrusterParams, ThrusterState, actuate, thrust_force
 from .vessel import VesselParams, current_ned, hull_derivative, wind_force
 
-__all__ = ["Ship", "PlantState", "StepReport", "step", "step_setpoints", "hull_rk4", "closed_loop", "rollout", "rollout_open_loop", "astype", "to_numpy"]
+__all__ = ["Ship", "PlantState", "StepReport", "step", "step_setpoints", "hull_rk4", "closed_loop", "LoopResult", "loop_step", "rollout", "rollout_open_loop", "astype", "to_numpy"]
 
 
 @pytree_dataclass
@@ -181,59 +181,139 @@ def _join(parts, treedef):
 Controller = Callable[[Any, PlantState, Any, StepReport], tuple[Any, Any]]
 
 
+class LoopResult(NamedTuple):
+    """What :func:`closed_loop` returns: the final plant state ``x``, controller ``state``, fold
+    result ``acc`` (None without a fold), the recorded ``trajectory`` (None without ``record``) and
+    the last step's :class:`StepReport` ``report`` — with ``x`` and ``state``, what a next segment
+    starts from (``closed_loop(..., report0=res.report, k0=k0 + n_steps)`` continues the run exactly)."""
+
+    x: PlantState
+    state: Any
+    acc: Any
+    trajectory: Any
+    report: StepReport
+
+
+def loop_step(ship: Ship, law: Callable, x: PlantState, c, rep: StepReport, t, env, dt=0.1, ideal: bool = False, P=None,
+              thrust_scale=None, supervisor: Callable | None = None):
+    """One step of the closed loop: ``law`` → allocation → actuators → hull (:func:`step`, inside
+    ``jax.named_scope("part:step")``) → ``supervisor``; what :func:`closed_loop` scans.
+
+    ``env``: an :class:`Environment` or a function ``t -> Environment`` (a gusting wind), evaluated
+    at the step's start t (s).  Returns ``(x⁺, c⁺, report⁺, info)``."""
+    tau_cmd, c, info = law(t, x, c, rep)
+    env_t = env(t) if callable(env) else env
+    with jax.named_scope("part:step"):
+        x1, rep1 = step(ship, x, tau_cmd, env_t, dt, ideal, P, thrust_scale=thrust_scale)
+    if supervisor is not None:
+        x1, c, rep1, info = supervisor(t + dt, x, c, rep, x1, rep1, info)
+    return x1, c, rep1, info
+
+
 def closed_loop(
     ship: Ship,
     state0: PlantState,
     law: Callable,
     ctrl_state0: Any,
     n_steps: int,
-    env: Environment | None = None,
+    env: Environment | Callable | None = None,
     dt: float = 0.1,
     ideal: bool = False,
-    record: bool = True,
+    record: bool | str = True,
     checkpoint: bool = False,
     fold: Callable | None = None,
     acc0: Any = None,
-):
+    *,
+    report0: StepReport | None = None,
+    k0=0,
+    thrust_scale=None,
+    supervisor: Callable | None = None,
+    every: int = 1,
+    tick: Callable | None = None,
+) -> LoopResult:
     """The one closed-loop scan of berthjax: controller → allocation → actuators → hull, ``n_steps``
-    times, as one ``jax.lax.scan``.
+    times, as one ``jax.lax.scan`` (:func:`loop_step` each step).  The chapter-8 scenarios, the
+    whole mission (:func:`berthjax.mission.simulate_mission`), the encounter simulator and every
+    tuner run through it.
 
     ``law(t, plant_state, ctrl_state, last_report) -> (tau_cmd, ctrl_state, info)`` (t in s;
     ``last_report`` is the previous step's :class:`StepReport`, for anti-windup); ``info`` is any
     pytree the law reports about this step.  Options:
 
-    * ``record``: stack ``(t, PlantState, StepReport, info)`` over the steps (state *after* each
-      step, t at its end); else the trajectory is None;
-    * ``checkpoint``: ``jax.checkpoint`` the scanned step, so ``jax.grad`` recomputes each step's
-      internals instead of storing them (memory per step: the carry, not the step's residuals);
+    * ``env``: the weather, an :class:`Environment` (default calm) or ``t -> Environment``;
+    * ``record``: True stacks ``(t, PlantState, StepReport, info)`` over the steps (state *after*
+      each step, t at its end); ``"info"`` stacks only ``info``; False records nothing (None);
+    * ``checkpoint``: ``jax.checkpoint`` the scanned step (and, multi-rate, the tick), so
+      ``jax.grad`` recomputes each step's internals instead of storing them (memory per step: the
+      carry, not the step's residuals);
     * ``fold(acc, k, t, plant_state, report, info) -> acc``: a running reduction over the steps
-      (the metrics and losses of tuners), evaluated after the law at step k (plant state and report
-      *before* the step's plant update), carried from ``acc0``.
+      (the metrics and losses of tuners), evaluated at step k with the plant state and report
+      *before* the step's plant update and the step's ``info`` (after the supervisor), from ``acc0``;
+    * ``report0``, ``k0``: the report the first step's law sees (default idle) and the index of the
+      first step (t = (k0 + k)·dt) — segments: a run continued from a :class:`LoopResult` is the
+      same run;
+    * ``thrust_scale``: (3,) fraction of the allocated thrust delivered (model error; None = 1);
+    * ``supervisor``: phase logic and termination after each plant update — see below;
+    * ``every``, ``tick``: multi-rate.  ``tick(t, plant_state, ctrl_state) -> ctrl_state`` runs once
+      every ``every`` steps, before that step's law (a slow guidance layer whose set-points the law
+      holds in between; an SB-MPC choosing its behaviour); ``n_steps`` must be a multiple of ``every``.
 
-    Returns ``(final_plant_state, final_ctrl_state, final_acc, trajectory)``.
+    The ``supervisor(t⁺, x, ctrl_state, report, x⁺, report⁺, info) -> (x⁺, ctrl_state, report⁺,
+    info)`` runs after the plant update, seeing the state before (``x``, ``report``) and after
+    (``x⁺``, ``report⁺``) the step: phase logic, termination and what a terminated run keeps
+    (the mission freezes its plant state).  Its ``info`` is what is recorded and folded.
+
+    Returns a :class:`LoopResult` ``(x, state, acc, trajectory, report)``.
     """
     env = Environment.calm() if env is None else env
     dtype = state0.eta.dtype
     folding = fold is not None
     if folding:  # Python numbers become arrays of the state's float type (a scan carry has fixed types)
         acc0 = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype) if isinstance(a, float) else jnp.asarray(a), acc0)
-    carry0, treedef = _split((state0, ctrl_state0, StepReport.idle(dtype)) + ((acc0,) if folding else ()))
+    rep0 = StepReport.idle(dtype) if report0 is None else report0
     P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
+    if not (isinstance(every, int) and every >= 1):
+        raise ValueError(f"every must be a whole number of steps >= 1, got {every!r}")
+    multi = tick is not None
+    if multi and n_steps % every:
+        raise ValueError(f"n_steps = {n_steps} is not a whole number of periods of every = {every} steps")
 
-    def body(parts, k):
-        carry = _join(parts, treedef)
+    def one(carry, k):
         x, c, rep = carry[:3]
-        t = k.astype(dtype) * dt
-        tau_cmd, c, info = law(t, x, c, rep)
+        t = (k0 + k).astype(dtype) * dt
+        x1, c, rep1, info = loop_step(ship, law, x, c, rep, t, env, dt, ideal, P, thrust_scale, supervisor)
         acc = (fold(carry[3], k, t, x, rep, info),) if folding else ()
-        x, rep = step(ship, x, tau_cmd, env, dt, ideal, P)
-        return _split((x, c, rep) + acc)[0], ((t + dt, x, rep, info) if record else None)
+        y = None if not record else (info if record == "info" else (t + dt, x1, rep1, info))
+        return (x1, c, rep1) + acc, y
 
-    if checkpoint:
-        body = jax.checkpoint(body)
-    parts, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-    carry = _join(parts, treedef)
-    return carry[0], carry[1], (carry[3] if folding else None), traj
+    def scan(f, carry, ks):
+        """``lax.scan`` of ``f`` with the carry's small vectors (η, ν, τ, …) split into scalar
+        components (:func:`_split`): vmapped, each is its own contiguous (batch,) array and XLA:CPU
+        fuses the step into element-wise loops."""
+        parts0, treedef = _split(carry)
+
+        def g(parts, k):
+            c, y = f(_join(parts, treedef), k)
+            return _split(c)[0], y
+
+        parts, ys = jax.lax.scan(g, parts0, ks)
+        return _join(parts, treedef), ys
+
+    body = jax.checkpoint(one) if checkpoint else one
+    carry0 = (state0, ctrl_state0, rep0) + ((acc0,) if folding else ())
+    if not multi:
+        carry, traj = scan(body, carry0, jnp.arange(n_steps))
+    else:
+        def period(carry, ks):  # the tick once, then `every` steps under what it decided
+            x, c = carry[0], carry[1]
+            c = tick((k0 + ks[0]).astype(dtype) * dt, x, c)
+            return scan(body, (x, c) + carry[2:], ks)
+
+        period = jax.checkpoint(period) if checkpoint else period
+        carry, traj = scan(period, carry0, jnp.arange(n_steps).reshape(n_steps // every, every))
+        if record:
+            traj = jax.tree_util.tree_map(lambda a: a.reshape((n_steps,) + a.shape[2:]), traj)
+    return LoopResult(carry[0], carry[1], carry[3] if folding else None, traj, carry[2])
 
 
 def rollout(
@@ -264,7 +344,7 @@ def rollout(
         tau, c = controller(t, x, c, rep)
         return tau, c, (c if record_controller else ())
 
-    x, c, _, traj = closed_loop(ship, state0, law, ctrl_state0, n_steps, env, dt, ideal, record)
+    x, c, _, traj, _ = closed_loop(ship, state0, law, ctrl_state0, n_steps, env, dt, ideal, record)
     if record and not record_controller:
         traj = traj[:3]
     return x, c, traj

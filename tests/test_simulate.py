@@ -181,3 +181,38 @@ def test_closed_loop_rollout_and_report(ship):
     assert float(n_sat) == 99.0  # 5 MN ahead exceeds the azimuths. 2 × 2 MN: saturated from the first report on
     np.testing.assert_allclose(np.asarray(t)[[0, -1]], [0.1, 10.0], rtol=1e-5)
     assert np.all(np.asarray(reps.scale) < 1.0)
+
+
+def test_closed_loop_segments_tick_and_supervisor(ship):
+    """The one closed loop's options: a run continued from its LoopResult (report0, k0) is the same
+    run; a tick every `every` steps updates the controller state the law then holds; the supervisor
+    sees the state before and after each step and what it returns is recorded and folded."""
+    def law(t, x, c, rep):
+        held, n_sat, t_seen = c
+        return jnp.array([held, 0.0, -2e7 * x.nu[2]]), (held, n_sat + (rep.scale < 1.0), t), x.nu[0]
+
+    def tick(t, x, c):  # a slow surge set-point: thrust towards 3 m/s, decided every 20 steps
+        return (jnp.clip(4e5 * (3.0 - x.nu[0]), -3e6, 5e6), c[1], c[2])
+
+    def supervise(t1, x, c, rep, x1, rep1, info):
+        return x1, c, rep1, {"u_before": info, "du": x1.nu[0] - x.nu[0], "t1": t1}
+
+    def fold(acc, k, t, x, rep, info):
+        return acc + info["du"]
+
+    c0 = (jnp.float32(0.0), jnp.float32(0.0), jnp.float32(-1.0))
+    run = partial(simulate.closed_loop, ship, law=law, every=20, tick=tick, supervisor=supervise, fold=fold, record="info")
+    x0 = bj.PlantState.initial(speed=1.0)
+    whole = jax.jit(lambda x: run(x, ctrl_state0=c0, n_steps=200, acc0=0.0))(x0)
+    a = jax.jit(lambda x: run(x, ctrl_state0=c0, n_steps=100, acc0=0.0))(x0)
+    b = jax.jit(lambda r: run(r.x, ctrl_state0=r.state, n_steps=100, acc0=r.acc, report0=r.report, k0=100))(a)
+    for u, v in zip(jax.tree_util.tree_leaves((whole.x, whole.state, whole.report)), jax.tree_util.tree_leaves((b.x, b.state, b.report))):
+        np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
+    np.testing.assert_array_equal(np.asarray(b.acc), np.asarray(whole.acc))  # the fold carried over the segments
+    np.testing.assert_allclose(float(whole.acc), float(whole.x.nu[0] - x0.nu[0]), rtol=1e-4, atol=1e-6)  # the fold saw every step's du
+    info = whole.trajectory
+    np.testing.assert_allclose(np.asarray(info["t1"])[[0, -1]], [0.1, 20.0], rtol=1e-5)
+    assert float(whole.state[2]) == pytest.approx(19.9, rel=1e-5)  # the law saw the step's start time
+    assert 0.0 < float(whole.state[0]) and float(whole.x.nu[0]) > 1.0  # the held surge command pushed it on
+    with pytest.raises(ValueError, match="whole number of periods"):
+        run(x0, ctrl_state0=c0, n_steps=30, acc0=0.0)

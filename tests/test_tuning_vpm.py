@@ -110,13 +110,17 @@ def test_the_tuner_scores_the_mission_that_berthjax_run_flies():
     and outcome — to float32 rounding (another batch shape may order operations differently)."""
     from berthjax.runner import prepare, run_mission
 
-    fields, _ = sample_fields(jax.random.PRNGKey(5), 4)
-    fields = jax.tree_util.tree_map(lambda a: a[jnp.array([0, 3])], fields)  # a single obstacle; two on the path
-    ev = evaluate_fields(default_base(Ship.default()), fields, duration=1200.0, chunk=2)
-    for i in (0, 1):
-        f = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), fields)
-        circles = [(c[0], c[1], r) for c, r, m in zip(f.centres, f.radii, f.mask) if m]
-        res = run_mission(prepare(field_spec(1200.0, circles)), record=False)
+    # a single obstacle; two on the path — the sampled fields' kinds 0 and 3, nearer (their first
+    # obstacle 3.5 km out would need 1,200 s of mission; 600 s pass both of these)
+    given = [[(1300.0, -50.0, 110.0)], [(1100.0, 70.0, 90.0), (2000.0, -40.0, 100.0)]]
+    K = 6  # the tuner's circle slots per field
+    pad = lambda cs: cs + [(0.0, 0.0, 1.0)] * (K - len(cs))  # noqa: E731
+    fields = Circles(jnp.array([[c[:2] for c in pad(cs)] for cs in given]), jnp.array([[c[2] for c in pad(cs)] for cs in given]),
+                     jnp.array([[j < len(cs) for j in range(K)] for cs in given]))
+    ev = evaluate_fields(default_base(Ship.default()), fields, duration=600.0, chunk=2)
+    assert np.all(np.asarray(ev["min_clearance_m"]) < 500.0)  # both fields were met, not sailed short of
+    for i, circles in enumerate(given):
+        res = run_mission(prepare(field_spec(600.0, circles)), record=False)
         assert res["status"] == ("collided" if ev["collided"][i] else "timeout")
         assert res["min_clearance_m"] == pytest.approx(float(ev["min_clearance_m"][i]), rel=1e-4, abs=1e-2)
         assert res["cross_track_max_m"] == pytest.approx(float(ev["max_dev_m"][i]), rel=1e-4, abs=1e-2)

@@ -1,9 +1,10 @@
 """The whole berthing mission — follow, avoid, approach, berth — as one ``lax.scan``.
 
-Pure JAX: one step of the mission is :func:`mission_step`, a function of the
-ship, the world (path, obstacles, land, berth poses, weather), the gains and
-the mission parameters, all explicit pytrees; :func:`simulate_mission` scans
-it.  One mission or a ``vmap`` batch of ten thousand run the same code, and
+Pure JAX: the mission is a law (:func:`mission_law`: guidance, low-level loops, DP) and a
+supervisor (:func:`mission_supervisor`: phases, collision check, termination, metrics) of the one
+closed loop of berthjax, :func:`berthjax.simulate.closed_loop` — functions of the ship, the world
+(path, obstacles, land, berth poses, weather), the gains and the mission parameters, all explicit
+pytrees; :func:`mission_step` is one step of it and :func:`simulate_mission` runs it.  One mission or a ``vmap`` batch of ten thousand run the same code, and
 ``jax.grad`` flows through it.  Planning (A*) happens once before, in numpy
 (:mod:`berthjax.runner`).
 
@@ -52,8 +53,8 @@ scan in segments and stop early.  Still running at the end = timeout.
 The package, one concept a module: :mod:`~berthjax.mission.types` (parameters, gains, world, state,
 record), :mod:`~berthjax.mission.speed` (the speed profile), :mod:`~berthjax.mission.harbour_avoidance`
 (the VPM's harbour add-ons), :mod:`~berthjax.mission.traffic` (the SB-MPC inside the mission),
-:mod:`~berthjax.mission.guidance` (the guidance layer), :mod:`~berthjax.mission.step` (one step),
-:mod:`~berthjax.mission.scan` (the scan) and :mod:`~berthjax.mission.batch` (blocked, sharded batches).
+:mod:`~berthjax.mission.guidance` (the guidance layer), :mod:`~berthjax.mission.step` (law, supervisor, one step),
+:mod:`~berthjax.mission.scan` (the closed loop) and :mod:`~berthjax.mission.batch` (blocked, sharded batches).
 """
 
 from __future__ import annotations
@@ -63,9 +64,9 @@ from ..capability import TURN_SPEEDS
 from .types import OUTCOMES, outcome, APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, STOPPED, STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE, STOP_TRAFFIC, STOP_REASONS, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
 from .speed import curve_speed, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
-from .step import clearance, clearance_parts, mission_init, mission_step, true_plant
+from .step import Command, clearance, clearance_parts, mission_init, mission_law, mission_step, mission_supervisor, mission_weather, true_plant
 from .traffic import traffic_clearance
 from .scan import simulate_mission
 from .batch import BLOCK, WORLD_AXES, init_batch, needs_guidance, simulate_batch
 
-__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]
+__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "mission_law", "mission_supervisor", "mission_weather", "Command", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]

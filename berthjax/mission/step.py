@@ -3,6 +3,7 @@ the collision check and the phase logic; and the mission's initial state."""
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +16,7 @@ from ..dp import dp_control
 from ..land import hull_land_nearest
 from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
-from ..simulate import PlantState, Ship, StepReport, step
+from ..simulate import PlantState, Ship, StepReport, loop_step
 from ..vessel import damping_force, wind_force
 from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import traffic_clearance
@@ -23,7 +24,7 @@ from .guidance import _guidance, _no_guidance
 from .parts import named
 
 # the step's parts, each in its own jax.named_scope (berthjax.mission.parts, for the bench's profile)
-dp_control, ref_model_step, step, wind_force, low_level_tau = named(dp_control, ref_model_step, step, wind_force, low_level_tau)
+dp_control, ref_model_step, wind_force, low_level_tau = named(dp_control, ref_model_step, wind_force, low_level_tau)
 
 
 def clearance(ship: Ship, world: MissionWorld, eta):
@@ -117,10 +118,159 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
 
 
+class Command(NamedTuple):
+    """What the mission's law decided at one step — handed to its supervisor with the step's
+    outcome: the guidance ``g`` (after a stop's brake and the host's speed cap), the surge
+    integrator, whether the ship was path following, the DP state (on, hold pose, reference model,
+    PID integral, a protocol law's state) and the commanded τ (N, N, N·m)."""
+
+    g: Guidance
+    integ: jnp.ndarray
+    following: jnp.ndarray
+    dp_on: jnp.ndarray
+    hold: jnp.ndarray
+    ref: RefModelState
+    z: jnp.ndarray
+    dp_state: Any
+    tau_cmd: jnp.ndarray
+
+
+def mission_weather(world: MissionWorld):
+    """``t -> Environment``: the world's weather with the gusts' wind speed at t (s), never below 0."""
+    return lambda t: world.env.replace(wind_speed=jnp.maximum(world.env.wind_speed + world.gusts.speed(t), 0.0))
+
+
+def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, dt, ref_mats=None, window: int = 32,
+                guidance: bool = True, multi: bool = False):
+    """The mission's controller as a law of :func:`berthjax.simulate.closed_loop`:
+    ``law(t, x, c, report) -> (τ_cmd, c, Command)`` with ``c`` the :class:`MissionState` (multi-rate:
+    ``(MissionState, Guidance held since the last tick)``).  Guidance (LOS, VPM, speed profile,
+    SB-MPC — or the held set-points) → the low-level loops (3.7, 3.9) or DP with the reference model
+    (7.1, 7.5) after the handover; the phase logic is the supervisor's (:func:`mission_supervisor`)."""
+    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
+
+    def law(t, x, c, rep):
+        m, held = c if multi else (c, None)
+        dtype = x.eta.dtype
+        eta, nu = x.eta, x.nu
+        saturated = rep.scale < 1.0
+        following = ~m.dp_on if guidance else jnp.zeros((), bool)
+        if held is not None:
+            g = held
+        else:
+            g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
+        if guidance:  # a stop asked for: brake, heading held, until DP takes over to hold; a speed cap from the host
+            g = g._replace(u_d=jnp.where(m.stop, 0.0, jnp.minimum(g.u_d, m.u_cap)), r_d=jnp.where(m.stop, 0.0, g.r_d))
+        if g.traffic is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
+            g = g._replace(traffic=g.traffic.replace(min_cpa=m.traffic.min_cpa))
+        tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
+        if guidance:
+            tau_pf, integ = _path_following_loops(ship, gains, params, x, m, g, saturated, dt, tau_wind)
+        else:
+            tau_pf, integ = jnp.zeros(3, dtype), m.integ
+
+        # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) --------------
+        active = g.active
+        handover = (following & (m.phase == APPROACH) & (g.s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
+        c_, s_ = trig.cos(eta[2]), trig.sin(eta[2])
+        v_ned = jnp.stack([c_ * nu[0] - s_ * nu[1], s_ * nu[0] + c_ * nu[1], nu[2]])
+        # a stopping ship slow enough: DP holds it where it is
+        hold_now = following & m.stop & (jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12) < STOP_HOLD_SPEED)
+        handover = handover | hold_now
+        hold = jnp.where(hold_now, eta, m.hold)
+        ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
+        z0 = jnp.where(handover, 0.0, m.z)
+        dp_on = m.dp_on | handover
+        target = jnp.where(m.stop, hold, jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial))
+        ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
+        if gains.dp_law is None:  # the nonlinear PID (7.5)
+            tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+            dp_state = m.dp_state
+        else:  # a DP law of the control protocol (MissionGains.dp_law), restarted at the handover
+            s0 = _where(handover, gains.dp_law.init(gains.dp_params, x), m.dp_state)
+            tau_dp, dp_state, _ = gains.dp_law.step(gains.dp_params, s0, Observation(t, x, rep, reference=ref, tau_wind=tau_wind))
+            z = m.z
+        tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
+        return tau_cmd, c, Command(g, integ, following, dp_on, hold, ref, z, dp_state, tau_cmd)
+
+    return law
+
+
+def mission_supervisor(ship: Ship, world: MissionWorld, params: MissionParams, dt, multi: bool = False):
+    """The mission's phase logic, termination and metrics as the supervisor of
+    :func:`berthjax.simulate.closed_loop`: ``(t⁺, x, c, report, x⁺, report⁺, Command) -> (x⁺, c⁺,
+    report⁺, MissionRecord)`` on the new state — TRANSIT → APPROACH → BERTH → DONE, the collision
+    check (hull outline to land, obstacles, traffic), BERTHED / COLLIDED / DIVERGED / STOPPED; a
+    terminated mission is frozen (only the step counter moves)."""
+
+    def supervise(t1, x, c, rep, x1, rep1, cmd: Command):
+        m = c[0] if multi else c
+        g = cmd.g
+        idx, e, u_stop, u_d, r_d, active, e_int, ts = g.idx, g.e, g.u_stop, g.u_d, g.r_d, g.active, g.e_int, g.traffic
+        eta, nu = x.eta, x.nu
+        dp_on, hold, ref, following = cmd.dp_on, cmd.hold, cmd.ref, cmd.following
+        finite = jnp.all(jnp.isfinite(x1.eta)) & jnp.all(jnp.isfinite(x1.nu))
+        eta1 = jnp.where(finite, x1.eta, eta)
+        nu1 = jnp.where(finite, x1.nu, nu)
+        clear, land_d1, land_n1, d_c1, d_p1 = _clearance_parts(ship, world, eta1)
+        if world.traffic is not None:
+            c_tr = traffic_clearance(ship, world, eta1, t1)
+            clear = jnp.minimum(clear, c_tr)
+            ts = ts.replace(min_cpa=jnp.minimum(ts.min_cpa, c_tr))
+        speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
+        phase = m.phase
+        phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
+        d_i = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_initial[:2]) ** 2) + 1e-12)
+        aligned = (m.phase == APPROACH) & dp_on & (d_i <= params.align_position) & (
+            jnp.abs(wrap_angle(eta1[2] - world.berth_initial[2])) <= params.align_heading) & (speed1 <= params.align_speed)
+        phase = jnp.where(aligned, BERTH, phase)
+        d_f = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_final[:2]) ** 2) + 1e-12)
+        in_tol = (m.phase == BERTH) & (d_f <= params.berth_position) & (
+            jnp.abs(wrap_angle(eta1[2] - world.berth_final[2])) <= params.berth_heading) & (speed1 <= params.berth_speed) & (
+            jnp.abs(nu1[2]) <= params.berth_yaw_rate)
+        d_h = jnp.sqrt(jnp.sum((eta1[:2] - hold[:2]) ** 2) + 1e-12)
+        in_hold = m.stop & dp_on & (d_h <= STOP_HOLD_RADIUS) & (speed1 <= params.berth_speed) & (jnp.abs(nu1[2]) <= params.berth_yaw_rate)
+        dwell = jnp.where(in_tol | in_hold, m.dwell + dt, 0.0)
+        berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
+        stopped = in_hold & (dwell >= params.berth_dwell - 0.5 * dt) & (m.stop_reason != STOP_PAUSE)
+        phase = jnp.where(berthed, DONE, phase)
+        status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED,
+                                                                                        jnp.where(stopped, STOPPED, RUNNING))))
+
+        running = (m.status == RUNNING) & (m.k < m.k_stop)
+        dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
+        follow_now = running & following
+        new = MissionState(
+            k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=cmd.integ, e_int=e_int, r_prev=r_d, ref=ref,
+            z=cmd.z, dwell=dwell, land_d=land_d1, land_n=land_n1, hull_d_c=d_c1, hull_d_p=d_p1,
+            min_clearance=jnp.minimum(m.min_clearance, clear),
+            max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
+            sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),
+            n_follow=m.n_follow + follow_now.astype(jnp.int32),
+            t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
+            t_end=jnp.where(status != RUNNING, t1, m.t_end),
+            t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
+            sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
+            max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
+            stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p,
+            u_cap=m.u_cap, traffic=ts, dp_state=cmd.dp_state)
+        # a terminated mission is frozen (only the step counter moves)
+        m_out = _where(running, new, m.replace(k=m.k + 1))
+        x_out = _where(running & finite, x1, x)
+        rep_out = _where(running, rep1, rep)
+        record = MissionRecord(t=t1, x=x_out, phase=m_out.phase, e=e, clearance=clear, eta_d=m_out.ref.eta_d, u_d=u_d,
+                               vpm_active=active, tau_cmd=cmd.tau_cmd, tau=rep_out.tau)
+        return x_out, ((m_out,) + tuple(c[1:]) if multi else m_out), rep_out, record
+
+    return supervise
+
+
 def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState,
                  rep: StepReport, dt, ideal: bool = False, P=None, ref_mats=None, window: int = 32, plant: Ship | None = None,
                  guidance: bool = True, held: Guidance | None = None):
-    """One step of the mission: controllers → allocation/actuators/hull → phase logic → metrics.
+    """One step of the mission: :func:`mission_law` → allocation/actuators/hull of the true plant in
+    the gusting weather → :func:`mission_supervisor` (:func:`berthjax.simulate.loop_step`, the step
+    :func:`simulate_mission`'s closed loop scans).
 
     ``plant``: the true plant (the nominal ship with the world's model error), precomputed by
     :func:`simulate_mission` once per scan; computed here when None.  ``guidance`` (static): False
@@ -133,106 +283,11 @@ def mission_step(ship: Ship, world: MissionWorld, gains: MissionGains, params: M
     tick of multi-rate guidance (``params.guidance_every``), used instead of computing it.
 
     Returns (x⁺, m⁺, rep⁺, record)."""
-    dtype = x.eta.dtype
-    t = m.k.astype(dtype) * dt
-    eta, nu = x.eta, x.nu
-    saturated = rep.scale < 1.0
-    ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
-
-    following = ~m.dp_on if guidance else jnp.zeros((), bool)
-    if held is not None:
-        g = held
-    else:
-        g = _guidance(ship, world, gains, params, x, m, t, dt, window) if guidance else _no_guidance(m, dtype)
-    if guidance:  # a stop asked for: brake, heading held, until DP takes over to hold; a speed cap from the host
-        g = g._replace(u_d=jnp.where(m.stop, 0.0, jnp.minimum(g.u_d, m.u_cap)), r_d=jnp.where(m.stop, 0.0, g.r_d))
-    idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, e_int, ts, _ = g
-    if ts is not None:  # the clearance to traffic is tracked every step, not only at guidance ticks
-        ts = ts.replace(min_cpa=m.traffic.min_cpa)
-    tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
-    if guidance:
-        tau_pf, integ = _path_following_loops(ship, gains, params, x, m, g, saturated, dt, tau_wind)
-    else:
-        tau_pf, integ = jnp.zeros(3, dtype), m.integ
-
-    # --- DP with the reference model (APPROACH after the handover, BERTH, DONE) ------------------
-    handover = (following & (m.phase == APPROACH) & (s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
-    c, s = trig.cos(eta[2]), trig.sin(eta[2])
-    v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])
-    # a stopping ship slow enough: DP holds it where it is
-    hold_now = following & m.stop & (jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12) < STOP_HOLD_SPEED)
-    handover = handover | hold_now
-    hold = jnp.where(hold_now, eta, m.hold)
-    ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)
-    z0 = jnp.where(handover, 0.0, m.z)
-    dp_on = m.dp_on | handover
-    target = jnp.where(m.stop, hold, jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial))
-    ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
-    if gains.dp_law is None:  # the nonlinear PID (7.5)
-        tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
-        dp_state = m.dp_state
-    else:  # a DP law of the control protocol (MissionGains.dp_law), restarted at the handover
-        s0 = _where(handover, gains.dp_law.init(gains.dp_params, x), m.dp_state)
-        tau_dp, dp_state, _ = gains.dp_law.step(gains.dp_params, s0, Observation(t, x, rep, reference=ref, tau_wind=tau_wind))
-        z = m.z
-
-    tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
-    # the true plant: the nominal ship with the world's model error, in the gusting wind
+    t = m.k.astype(x.eta.dtype) * dt
+    multi = held is not None
     plant = true_plant(ship, world) if plant is None else plant
-    env_t = world.env.replace(wind_speed=jnp.maximum(world.env.wind_speed + world.gusts.speed(t), 0.0))
-    x1, rep1 = step(plant, x, tau_cmd, env_t, dt, ideal, P, thrust_scale=world.model.thrust)
-
-    # --- phase logic and termination on the new state ----------------------------------------------
-    t1 = t + dt
-    finite = jnp.all(jnp.isfinite(x1.eta)) & jnp.all(jnp.isfinite(x1.nu))
-    eta1 = jnp.where(finite, x1.eta, eta)
-    nu1 = jnp.where(finite, x1.nu, nu)
-    clear, land_d1, land_n1, d_c1, d_p1 = _clearance_parts(ship, world, eta1)
-    if world.traffic is not None:
-        c_tr = traffic_clearance(ship, world, eta1, t1)
-        clear = jnp.minimum(clear, c_tr)
-        ts = ts.replace(min_cpa=jnp.minimum(ts.min_cpa, c_tr))
-    speed1 = jnp.sqrt(nu1[0] ** 2 + nu1[1] ** 2 + 1e-12)
-    phase = m.phase
-    phase = jnp.where((phase == TRANSIT) & (u_stop < params.cruise_speed), APPROACH, phase)
-    d_i = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_initial[:2]) ** 2) + 1e-12)
-    aligned = (m.phase == APPROACH) & dp_on & (d_i <= params.align_position) & (
-        jnp.abs(wrap_angle(eta1[2] - world.berth_initial[2])) <= params.align_heading) & (speed1 <= params.align_speed)
-    phase = jnp.where(aligned, BERTH, phase)
-    d_f = jnp.sqrt(jnp.sum((eta1[:2] - world.berth_final[:2]) ** 2) + 1e-12)
-    in_tol = (m.phase == BERTH) & (d_f <= params.berth_position) & (
-        jnp.abs(wrap_angle(eta1[2] - world.berth_final[2])) <= params.berth_heading) & (speed1 <= params.berth_speed) & (
-        jnp.abs(nu1[2]) <= params.berth_yaw_rate)
-    d_h = jnp.sqrt(jnp.sum((eta1[:2] - hold[:2]) ** 2) + 1e-12)
-    in_hold = m.stop & dp_on & (d_h <= STOP_HOLD_RADIUS) & (speed1 <= params.berth_speed) & (jnp.abs(nu1[2]) <= params.berth_yaw_rate)
-    dwell = jnp.where(in_tol | in_hold, m.dwell + dt, 0.0)
-    berthed = in_tol & (dwell >= params.berth_dwell - 0.5 * dt)
-    stopped = in_hold & (dwell >= params.berth_dwell - 0.5 * dt) & (m.stop_reason != STOP_PAUSE)
-    phase = jnp.where(berthed, DONE, phase)
-    status = jnp.where(~finite, DIVERGED, jnp.where(clear < 0.0, COLLIDED, jnp.where(berthed, BERTHED,
-                                                                                    jnp.where(stopped, STOPPED, RUNNING))))
-
-    running = (m.status == RUNNING) & (m.k < m.k_stop)
-    dev = jnp.abs(wrap_angle(eta1[2] - ref.eta_d[2]))
-    follow_now = running & following
-    new = MissionState(
-        k=m.k + 1, k_stop=m.k_stop, phase=phase, status=status, dp_on=dp_on, idx=idx, integ=integ, e_int=e_int, r_prev=r_d, ref=ref, z=z, dwell=dwell,
-        land_d=land_d1, land_n=land_n1, hull_d_c=d_c1, hull_d_p=d_p1,
-        min_clearance=jnp.minimum(m.min_clearance, clear),
-        max_heading_dev=jnp.where(dp_on, jnp.maximum(m.max_heading_dev, dev), m.max_heading_dev),
-        sum_e2=m.sum_e2 + jnp.where(follow_now, e * e, 0.0), max_abs_e=jnp.where(follow_now, jnp.maximum(m.max_abs_e, jnp.abs(e)), m.max_abs_e),
-        n_follow=m.n_follow + follow_now.astype(jnp.int32),
-        t_enter=jnp.where((jnp.arange(4) == phase) & (phase != m.phase), t1, m.t_enter),
-        t_end=jnp.where(status != RUNNING, t1, m.t_end),
-        t_berth=jnp.where(berthed, t1 - dwell + dt, m.t_berth),
-        sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
-        max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
-        stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p, u_cap=m.u_cap,
-        traffic=ts, dp_state=dp_state)
-    # a terminated mission is frozen (only the step counter moves)
-    m_out = _where(running, new, m.replace(k=m.k + 1))
-    x_out = _where(running & finite, x1, x)
-    rep_out = _where(running, rep1, rep)
-    record = MissionRecord(t=t1, x=x_out, phase=m_out.phase, e=e, clearance=clear, eta_d=m_out.ref.eta_d, u_d=u_d,
-                           vpm_active=active, tau_cmd=tau_cmd, tau=rep_out.tau)
-    return x_out, m_out, rep_out, record
+    law = mission_law(ship, world, gains, params, dt, ref_mats, window, guidance, multi)
+    supervise = mission_supervisor(ship, world, params, dt, multi)
+    x1, c, rep1, record = loop_step(plant, law, x, (m, held) if multi else m, rep, t, mission_weather(world), dt, ideal, P,
+                                    world.model.thrust, supervise)
+    return x1, (c[0] if multi else c), rep1, record
