@@ -64,8 +64,9 @@ import numpy as np
 from . import shipped
 from .bounds import BoundError, check_integers
 from .errors import ScenarioError
-from .montecarlo_spec import MonteCarloSpec
-from .scenario_tables import GUIDANCE_SEGMENT, TABLES, EnvironmentTable, MissionTable, ModelTable, PlannerTable, check_guidance_every  # noqa: F401
+from .scenario_tables import (GUIDANCE_SEGMENT, MAX_TRAFFIC, OPTIONAL_TABLES, TABLES, BerthTable, EnvironmentTable, MissionTable,  # noqa: F401
+                              ModelTable, MonteCarloTable, PlannerTable, StartOffsetTable, StartTable, TrafficList, TrafficShip,
+                              check_guidance_every)
 from .scenario_tables import number as _num
 from .scenario_tables import table as _table
 from .ship_spec import ShipSpec, load_ship_file, parse_ship_table, ship_table
@@ -89,25 +90,27 @@ class MissionSpec:
     allocation: str = "scale"  # Ship.allocation (berthjax.allocation.MODES)
     avoidance: str = "harbour"  # MissionGains.avoidance (berthjax.mission.AVOIDANCE_MODES)
     start_phase: str = "transit"
-    start: dict | None = None
-    berth: dict | None = None
+    start: StartTable | None = None  # None: the map's start
+    berth: BerthTable | None = None  # None: the map's berth
     circles: list = field(default_factory=list)   # (north, east, radius)
     polygons: list = field(default_factory=list)  # [[north, east], ...]
     environment: EnvironmentTable = field(default_factory=EnvironmentTable)  # typed tables (berthjax.scenario_tables):
     planner: PlannerTable = field(default_factory=PlannerTable)              # a dict assigned to one is validated
     mission: MissionTable = field(default_factory=MissionTable)              # into it, with the file reader's checks
-    start_offset: dict = field(default_factory=dict)
+    start_offset: StartOffsetTable = field(default_factory=StartOffsetTable)
     model: ModelTable = field(default_factory=ModelTable)
-    montecarlo: dict = field(default_factory=dict)
+    montecarlo: MonteCarloTable = field(default_factory=MonteCarloTable)
     description: str = ""
     block: int = 8
-    traffic: list = field(default_factory=list)  # dicts: north, east, course_deg, speed, length, beam
+    traffic: TrafficList = field(default_factory=TrafficList)  # TrafficShip tables
     ship: ShipSpec | None = None  # the [ship] table (berthjax.ship_spec); None = the seed's ship
 
     def __setattr__(self, name, value):
         kind = TABLES.get(name)
-        if kind is not None and not isinstance(value, kind):  # a plain dict (or None): validated into its table
-            value = kind.parse(self.__dict__.get("path", "<memory>"), {} if value is None else value)
+        if kind is not None and not isinstance(value, kind) and not (value is None and name in OPTIONAL_TABLES):
+            # a plain dict or list (or None): validated into its table
+            empty = [] if kind is TrafficList else {}
+            value = kind.parse(self.__dict__.get("path", "<memory>"), empty if value is None else value)
         object.__setattr__(self, name, value)
 
     def build_ship(self):
@@ -120,9 +123,6 @@ class MissionSpec:
 
 _TOP = {"name", "description", "map", "duration", "dt", "thrust_allocation", "allocation", "avoidance", "start_phase", "start", "berth", "obstacles",
         "environment", "planner", "mission", "start_offset", "model", "montecarlo", "block", "traffic", "ship"}
-_TRAFFIC = {"north", "east", "course_deg", "speed", "length", "beam"}
-_START = {"north", "east", "heading_deg", "speed"}
-_BERTH = {"north", "east", "heading_deg"}
 _CIRCLE = {"shape", "north", "east", "radius"}
 _POLY = {"shape", "points"}
 
@@ -185,8 +185,6 @@ MAX_POLYGONS = 4
 """Polygon obstacles a scenario may hold."""
 MAX_POLYGON_VERTICES = 64
 """Vertices of one polygon obstacle at most (every mission step measures the distance to each edge)."""
-MAX_TRAFFIC = 16
-"""Other ships in one scenario at most (the SB-MPC evaluates every candidate manoeuvre against each)."""
 
 MAX_STEPS = 2_000_000
 """The most time steps a mission may have (duration / dt): 55 simulated hours at dt = 0.1 s."""
@@ -281,11 +279,9 @@ def load_scenario(source) -> MissionSpec:
         raise ScenarioError(f"{w}: 'start_phase' must be \"transit\" or \"berth\", got {sp!r}")
     spec.start_phase = sp
     if "start" in raw:
-        t = _table(w, "start", raw["start"], _START, ("north", "east"))
-        spec.start = {k: _num(w, f"start.{k}", v, nonneg=(k == "speed")) for k, v in t.items()}
+        spec.start = StartTable.parse(w, raw["start"])
     if "berth" in raw:
-        t = _table(w, "berth", raw["berth"], _BERTH, ("north", "east"))
-        spec.berth = {k: _num(w, f"berth.{k}", v) for k, v in t.items()}
+        spec.berth = BerthTable.parse(w, raw["berth"])
     obstacles = raw.get("obstacles", [])
     if not isinstance(obstacles, list):
         raise ScenarioError(f"{w}: 'obstacles' must be an array of tables ([[obstacles]])")
@@ -320,22 +316,10 @@ def load_scenario(source) -> MissionSpec:
     if n_circ > MAX_CIRCLES or n_poly > MAX_POLYGONS:
         what, n, most = ("circular", n_circ, MAX_CIRCLES) if n_circ > MAX_CIRCLES else ("polygon", n_poly, MAX_POLYGONS)
         raise ScenarioError(f"{w}: at most {most} {what} obstacles, got {n:,}")
-    traffic = raw.get("traffic", [])
-    if not isinstance(traffic, list):
-        raise ScenarioError(f"{w}: 'traffic' must be an array of tables ([[traffic]])")
-    if len(traffic) > MAX_TRAFFIC:
-        raise ScenarioError(f"{w}: at most {MAX_TRAFFIC} [[traffic]] ships, got {len(traffic):,}")
-    for i, o in enumerate(traffic):
-        key = f"traffic[{i}]"
-        t = _table(w, key, o, _TRAFFIC, ("north", "east", "course_deg", "speed"))
-        ship = {k: _num(w, f"{key}.{k}", t[k]) for k in ("north", "east", "course_deg")}
-        ship["speed"] = _num(w, f"{key}.speed", t["speed"], nonneg=True)
-        ship["length"] = _num(w, f"{key}.length", t.get("length", 200.0), positive=True)
-        ship["beam"] = _num(w, f"{key}.beam", t.get("beam", 30.0), positive=True)
-        spec.traffic.append(ship)
+    if "traffic" in raw:
+        spec.traffic = TrafficList.parse(w, raw["traffic"])
     if "start_offset" in raw:
-        t = _table(w, "start_offset", raw["start_offset"], _START)
-        spec.start_offset = {k: _num(w, f"start_offset.{k}", v) for k, v in t.items()}
+        spec.start_offset = StartOffsetTable.parse(w, raw["start_offset"])
     if "environment" in raw:
         spec.environment = EnvironmentTable.parse(w, raw["environment"])
     if "model" in raw:
@@ -353,7 +337,7 @@ def load_scenario(source) -> MissionSpec:
         else:
             spec.ship = parse_ship_table(w, raw["ship"])
     if "montecarlo" in raw:
-        spec.montecarlo = MonteCarloSpec.validate_table(w, _table(w, "montecarlo", raw["montecarlo"], MonteCarloSpec.keys()))
+        spec.montecarlo = MonteCarloTable.parse(w, raw["montecarlo"])
     if "planner" in raw:
         spec.planner = PlannerTable.parse(w, raw["planner"])
     if "mission" in raw:

@@ -1,4 +1,5 @@
-"""The typed tables of a scenario: ``[environment]``, ``[model]``, ``[mission]`` and ``[planner]``.
+"""The typed tables of a scenario: ``[start]``, ``[berth]``, ``[start_offset]``, ``[[traffic]]``,
+``[environment]``, ``[model]``, ``[mission]``, ``[planner]`` and ``[montecarlo]``.
 
 Each table is a frozen value that remembers which keys were given (a key not given takes the
 library's default when the mission is prepared) and is validated once, here, however it is made:
@@ -16,6 +17,9 @@ They are read-only mappings of the given keys (``dict(spec.environment)``, ``spe
   (mass, added mass, damping, thrust; :class:`berthjax.uncertainty.ModelError`), each > 0;
 * :class:`MissionTable` — overrides of :class:`berthjax.mission.MissionParams` fields (SI units as
   there; ``guidance_every`` a whole number of steps), applied by :meth:`MissionTable.apply`;
+* :class:`StartTable`, :class:`BerthTable`, :class:`StartOffsetTable` — poses (north, east in m,
+  heading in degrees, speed in m/s); :class:`TrafficShip` (in a :class:`TrafficList`) — another
+  ship's position, course, speed and hull; :class:`MonteCarloTable` — a study's distributions;
 * :class:`PlannerTable` — overrides of :class:`berthjax.planner.PlannerOptions` over the map's own
   ``[planner]`` table, turned into options by :meth:`PlannerTable.options` (validated there against
   the map's extent).
@@ -33,7 +37,8 @@ from .bounds import BoundError
 from .bounds import check as check_bound
 from .errors import ScenarioError
 
-__all__ = ["EnvironmentTable", "ModelTable", "MissionTable", "PlannerTable", "TABLES", "number", "table", "check_guidance_every",
+__all__ = ["EnvironmentTable", "ModelTable", "MissionTable", "PlannerTable", "StartTable", "BerthTable", "StartOffsetTable",
+           "TrafficShip", "TrafficList", "MonteCarloTable", "MAX_TRAFFIC", "TABLES", "OPTIONAL_TABLES", "number", "table", "check_guidance_every",
            "GUIDANCE_SEGMENT"]
 
 
@@ -242,5 +247,113 @@ class PlannerTable(_Overrides):
         return PlannerOptions.for_map(harbour, ship_beam=ship_beam, **self)
 
 
-TABLES = {"environment": EnvironmentTable, "model": ModelTable, "mission": MissionTable, "planner": PlannerTable}
+@dataclass(frozen=True, eq=False, repr=False)
+class StartTable(_GivenFields):
+    """``[start]``: where the mission starts — north, east (m; both required), heading_deg, speed
+    (m/s, ≥ 0); what is not given comes from the map's start (heading, speed 0 without one)."""
+
+    north: float | None = None
+    east: float | None = None
+    heading_deg: float | None = None
+    speed: float | None = None
+
+    KEY = "start"
+
+    @classmethod
+    def parse(cls, where: str, raw):
+        t = table(where, cls.KEY, raw, set(cls._names()), ("north", "east"))
+        return cls(**{k: number(where, f"{cls.KEY}.{k}", v, nonneg=(k == "speed")) for k, v in t.items()})
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class BerthTable(_GivenFields):
+    """``[berth]``: the final berthing pose P_b^f — north, east (m; both required), heading_deg
+    (the quay's heading; the map's when not given)."""
+
+    north: float | None = None
+    east: float | None = None
+    heading_deg: float | None = None
+
+    @classmethod
+    def parse(cls, where: str, raw) -> "BerthTable":
+        t = table(where, "berth", raw, set(cls._names()), ("north", "east"))
+        return cls(**{k: number(where, f"berth.{k}", v) for k, v in t.items()})
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class StartOffsetTable(_GivenFields):
+    """``[start_offset]``: how far the ship really starts from ``[start]`` (the plan is made from
+    ``[start]``) — north, east (m), heading_deg, speed (m/s); each optional, signed."""
+
+    north: float | None = None
+    east: float | None = None
+    heading_deg: float | None = None
+    speed: float | None = None
+
+    @classmethod
+    def parse(cls, where: str, raw) -> "StartOffsetTable":
+        t = table(where, "start_offset", raw, set(cls._names()))
+        return cls(**{k: number(where, f"start_offset.{k}", v) for k, v in t.items()})
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class TrafficShip(_GivenFields):
+    """One ``[[traffic]]`` ship, sailing at constant course and speed: north, east (m), course_deg,
+    speed (m/s, ≥ 0) — all four required — and its hull's length and beam (m, > 0; 200 and 30 m
+    when not given, so both are always set)."""
+
+    north: float | None = None
+    east: float | None = None
+    course_deg: float | None = None
+    speed: float | None = None
+    length: float | None = None
+    beam: float | None = None
+
+    @classmethod
+    def parse(cls, where: str, raw, key: str = "traffic") -> "TrafficShip":
+        t = table(where, key, raw, set(cls._names()), ("north", "east", "course_deg", "speed"))
+        return cls(north=number(where, f"{key}.north", t["north"]), east=number(where, f"{key}.east", t["east"]),
+                   course_deg=number(where, f"{key}.course_deg", t["course_deg"]),
+                   speed=number(where, f"{key}.speed", t["speed"], nonneg=True),
+                   length=number(where, f"{key}.length", t.get("length", 200.0), positive=True),
+                   beam=number(where, f"{key}.beam", t.get("beam", 30.0), positive=True))
+
+
+class TrafficList(tuple):
+    """``[[traffic]]``: the other ships, a tuple of :class:`TrafficShip` (at most
+    :data:`MAX_TRAFFIC`); a list of dicts assigned to a MissionSpec is validated into one."""
+
+    @classmethod
+    def parse(cls, where: str, raw) -> "TrafficList":
+        if not isinstance(raw, (list, tuple)):
+            raise ScenarioError(f"{where}: 'traffic' must be an array of tables ([[traffic]])")
+        if len(raw) > MAX_TRAFFIC:
+            raise ScenarioError(f"{where}: at most {MAX_TRAFFIC} [[traffic]] ships, got {len(raw):,}")
+        return cls(o if isinstance(o, TrafficShip) else TrafficShip.parse(where, o, f"traffic[{i}]") for i, o in enumerate(raw))
+
+
+MAX_TRAFFIC = 16
+"""Other ships in one scenario at most (the SB-MPC evaluates every candidate manoeuvre against each)."""
+
+
+class MonteCarloTable(_Overrides):
+    """``[montecarlo]``: the distributions of ``berthjax montecarlo`` (the fields of
+    :class:`berthjax.montecarlo_spec.MonteCarloSpec`; ranges as [lo, hi] pairs, a number for a
+    fixed value), checked by :meth:`MonteCarloSpec.validate_table`."""
+
+    __slots__ = ()
+
+    @classmethod
+    def parse(cls, where: str, raw) -> "MonteCarloTable":
+        from .montecarlo_spec import MonteCarloSpec
+
+        return cls(MonteCarloSpec.validate_table(where, table(where, "montecarlo", raw, MonteCarloSpec.keys())).items())
+
+
+TABLES = {"environment": EnvironmentTable, "model": ModelTable, "mission": MissionTable, "planner": PlannerTable,
+          "start": StartTable, "berth": BerthTable, "start_offset": StartOffsetTable, "traffic": TrafficList,
+          "montecarlo": MonteCarloTable}
 """The MissionSpec fields that hold a typed table, and its type."""
+
+OPTIONAL_TABLES = ("start", "berth")
+"""Tables whose absence (None) means something: the map's start / berth."""

@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -33,10 +34,26 @@ def test_wheel_installs_and_runs_the_demo(tmp_path):
                  "berthjax/shipped/gains/vpm_tuned.toml", "berthjax/tuning/dp.py"):
         assert data in names, data
 
+    meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    requires = {line.split(":", 1)[1].split(";")[0].strip().split(">")[0].split("=")[0].split("<")[0].strip()
+                for line in meta.splitlines() if line.startswith("Requires-Dist:") and "extra ==" not in line}
+    assert {"jax", "optax", "numpy", "opencv-python-headless", "matplotlib", "numba"} <= requires, requires
+
+    # a fresh environment holding only the wheel; its dependencies (the ones just checked) are those
+    # of the environment running the tests, seen through a .pth file — installing jax, numba and
+    # OpenCV again would cost ~45 s and test pip, not berthjax.  (Path lines of a .pth are not
+    # themselves scanned for .pth files, so the checkout's editable-install finder stays out; and
+    # the environment's own site-packages come first: `where` below checks berthjax is the wheel's.)
     env = tmp_path / "env"
     subprocess.run([sys.executable, "-m", "venv", str(env)], check=True)
     py, exe = env / "bin" / "python", env / "bin" / "berthjax"
-    subprocess.run([str(py), "-m", "pip", "install", "-q", str(wheel)], check=True, capture_output=True, cwd=tmp_path)
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+    import sysconfig
+
+    outer = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    (Path(site) / "outer-dependencies.pth").write_text("".join(p + "\n" for p in outer))
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)], check=True, capture_output=True, cwd=tmp_path)
 
     work = tmp_path / "empty"
     work.mkdir()

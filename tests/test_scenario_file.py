@@ -236,7 +236,8 @@ def test_a_scenario_from_a_file_a_toml_string_or_a_dict_is_the_same():
 
 
 def test_tables_are_typed_and_validated_however_they_are_made():
-    """[environment], [model], [mission], [planner] are typed tables (berthjax.scenario_tables): the
+    """[start], [berth], [start_offset], [[traffic]], [environment], [model], [mission], [planner] and
+    [montecarlo] are typed tables (berthjax.scenario_tables): the
     given keys as a read-only mapping, typed attributes, and the file reader's checks whether they
     come from a file or are assigned from Python; every shipped scenario dumps and reads back equal."""
     import dataclasses
@@ -260,6 +261,23 @@ def test_tables_are_typed_and_validated_however_they_are_made():
     assert isinstance(s2.environment, EnvironmentTable) and s2.environment.current_speed == 0.2
     for name, bad, needle in (("model", {"mass": -1.0}, "'model.mass' must be > 0"), ("environment", {"wind": 3.0}, "environment.wind"),
                               ("mission", {"guidance_every": 7}, "guidance_every"), ("environment", {"wind_speed": float("nan")}, "finite")):
+        with pytest.raises(ScenarioError, match=needle):
+            setattr(spec, name, bad)
+    # the poses, the traffic and the Monte-Carlo table too
+    from berthjax.scenario_tables import BerthTable, MonteCarloTable, StartOffsetTable, StartTable, TrafficShip
+
+    assert isinstance(spec.start, StartTable) and spec.start.north is not None and isinstance(spec.berth, BerthTable)
+    s3 = dataclasses.replace(spec, start_offset={"north": 5.0}, traffic=[{"north": 1e3, "east": 0.0, "course_deg": 180.0, "speed": 3.0}],
+                             montecarlo={"wind_speed": [0.0, 8.0]})
+    assert isinstance(s3.start_offset, StartOffsetTable) and s3.start_offset.north == 5.0 and s3.start_offset.speed is None
+    (t,) = s3.traffic
+    assert isinstance(t, TrafficShip) and (t.length, t.beam) == (200.0, 30.0) and t["course_deg"] == 180.0  # hull defaults filled in
+    assert isinstance(s3.montecarlo, MonteCarloTable) and s3.montecarlo["wind_speed"] == [0.0, 8.0]
+    assert dataclasses.replace(spec, berth=None).berth is None  # None: the map's berth
+    for name, bad, needle in (("start", {"north": 1.0}, r"\[start\] needs 'east'"), ("start_offset", {"roll": 1.0}, "start_offset.roll"),
+                              ("traffic", [{"north": 0.0, "east": 0.0, "course_deg": 0.0, "speed": -1.0}], "traffic\\[0\\].speed"),
+                              ("traffic", [{"north": 0.0}] * 17, "at most 16"), ("montecarlo", {"samples": 3}, "montecarlo.samples"),
+                              ("berth", {"north": 0.0, "east": float("inf")}, "finite")):
         with pytest.raises(ScenarioError, match=needle):
             setattr(spec, name, bad)
     for name, path in shipped_scenarios().items():

@@ -91,6 +91,7 @@ def _edge_value_and_grad(x0, ship, env, taus, ideal):
     ["zero_speed_zero_thrust", "heading_plus_pi", "heading_minus_pi", "zero_relative_wind", "pure_sway"],
 )
 @pytest.mark.slow
+@pytest.mark.xdist_group("plant-edge-gradients")  # one worker traces and compiles the two programs; the other cases reuse them
 def test_no_nan_in_gradients_at_edge_cases(ship, case):
     taus = jnp.zeros((50, 3))
     x0 = bj.PlantState.initial()
