@@ -21,7 +21,15 @@ the mission, the encounter simulator and every tuner use).
 
 Implementations: :func:`berthjax.path_following.path_following` (LOS 5.1–5.3 over the yaw-rate
 and surge loops 3.7/3.9), :func:`berthjax.avoidance.vpm_avoidance` (the same, with the VPM taking
-over, §6), :func:`berthjax.dp.dp_tracking` (reference model 7.1 and the nonlinear PID 7.5).
+over, §6), :func:`berthjax.dp.dp_tracking` (reference model 7.1 and the nonlinear PID 7.5), and the
+layers one at a time: :func:`berthjax.path_following.los_guidance` (LOS alone, commanding
+:class:`SetPoints`) and :func:`berthjax.low_level.low_level_loops` (3.7 and 3.9 tracking them).
+
+Combinators make one controller of several: :func:`cascade` (a guidance layer over the loops that
+track its command), :func:`hold` (a slow layer at its own rate, its command held in between) and
+:func:`switch` (phase switching, each controller started afresh when its phase is entered).  The
+whole mission is a law and a supervisor of the same closed loop
+(:func:`berthjax.mission.mission_law`, :func:`berthjax.mission.mission_supervisor`).
 """
 
 from __future__ import annotations
@@ -34,7 +42,7 @@ from .environment import Environment
 from .pytree import pytree_dataclass
 from .simulate import PlantState, Ship, StepReport, closed_loop
 
-__all__ = ["Observation", "Controller", "RunResult", "run", "with_info"]
+__all__ = ["Observation", "Controller", "SetPoints", "RunResult", "run", "with_info", "cascade", "hold", "switch"]
 
 
 @pytree_dataclass
@@ -57,6 +65,14 @@ class Controller(NamedTuple):
 
     init: Callable[[Any, PlantState], Any]
     step: Callable[[Any, Any, Observation], tuple[jnp.ndarray, Any, Any]]
+
+
+class SetPoints(NamedTuple):
+    """What a guidance layer commands the low-level loops (the ``command`` of a guidance controller
+    in a :func:`cascade`): surge speed ``u_d`` (m/s) and yaw rate ``r_d`` (rad/s)."""
+
+    u_d: jnp.ndarray
+    r_d: jnp.ndarray
 
 
 class RunResult(NamedTuple):
@@ -100,3 +116,88 @@ def with_info(controller: Controller, extra: Callable[[Observation], dict]) -> C
         return tau, state, {**info, **extra(obs)}
 
     return Controller(controller.init, step)
+
+
+# ---------------------------------------------------------------------------------------- combinators
+def cascade(outer: Controller, inner: Controller) -> Controller:
+    """Two layers as one controller: ``outer`` (a guidance law) commands what ``inner`` tracks.
+
+    ``outer.step`` returns its command — :class:`SetPoints` for the low-level loops, or the
+    reference a DP law follows — which ``inner`` sees as ``obs.reference``; the cascade's command is
+    ``inner``'s (τ).  Params and state are pairs ``(outer, inner)``; info is
+    ``{"outer": …, "inner": …}``.  ``cascade(los_guidance(path, u), low_level_loops(dt))`` is the
+    thesis's path following (§5 over §3.2)."""
+
+    def init(params, x0):
+        return outer.init(params[0], x0), inner.init(params[1], x0)
+
+    def step(params, state, obs):
+        cmd, s_o, info_o = outer.step(params[0], state[0], obs)
+        tau, s_i, info_i = inner.step(params[1], state[1], obs.replace(reference=cmd))
+        return tau, (s_o, s_i), {"outer": info_o, "inner": info_i}
+
+    return Controller(init, step)
+
+
+def hold(controller: Controller, every: int, dt: float) -> Controller:
+    """``controller`` run at a slower rate: it steps at the first of every ``every`` steps (``dt``
+    s each, counted from ``obs.t``) and its command and info are held in between (zero-order hold,
+    as a slow guidance computer's set-points are).  State: ``(its state, held command, held info)``.
+    Under ``vmap`` the skipped steps cost as much as the others (``lax.cond`` becomes a select);
+    :func:`berthjax.simulate.closed_loop`'s ``every``/``tick`` runs a slow layer only at its ticks."""
+    import jax
+
+    if not (isinstance(every, int) and every >= 1):
+        raise ValueError(f"every must be a whole number of steps >= 1, got {every!r}")
+
+    def init(params, x0):
+        s0 = controller.init(params, x0)
+        obs0 = Observation(jnp.zeros((), x0.eta.dtype), x0, StepReport.idle(x0.eta.dtype))
+        cmd, _, info = jax.eval_shape(controller.step, params, s0, obs0)
+        zeros = lambda tree: jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), tree)  # noqa: E731
+        return s0, zeros(cmd), zeros(info)
+
+    def step(params, state, obs):
+        k = jnp.round(obs.t / dt).astype(jnp.int32)
+
+        def fresh(st):
+            cmd, s, info = controller.step(params, st[0], obs)
+            return s, cmd, info
+
+        s, cmd, info = jax.lax.cond(k % every == 0, fresh, lambda st: st, state)
+        return cmd, (s, cmd, info), info
+
+    return Controller(init, step)
+
+
+def switch(controllers, phase0: int, transition: Callable) -> Controller:
+    """Phase switching over ``controllers`` (a sequence; phase i flies ``controllers[i]``):
+    ``transition(phase, obs) -> phase`` (int32) decides at each step, before the command, which
+    phase is in command — the mission's TRANSIT → APPROACH → BERTH → DONE is of this shape.  A
+    controller starts from its ``init`` at the step its phase is entered.  Params: a tuple, one per
+    controller; state: ``(phase, their states)``; info: ``{"phase": …, "info": the active one's}``
+    (every controller's info must have the same structure).  Under ``vmap`` every branch is computed
+    (``lax.switch`` becomes a select)."""
+    import jax
+
+    controllers = tuple(controllers)
+
+    def init(params, x0):
+        return jnp.asarray(phase0, jnp.int32), tuple(c.init(p, x0) for c, p in zip(controllers, params))
+
+    def step(params, state, obs):
+        phase, states = state
+        new = jnp.asarray(transition(phase, obs), jnp.int32)
+        states = tuple(jax.tree_util.tree_map(lambda a, b: jnp.where((new != phase) & (new == i), a, b), c.init(p, obs.x), s)
+                       for i, (c, p, s) in enumerate(zip(controllers, params, states)))
+
+        def branch(i):
+            def f(sts):
+                tau, s_i, info = controllers[i].step(params[i], sts[i], obs)
+                return tau, sts[:i] + (s_i,) + sts[i + 1:], info
+            return f
+
+        tau, states, info = jax.lax.switch(new, [branch(i) for i in range(len(controllers))], states)
+        return tau, (new, states), {"phase": new, "info": info}
+
+    return Controller(init, step)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from .pytree import pytree_dataclass
 
-__all__ = ["LowLevelGains", "yaw_rate_control", "surge_speed_pi", "low_level_tau"]
+__all__ = ["LowLevelGains", "yaw_rate_control", "surge_speed_pi", "low_level_tau", "low_level_loops"]
 
 
 @pytree_dataclass
@@ -52,3 +52,22 @@ def low_level_tau(g: LowLevelGains, nu, r_d, u_d, integ, saturated, dt):
     N = yaw_rate_control(g, nu[2], r_d)
     X, integ = surge_speed_pi(g, nu[0], u_d, integ, saturated, dt)
     return jnp.stack([X, jnp.zeros_like(X), N]), integ
+
+
+def low_level_loops(dt, integ0=0.0):
+    """The two loops as a controller of :mod:`berthjax.control`: params :class:`LowLevelGains`,
+    state the surge integrator (from ``integ0``, a number or a function of the params —
+    ``lambda ll: cruise_integrator(vessel, ll, u_d)`` for a ship already at speed), ``obs.reference`` the :class:`~berthjax.control.SetPoints`
+    (u_d m/s, r_d rad/s) a guidance layer commands (:func:`berthjax.control.cascade`); the
+    integrator freezes while the allocation saturates.  Info: {}."""
+    from .control import Controller
+
+    def init(params, x0):
+        return jnp.asarray(integ0(params) if callable(integ0) else integ0, x0.eta.dtype)
+
+    def step(params, integ, obs):
+        sp = obs.reference
+        tau, integ = low_level_tau(params, obs.x.nu, sp.r_d, sp.u_d, integ, obs.report.scale < 1.0, dt)
+        return tau, integ, {}
+
+    return Controller(init, step)

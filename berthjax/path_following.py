@@ -14,14 +14,15 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .control import Controller, Observation
+from .control import Controller, Observation, SetPoints
 from .guidance import LOSParams, los_yaw_rate, los_yaw_rate_model
 from .low_level import LowLevelGains, low_level_tau
 from .path import Path, project
 from .pytree import pytree_dataclass
 from .vessel import VesselParams, damping_force
 
-__all__ = ["PathFollowingParams", "PathFollowingState", "LOSCommand", "los_command", "cruise_integrator", "path_following"]
+__all__ = ["PathFollowingParams", "PathFollowingState", "LOSCommand", "los_command", "cruise_integrator", "path_following",
+           "los_guidance"]
 
 
 @pytree_dataclass
@@ -94,5 +95,23 @@ def path_following(path: Path, u_d, vessel: VesselParams, dt, window: int = 32, 
         c = los_command(params.los, path, x.eta, x.nu, state.idx, window, law, vessel)
         tau, integ = low_level_tau(params.low_level, x.nu, c.r_d, u_d, state.integ, obs.report.scale < 1.0, dt)
         return tau, PathFollowingState(c.idx, integ), {"e": c.e, "s": c.s, "r_d": c.r_d}
+
+    return Controller(init, step)
+
+
+def los_guidance(path: Path, u_d, window: int = 32, law: str = "thesis", vessel: VesselParams | None = None) -> Controller:
+    """The LOS guidance layer alone (eqs. 5.1–5.3): params :class:`~berthjax.guidance.LOSParams`,
+    state the path segment last projected on, command the :class:`~berthjax.control.SetPoints`
+    (u_d m/s, the LOS law's r_d rad/s) for the low-level loops —
+    ``cascade(los_guidance(path, u_d), low_level_loops(dt, lambda ll: cruise_integrator(vessel, ll, u_d)))``
+    is :func:`path_following`, step for step.  Info: e (m), s (m), r_d (rad/s)."""
+
+    def init(params, x0):
+        return jnp.asarray(0, jnp.int32)
+
+    def step(params, idx, obs: Observation):
+        x = obs.x
+        c = los_command(params, path, x.eta, x.nu, idx, window, law, vessel)
+        return SetPoints(jnp.asarray(u_d, x.eta.dtype), c.r_d), c.idx, {"e": c.e, "s": c.s, "r_d": c.r_d}
 
     return Controller(init, step)

@@ -323,6 +323,14 @@ class TrafficList(tuple):
     """``[[traffic]]``: the other ships, a tuple of :class:`TrafficShip` (at most
     :data:`MAX_TRAFFIC`); a list of dicts assigned to a MissionSpec is validated into one."""
 
+    def __eq__(self, other) -> bool:  # equal to any list or tuple of the same ships (dicts or tables)
+        return isinstance(other, (list, tuple)) and len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
+    def __ne__(self, other) -> bool:
+        return not self == other
+
+    __hash__ = tuple.__hash__
+
     @classmethod
     def parse(cls, where: str, raw) -> "TrafficList":
         if not isinstance(raw, (list, tuple)):

@@ -109,6 +109,35 @@ def test_one_geometry_module_and_one_metrics_module():
         assert "berthjax.metrics" in graph[user], user
 
 
+def test_one_closed_loop():
+    """The plant is stepped in one place: berthjax.simulate.closed_loop (its loop_step) is the only
+    scan of controller → plant, used by the mission, the chapter-8 scenarios (control.run), the
+    encounter simulator and the tuners; no other module imports the plant's step to loop over it.
+    (Exceptions, by what they are: the plant bench times the bare step; sea trials hold thruster
+    set-points over sub-steps, as a ship's log records them; multiple shooting integrates the hull
+    between logged samples.)"""
+    mods = _modules()
+    allowed = {"berthjax.simulate", "berthjax.bench", "berthjax.sea_trials", "berthjax.shooting"}
+    plant = {"step", "step_setpoints", "hull_rk4", "_hull_step"}
+    for name, path in mods.items():
+        if name in allowed:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").endswith("simulate"):
+                assert not {a.name for a in node.names} & plant, f"{name} imports the plant step: loop through simulate.closed_loop"
+    graph = {n: _imports(n, p, mods) for n, p in mods.items()}
+    src = {n: p.read_text() for n, p in mods.items()}
+    def scans(path):  # calls of lax.scan / jax.lax.scan in the code (not the docstrings)
+        return [n for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+                and n.func.attr == "scan" and ast.unparse(n.func.value).endswith("lax")]
+
+    for user in ("berthjax.mission.scan", "berthjax.encounter", "berthjax.control"):
+        assert "closed_loop(" in src[user] and not scans(mods[user]), user
+    assert scans(mods["berthjax.simulate"])
+    for user in ("berthjax.tuning.vpm", "berthjax.tuning.dp", "berthjax.tuning.pathfollow"):
+        assert graph[user] & {"berthjax.mission", "berthjax.mission.scan", "berthjax.control", "berthjax.scenarios"}, user
+
+
 @pytest.mark.slow
 def test_the_pathfollow_tuner_scores_the_loop_run_flies():
     """tune pathfollow's Σe² on pf-straight is the one `berthjax run pf-straight` reports (same

@@ -24,11 +24,11 @@ roll = jax.jit(bj.rollout_open_loop, static_argnames=("ideal", "record"))
 def test_jit_equals_no_jit(ship):
     x0 = bj.PlantState.initial(speed=3.0, heading=0.3)
     env = bj.Environment.from_degrees(0.2, 45.0, 8.0, 200.0)
-    taus = _manoeuvre(30)
+    taus = _manoeuvre(10)  # (op by op, each step costs ~1 s of dispatch)
     xj, _ = roll(ship, x0, taus, env, record=False)
     with jax.disable_jit():
         x = x0
-        for k in range(30):
+        for k in range(10):
             x, _ = bj.step(ship, x, taus[k], env)
     for a, b in zip(jax.tree_util.tree_leaves(xj), jax.tree_util.tree_leaves(x)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-5)

@@ -1,0 +1,81 @@
+"""The controller protocol's combinators: a cascade of guidance over the low-level loops is the
+thesis's path following step for step; a held controller commands at its own rate; phase switching
+starts each controller afresh when its phase is entered."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import berthjax as bj
+from berthjax.control import Controller, SetPoints, cascade, hold, run, switch
+from berthjax.low_level import LowLevelGains, low_level_loops
+from berthjax.path import make_path
+from berthjax.path_following import PathFollowingParams, cruise_integrator, los_guidance, path_following
+
+
+def _leaves_equal(a, b):
+    for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
+
+
+def test_cascade_of_los_guidance_and_low_level_loops_is_path_following(ship):
+    path = make_path(np.array([[0.0, 0.0], [1500.0, 0.0], [2500.0, 900.0]]))
+    u_d, dt, n = 4.0, 0.1, 600
+    p = PathFollowingParams.thesis(ship)
+    x0 = bj.PlantState.initial(speed=4.0).replace(eta=jnp.array([0.0, -60.0, 0.1]))
+    whole = jax.jit(lambda q: run(ship, path_following(path, u_d, ship.vessel, dt), q, x0, n))(p)
+    layered = cascade(los_guidance(path, u_d), low_level_loops(dt, lambda ll: cruise_integrator(ship.vessel, ll, u_d)))
+    parts = jax.jit(lambda q: run(ship, layered, q, x0, n))((p.los, p.low_level))
+    _leaves_equal(whole.x, parts.x)
+    _leaves_equal(whole.trajectory[1], parts.trajectory[1])
+    np.testing.assert_array_equal(np.asarray(whole.trajectory[3]["e"]), np.asarray(parts.trajectory[3]["outer"]["e"]))
+    assert int(parts.state[0]) == int(whole.state.idx) and float(parts.state[1]) == float(whole.state.integ)
+    # and the gradient flows through both layers to both sets of gains
+    g = jax.grad(lambda q: run(ship, layered, q, x0, 50, record=False).x.eta[1])((p.los, p.low_level))
+    assert all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g)) and float(g[0].delta) != 0.0
+
+
+def test_hold_commands_at_its_own_rate(ship):
+    """A yaw-rate guidance whose command changes every step, held over 10 steps: the loops see
+    each command for 10 steps, the first one where the unheld law is; every=1 is the law itself."""
+    dt = 0.1
+
+    def guidance_init(params, x0):
+        return jnp.zeros((), jnp.float32)
+
+    def guidance_step(params, state, obs):
+        return SetPoints(jnp.float32(3.0), params * jnp.sin(obs.t / 7.0)), state, {"r_d": params * jnp.sin(obs.t / 7.0)}
+
+    law = Controller(guidance_init, guidance_step)
+    x0 = bj.PlantState.initial(speed=3.0)
+    ll = LowLevelGains.thesis(ship)
+    r = {every: jax.jit(lambda q, e=every: run(ship, cascade(hold(law, e, dt), low_level_loops(dt)), q, x0, 60))((jnp.float32(0.01), ll))
+         for every in (1, 10)}
+    fast = np.asarray(r[1].trajectory[3]["outer"]["r_d"])
+    slow = np.asarray(r[10].trajectory[3]["outer"]["r_d"])
+    np.testing.assert_allclose(fast, 0.01 * np.sin(np.arange(60) * dt / 7.0), rtol=1e-5, atol=1e-9)
+    assert np.all(slow.reshape(6, 10) == slow.reshape(6, 10)[:, :1])  # constant within each block of 10
+    np.testing.assert_array_equal(slow[::10], fast[::10])  # taken where the law is at each tick
+    assert not np.array_equal(r[1].x.eta, r[10].x.eta)
+
+
+def test_switch_hands_over_and_starts_the_next_controller_fresh(ship):
+    """Two phases: push ahead until t = 2 s, then a counting controller that starts from its init
+    (0) when its phase is entered, not from where it was when the run began."""
+
+    def ahead_step(params, state, obs):
+        return jnp.array([params, 0.0, 0.0]), state + 1.0, {"n": state}
+
+    def count_step(params, state, obs):
+        return jnp.array([0.0, 0.0, params]), state + 1.0, {"n": state}
+
+    init = lambda params, x0: jnp.zeros((), jnp.float32)  # noqa: E731
+    phases = switch([Controller(init, ahead_step), Controller(init, count_step)], 0,
+                    lambda phase, obs: jnp.where(obs.t >= 2.0 - 1e-4, 1, phase))
+    r = jax.jit(lambda q: run(ship, phases, q, bj.PlantState.initial(), 40))((jnp.float32(1e6), jnp.float32(1e7)))
+    phase = np.asarray(r.trajectory[3]["phase"])
+    n = np.asarray(r.trajectory[3]["info"]["n"])
+    assert list(phase[:20]) == [0] * 20 and list(phase[20:]) == [1] * 20
+    assert list(n[:20]) == list(range(20)) and list(n[20:]) == list(range(20))  # the second counted from 0 at its entry
+    tau = np.asarray(r.trajectory[2].tau_cmd)
+    assert np.all(tau[:20, 0] == 1e6) and np.all(tau[20:, 2] == 1e7)
