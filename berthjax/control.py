@@ -181,6 +181,8 @@ def switch(controllers, phase0: int, transition: Callable) -> Controller:
     import jax
 
     controllers = tuple(controllers)
+    if not controllers or not all(isinstance(c, Controller) for c in controllers):
+        raise ValueError("switch needs one or more Controller(init, step), one per phase")
 
     def init(params, x0):
         return jnp.asarray(phase0, jnp.int32), tuple(c.init(p, x0) for c, p in zip(controllers, params))

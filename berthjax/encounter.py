@@ -131,9 +131,10 @@ def _update_stats(s: EncounterStats, t, clear, code, beta, act, other, past, dev
 def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targets, x0: PlantState, u_d, n_steps: int, dt,
              ideal: bool, poa_horizon, poa_margin, record: bool = True, method: str = "sbmpc", decide_every: int = 50):
     """The encounter loop, :func:`berthjax.simulate.closed_loop` multi-rate: the SB-MPC re-selects
-    its behaviour (the ``tick``) at the start of each decision period of ``decide_every`` steps, the
-    own ship's path following with the VPM or the SB-MPC's offsets runs every step.  Returns the final :class:`EncounterStats` (and, with ``record``, the
-    trajectory)."""
+    its behaviour (the ``tick``) at the start of each decision period of ``decide_every`` steps; the
+    own ship's path following, with the VPM or under the SB-MPC's offsets, runs every step (the
+    allocation's saturation report carried from step to step across the periods).  Returns the
+    final :class:`EncounterStats` (and, with ``record``, the trajectory)."""
     none = Circles(jnp.zeros((1, 2)), jnp.ones(1), jnp.zeros(1, bool))
     L, B = ship.vessel.L, ship.vessel.B
     chi_path = path.course[0]

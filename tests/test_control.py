@@ -5,6 +5,7 @@ starts each controller afresh when its phase is entered."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import berthjax as bj
 from berthjax.control import Controller, SetPoints, cascade, hold, run, switch
@@ -79,3 +80,8 @@ def test_switch_hands_over_and_starts_the_next_controller_fresh(ship):
     assert list(n[:20]) == list(range(20)) and list(n[20:]) == list(range(20))  # the second counted from 0 at its entry
     tau = np.asarray(r.trajectory[2].tau_cmd)
     assert np.all(tau[:20, 0] == 1e6) and np.all(tau[20:, 2] == 1e7)
+    for bad in ([], [lambda: None]):
+        with pytest.raises(ValueError, match="one or more Controller"):
+            switch(bad, 0, lambda phase, obs: phase)
+    with pytest.raises(ValueError, match="whole number of steps"):
+        hold(Controller(init, ahead_step), 0, 0.1)
