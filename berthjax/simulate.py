@@ -275,6 +275,8 @@ def closed_loop(
     if not (isinstance(every, int) and every >= 1):
         raise ValueError(f"every must be a whole number of steps >= 1, got {every!r}")
     multi = tick is not None
+    if every != 1 and not multi:
+        raise ValueError(f"every = {every} needs a tick: the function run once every {every} steps")
     if multi and n_steps % every:
         raise ValueError(f"n_steps = {n_steps} is not a whole number of periods of every = {every} steps")
 

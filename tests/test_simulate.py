@@ -217,3 +217,5 @@ def test_closed_loop_segments_tick_and_supervisor(ship):
     assert 0.0 < float(whole.state[0]) and float(whole.x.nu[0]) > 1.0  # the held surge command pushed it on
     with pytest.raises(ValueError, match="whole number of periods"):
         run(x0, ctrl_state0=c0, n_steps=30, acc0=0.0)
+    with pytest.raises(ValueError, match="needs a tick"):
+        simulate.closed_loop(ship, x0, law, c0, 20, every=20)
