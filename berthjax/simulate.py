@@ -274,6 +274,8 @@ def closed_loop(
     P = None if ideal else pseudo_inverse(ship.thrusters)  # once, outside the scanned step
     if not (isinstance(every, int) and every >= 1):
         raise ValueError(f"every must be a whole number of steps >= 1, got {every!r}")
+    if record not in (True, False, "info"):
+        raise ValueError(f"record must be True, False or 'info', got {record!r}")
     multi = tick is not None
     if every != 1 and not multi:
         raise ValueError(f"every = {every} needs a tick: the function run once every {every} steps")

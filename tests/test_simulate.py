@@ -219,3 +219,5 @@ def test_closed_loop_segments_tick_and_supervisor(ship):
         run(x0, ctrl_state0=c0, n_steps=30, acc0=0.0)
     with pytest.raises(ValueError, match="needs a tick"):
         simulate.closed_loop(ship, x0, law, c0, 20, every=20)
+    with pytest.raises(ValueError, match="record must be"):
+        simulate.closed_loop(ship, x0, law, c0, 20, record="infos")
