@@ -7,7 +7,10 @@ benchmark world (the shipped port with 16 obstacles), and times them interleaved
 old, new — so the ratio is measured under the same load (these machines are shared).
 Vessel-steps/s are medians over the repeats; the ratio is new / old per configuration.
 
-    python experiments/bench_versions.py [--base ca14ff2] [--repeats 3] [--out experiments/out/bench_versions.json]
+    python experiments/bench_versions.py [--base ca14ff2] [--repeats 3] [--rounds 2] [--out experiments/out/bench_versions.json]
+
+``--rounds`` rounds of (base, new) per configuration, each call compiling once and timing
+``--repeats`` runs; the ratio is of the medians over the rounds.
 """
 
 from __future__ import annotations
@@ -25,18 +28,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def export(rev: str, into: str) -> None:
-    """``berthjax/`` at ``rev`` as ``into/berthjax_base`` (relative imports only, so renaming is enough)."""
-    tar = subprocess.run(["git", "-C", ROOT, "archive", rev, "berthjax"], check=True, capture_output=True).stdout
+    """``berthjax/`` at ``rev`` as ``into/berthjax_base`` (relative imports only, so renaming is enough),
+    with the ``maps/`` and ``scenarios/`` of the same revision beside it (where that package looks for
+    them): today's scenario files may hold tables an older reader refuses."""
+    tar = subprocess.run(["git", "-C", ROOT, "archive", rev, "berthjax", "maps", "scenarios"], check=True, capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", into], input=tar, check=True)
     os.rename(os.path.join(into, "berthjax"), os.path.join(into, "berthjax_base"))
-    for d in ("maps", "scenarios"):  # the package finds its data beside itself
-        os.symlink(os.path.join(ROOT, d), os.path.join(into, d))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="ca14ff2")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--out", default=os.path.join(ROOT, "experiments", "out", "bench_versions.json"))
     args = ap.parse_args()
     os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={min(os.cpu_count() or 1, 8)}")
@@ -56,7 +60,7 @@ def main() -> None:
     for batch, steps, block, m, ge in configs:
         rates = {name: [] for name, _, _ in versions}
         kw = {} if ge == 1 else {"guidance_every": ge}
-        for _ in range(2):  # two rounds of (base, new): each call compiles once and times `repeats` runs
+        for _ in range(args.rounds):  # rounds of (base, new): each call compiles once and times `repeats` runs
             for name, mod, prep in versions:
                 r = mod.bench_mission(prep, batch, steps, args.repeats, block=block, mesh=m, **kw)
                 rates[name].append(r["vessel_steps_per_s"])

@@ -85,3 +85,32 @@ def test_switch_hands_over_and_starts_the_next_controller_fresh(ship):
             switch(bad, 0, lambda phase, obs: phase)
     with pytest.raises(ValueError, match="whole number of steps"):
         hold(Controller(init, ahead_step), 0, 0.1)
+
+
+@pytest.mark.slow
+def test_the_missions_guidance_as_a_protocol_controller_flies_the_mission():
+    """``cascade(transit_guidance, path_following_loops)`` through :func:`run` is the mission's
+    transit past an obstacle that engages the harbour VPM from the first step: the same VPM
+    activity, speed set-points and track, to float rounding (the two programs are fused
+    differently by XLA: one-ulp differences in the actuators from the second step on)."""
+    from berthjax import mission as M
+    from berthjax.runner import prepare
+    from berthjax.scenario_file import MissionSpec
+
+    spec = MissionSpec(name="ow-obstacle", duration=2400.0, start={"north": 0.0, "east": 0.0, "heading_deg": 0.0, "speed": 4.0},
+                       berth={"north": 3000.0, "east": 100.0, "heading_deg": 0.0}, circles=[(900.0, 20.0, 50.0)])
+    prep = prepare(spec)
+    n, dt = 1200, jnp.float32(prep.spec.dt)
+    (_, m, _), rec = M.simulate_mission(prep.ship, prep.world, prep.gains, prep.params, prep.x0, prep.m0, n_steps=n, dt=dt)
+    ctrl = cascade(M.transit_guidance(prep.ship, prep.world, prep.params, dt),
+                   M.path_following_loops(prep.ship, prep.world, prep.params, dt, prep.m0.integ))
+    res = jax.jit(lambda g: run(M.true_plant(prep.ship, prep.world), ctrl, (g, g), prep.x0, n, prep.world.env, dt))(prep.gains)
+    assert int(np.max(rec.phase)) == M.TRANSIT and not bool(m.dp_on)
+    g = res.trajectory[3]["outer"]
+    np.testing.assert_array_equal(np.asarray(g.active), np.asarray(rec.vpm_active))
+    assert int(m.vpm_steps) == n and int(res.state[0].vpm_steps) == n  # the VPM steered throughout
+    np.testing.assert_allclose(np.asarray(g.u_d), np.asarray(rec.u_d), rtol=0, atol=1e-4)
+    eta_m, eta_c = np.asarray(rec.x.eta), np.asarray(res.trajectory[1].eta)
+    np.testing.assert_allclose(eta_c[:, :2], eta_m[:, :2], rtol=0, atol=1e-3)  # m, after 120 s and 480 m
+    np.testing.assert_allclose(eta_c[:, 2], eta_m[:, 2], rtol=0, atol=1e-6)  # rad
+    assert float(np.max(np.abs(eta_m[:, 1]))) > 1.0  # and the VPM did move the ship off its straight path (the LOS alone: 0)

@@ -53,7 +53,8 @@ scan in segments and stop early.  Still running at the end = timeout.
 The package, one concept a module: :mod:`~berthjax.mission.types` (parameters, gains, world, state,
 record), :mod:`~berthjax.mission.speed` (the speed profile), :mod:`~berthjax.mission.harbour_avoidance`
 (the VPM's harbour add-ons), :mod:`~berthjax.mission.traffic` (the SB-MPC inside the mission),
-:mod:`~berthjax.mission.guidance` (the guidance layer), :mod:`~berthjax.mission.step` (law, supervisor, one step),
+:mod:`~berthjax.mission.guidance` (the guidance layer), :mod:`~berthjax.mission.transit` (the same layer as a
+controller of the :mod:`berthjax.control` protocol), :mod:`~berthjax.mission.step` (law, supervisor, one step),
 :mod:`~berthjax.mission.scan` (the closed loop) and :mod:`~berthjax.mission.batch` (blocked, sharded batches).
 """
 
@@ -64,9 +65,11 @@ from ..capability import TURN_SPEEDS
 from .types import OUTCOMES, outcome, APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, STOPPED, STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE, STOP_TRAFFIC, STOP_REASONS, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
 from .speed import curve_speed, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
-from .step import Command, clearance, clearance_parts, mission_init, mission_law, mission_step, mission_supervisor, mission_weather, true_plant
+from .step import Command, clearance, clearance_parts, mission_init, mission_law, mission_step, mission_supervisor, mission_weather, path_following_loops, true_plant
+from .transit import TransitState, transit_guidance
 from .traffic import traffic_clearance
 from .scan import simulate_mission
 from .batch import BLOCK, WORLD_AXES, init_batch, needs_guidance, simulate_batch
 
-__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "mission_law", "mission_supervisor", "mission_weather", "Command", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES"]
+__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "mission_law", "mission_supervisor", "mission_weather", "Command", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES",
+           "transit_guidance", "TransitState", "path_following_loops"]

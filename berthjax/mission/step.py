@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from .. import trig
 from .._xp import wrap_angle
 from ..geometry import hull_circle_clearance, hull_polygon_clearance
-from ..control import Observation
+from ..control import Controller, Observation
 from ..dp import dp_control
 from ..land import hull_land_nearest
 from ..low_level import low_level_tau
@@ -93,14 +93,15 @@ def true_plant(ship: Ship, world: MissionWorld) -> Ship:
     return ship.replace(vessel=world.model.apply(ship.vessel))
 
 
-def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, g: Guidance,
+def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, integ, stop, g: Guidance,
                           saturated, dt, tau_wind):
     """The low-level loops under the guidance: yaw-rate control (3.7) for N, the surge-speed PI (3.9)
-    for X, the sway assist for Y, minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N, N·m;
-    the surge integrator after this step)."""
+    for X (from the integrator ``integ``), the sway assist for Y (off while the VPM steers or a stop,
+    ``stop``, brakes), minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N, N·m; the
+    surge integrator after this step)."""
     eta, nu = x.eta, x.nu
     e, chi_p, active = g.e, g.chi_p, g.active
-    tau_ll, integ = low_level_tau(gains.low_level, nu, g.r_d, g.u_d, m.integ, saturated, dt)  # yaw rate 3.7, surge PI 3.9
+    tau_ll, integ = low_level_tau(gains.low_level, nu, g.r_d, g.u_d, integ, saturated, dt)  # yaw rate 3.7, surge PI 3.9
     X, N = tau_ll[0], tau_ll[2]
     # sway assist at low speed: e (starboard of the path) seen in the body frame
     n_path = jnp.stack([-trig.sin(chi_p), trig.cos(chi_p)])  # unit normal to starboard of the path
@@ -112,10 +113,32 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
     if g.share is None:
-        Y = jnp.where(active | m.stop, 0.0, Y)
+        Y = jnp.where(active | stop, 0.0, Y)
     else:  # relaxed (berthjax.relaxation): the assist fades as the VPM's share of the command grows
-        Y = jnp.where(m.stop, 0.0, (1.0 - g.share) * Y)
+        Y = jnp.where(stop, 0.0, (1.0 - g.share) * Y)
     return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
+
+
+def path_following_loops(ship: Ship, world: MissionWorld, params: MissionParams, dt, integ0=0.0) -> Controller:
+    """The mission's loops under its guidance layer as a controller of :mod:`berthjax.control`:
+    yaw-rate control (3.7), the surge-speed PI (3.9, frozen while the allocation saturates), the
+    sway assist below ``params.sway_speed`` and the feed-forward of the wind load measured in
+    ``world.env`` (weight ``gains.wind_ff``).  Params :class:`MissionGains`; state the surge
+    integrator (from ``integ0``, m; the mission's ``m0.integ``); ``obs.reference`` the
+    :class:`Guidance` that :func:`berthjax.mission.transit.transit_guidance` commands (the sway
+    assist needs its cross-track error and path course, not only the set-points).  Info: {}."""
+
+    def init(gains, x0):
+        return jnp.asarray(integ0, x0.eta.dtype)
+
+    def step(gains, integ, obs: Observation):
+        x = obs.x
+        tau_wind = wind_force(ship.vessel, world.env, x.eta[2], x.nu)
+        tau, integ = _path_following_loops(ship, gains, params, x, integ, jnp.zeros((), bool), obs.reference, obs.report.scale < 1.0,
+                                           dt, tau_wind)
+        return tau, integ, {}
+
+    return Controller(init, step)
 
 
 class Command(NamedTuple):
@@ -165,7 +188,7 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
             g = g._replace(traffic=g.traffic.replace(min_cpa=m.traffic.min_cpa))
         tau_wind = wind_force(ship.vessel, world.env, eta[2], nu)
         if guidance:
-            tau_pf, integ = _path_following_loops(ship, gains, params, x, m, g, saturated, dt, tau_wind)
+            tau_pf, integ = _path_following_loops(ship, gains, params, x, m.integ, m.stop, g, saturated, dt, tau_wind)
         else:
             tau_pf, integ = jnp.zeros(3, dtype), m.integ
 
