@@ -23,7 +23,10 @@ Implementations: :func:`berthjax.path_following.path_following` (LOS 5.1–5.3 o
 and surge loops 3.7/3.9), :func:`berthjax.avoidance.vpm_avoidance` (the same, with the VPM taking
 over, §6), :func:`berthjax.dp.dp_tracking` (reference model 7.1 and the nonlinear PID 7.5), and the
 layers one at a time: :func:`berthjax.path_following.los_guidance` (LOS alone, commanding
-:class:`SetPoints`) and :func:`berthjax.low_level.low_level_loops` (3.7 and 3.9 tracking them).
+:class:`SetPoints`) and :func:`berthjax.low_level.low_level_loops` (3.7 and 3.9 tracking them); the
+mission's guidance layer :func:`berthjax.mission.transit_guidance` (LOS with integral action, the
+speed profile, the harbour VPM or the thesis's, the SB-MPC against traffic) and its loops
+:func:`berthjax.mission.path_following_loops`.
 
 Combinators make one controller of several: :func:`cascade` (a guidance layer over the loops that
 track its command), :func:`hold` (a slow layer at its own rate, its command held in between) and
@@ -61,10 +64,18 @@ class Observation:
 
 
 class Controller(NamedTuple):
-    """``init(params, x0) -> state`` and ``step(params, state, obs) -> (tau_cmd, state, info)``."""
+    """``init(params, x0) -> state`` and ``step(params, state, obs) -> (tau_cmd, state, info)``.
+
+    A multi-rate controller also has ``tick(params, state, obs) -> state``, run once every
+    ``every`` steps before that step's ``step`` (a decision layer — the SB-MPC choosing its
+    behaviour — whose choice ``step`` applies in between).  :func:`run` hands both to the closed
+    loop's ``every``/``tick``, so under ``vmap`` the tick costs once per period, not once per step
+    (what a ``lax.cond`` inside ``step`` would cost, :func:`hold`)."""
 
     init: Callable[[Any, PlantState], Any]
     step: Callable[[Any, Any, Observation], tuple[jnp.ndarray, Any, Any]]
+    tick: Callable[[Any, Any, Observation], Any] | None = None
+    every: int = 1
 
 
 class SetPoints(NamedTuple):
@@ -94,16 +105,20 @@ def run(ship: Ship, controller: Controller, params, x0: PlantState, n_steps: int
     ``state0`` defaults to ``controller.init(params, x0)``.  ``ideal``: ideal actuators instead of
     the thrust allocation (static); ``record``, ``checkpoint``: see
     :func:`berthjax.simulate.closed_loop`; ``fold(acc, k, obs, info) -> acc`` reduces over the
-    steps from ``acc0`` (``obs`` before the step's plant update).  Jittable and differentiable in
-    ``params``, ``x0`` and ``env`` (``n_steps``, ``ideal``, ``record``, ``checkpoint`` static).
+    steps from ``acc0`` (``obs`` before the step's plant update).  A multi-rate controller
+    (``controller.tick``) ticks at steps 0, ``every``, 2·``every``, … (``n_steps`` a multiple of
+    ``every``).  Jittable and differentiable in ``params``, ``x0`` and ``env`` (``n_steps``,
+    ``ideal``, ``record``, ``checkpoint`` static).
     """
     state0 = controller.init(params, x0) if state0 is None else state0
 
     def law(t, x, c, rep):
         return controller.step(params, c, Observation(t, x, rep))
 
+    tick = None if controller.tick is None else (lambda t, x, c, rep: controller.tick(params, c, Observation(t, x, rep)))
     f = None if fold is None else (lambda acc, k, t, x, rep, info: fold(acc, k, Observation(t, x, rep), info))
-    return RunResult(*closed_loop(ship, x0, law, state0, n_steps, env, dt, ideal, record, checkpoint, f, acc0)[:4])
+    return RunResult(*closed_loop(ship, x0, law, state0, n_steps, env, dt, ideal, record, checkpoint, f, acc0,
+                                  every=controller.every, tick=tick)[:4])
 
 
 def with_info(controller: Controller, extra: Callable[[Observation], dict]) -> Controller:
@@ -115,7 +130,7 @@ def with_info(controller: Controller, extra: Callable[[Observation], dict]) -> C
         tau, state, info = controller.step(params, state, obs)
         return tau, state, {**info, **extra(obs)}
 
-    return Controller(controller.init, step)
+    return controller._replace(step=step)
 
 
 # ---------------------------------------------------------------------------------------- combinators
@@ -126,7 +141,10 @@ def cascade(outer: Controller, inner: Controller) -> Controller:
     reference a DP law follows — which ``inner`` sees as ``obs.reference``; the cascade's command is
     ``inner``'s (τ).  Params and state are pairs ``(outer, inner)``; info is
     ``{"outer": …, "inner": …}``.  ``cascade(los_guidance(path, u), low_level_loops(dt))`` is the
-    thesis's path following (§5 over §3.2)."""
+    thesis's path following (§5 over §3.2).  A multi-rate layer keeps its tick (one of the two
+    may have one)."""
+    if outer.tick is not None and inner.tick is not None:
+        raise ValueError("cascade: only one of the two layers may be multi-rate (have a tick)")
 
     def init(params, x0):
         return outer.init(params[0], x0), inner.init(params[1], x0)
@@ -136,6 +154,10 @@ def cascade(outer: Controller, inner: Controller) -> Controller:
         tau, s_i, info_i = inner.step(params[1], state[1], obs.replace(reference=cmd))
         return tau, (s_o, s_i), {"outer": info_o, "inner": info_i}
 
+    if outer.tick is not None:
+        return Controller(init, step, lambda params, state, obs: (outer.tick(params[0], state[0], obs), state[1]), outer.every)
+    if inner.tick is not None:
+        return Controller(init, step, lambda params, state, obs: (state[0], inner.tick(params[1], state[1], obs)), inner.every)
     return Controller(init, step)
 
 
@@ -149,6 +171,8 @@ def hold(controller: Controller, every: int, dt: float) -> Controller:
 
     if not (isinstance(every, int) and every >= 1):
         raise ValueError(f"every must be a whole number of steps >= 1, got {every!r}")
+    if controller.tick is not None:
+        raise ValueError("hold: the controller is multi-rate already (it has a tick)")
 
     def init(params, x0):
         s0 = controller.init(params, x0)
@@ -183,6 +207,8 @@ def switch(controllers, phase0: int, transition: Callable) -> Controller:
     controllers = tuple(controllers)
     if not controllers or not all(isinstance(c, Controller) for c in controllers):
         raise ValueError("switch needs one or more Controller(init, step), one per phase")
+    if any(c.tick is not None for c in controllers):
+        raise ValueError("switch: a multi-rate controller (with a tick) cannot be switched per step")
 
     def init(params, x0):
         return jnp.asarray(phase0, jnp.int32), tuple(c.init(p, x0) for c, p in zip(controllers, params))

@@ -1,6 +1,8 @@
 """Encounters with moving traffic: the avoidance loop against constant-velocity target ships.
 
-Each step (pure JAX, one ``lax.scan``): the targets move on at constant course and speed; for
+The own ship's controller is :func:`traffic_avoidance`, a controller of the :mod:`berthjax.control`
+protocol (multi-rate for the SB-MPC); the encounter runs it through the one closed loop and scores
+it.  Each step: the targets move on at constant course and speed; for
 each, the CPA with the own ship (:func:`berthjax.traffic.cpa`) and the COLREGS encounter
 (:func:`berthjax.colregs.classify`) are computed; the targets the own ship must give way to
 (Rules 13–15, or as stand-on ship past Rule 17's emergency point, :func:`berthjax.colregs.give_way`)
@@ -28,6 +30,7 @@ from . import trig
 from ._xp import safe_atan2, wrap_angle
 from .avoidance import AvoidanceState, avoidance_control, avoidance_init
 from .batching import in_blocks
+from .control import Controller, Observation
 from .colregs import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, ENCOUNTERS, HEAD_ON, OVERTAKEN, OVERTAKING, SAFE, ColregsParams, classify,
                       give_way, rotor_preference)
 from .environment import Environment
@@ -42,7 +45,8 @@ from .simulate import PlantState, Ship, closed_loop
 from .traffic import Targets, cpa, poa_polygons, propagate
 from .vpm import VPMParams
 
-__all__ = ["encounter", "encounter_batch", "EncounterStats", "traffic_vpm", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
+__all__ = ["encounter", "encounter_batch", "EncounterStats", "traffic_vpm", "traffic_avoidance", "TrafficAvoidanceParams",
+           "TrafficAvoidanceState", "EncounterMemory", "head_on", "crossing", "ENCOUNTER_CASES", "POA_HORIZON_S", "POA_MARGIN_M"]
 
 POA_HORIZON_S = 600.0  # the POA sweeps the target forward to the CPA, at most 10 minutes
 POA_MARGIN_M = 100.0  # and widens its hull rectangle by this on every side
@@ -113,99 +117,180 @@ def _update_stats(s: EncounterStats, t, clear, code, beta, act, other, past, dev
     port = jnp.maximum(s.port, -dev_deg)
     pre = jnp.where(s.acted | act | other, s.pre_act_dev, jnp.maximum(s.pre_act_dev, jnp.abs(dev_deg)))
     u_min = jnp.minimum(s.u_min, u)
-    seen = (s.first_code >= 0) | (code != SAFE)
-    passed = s.passed | (seen & past)
+    mem = _remember(EncounterMemory(s.first_code, s.acted, s.passed), code, act, past)
+    passed = mem.passed
     closer = (clear < s.min_clear) & ~passed  # the action is judged up to the CPA or until past and clear
     return EncounterStats(
         min_clear=jnp.minimum(s.min_clear, clear),
-        first_code=jnp.where((s.first_code < 0) & (code != SAFE), code, s.first_code),
+        first_code=mem.first_code,
         first_side=jnp.where((s.first_code < 0) & (code != SAFE), jnp.sign(beta), s.first_side),
-        acted=s.acted | act, pre_act_dev=pre,
+        acted=mem.acted, pre_act_dev=pre,
         stbd_at_cpa=jnp.where(closer, stbd, s.stbd_at_cpa), port_at_cpa=jnp.where(closer, port, s.port_at_cpa),
         pre_at_cpa=jnp.where(closer, pre, s.pre_at_cpa), t_at_cpa=jnp.where(closer, t, s.t_at_cpa),
         u_at_cpa=jnp.where(closer, u_min, s.u_at_cpa), stbd=stbd, port=port, u_min=u_min, passed=passed, e_max=jnp.maximum(s.e_max, jnp.abs(e)), active_steps=s.active_steps + active.astype(jnp.int32),
         finite=s.finite & finite)
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "method", "decide_every"))
-def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targets, x0: PlantState, u_d, n_steps: int, dt,
-             ideal: bool, poa_horizon, poa_margin, record: bool = True, method: str = "sbmpc", decide_every: int = 50):
-    """The encounter loop, :func:`berthjax.simulate.closed_loop` multi-rate: the SB-MPC re-selects
-    its behaviour (the ``tick``) at the start of each decision period of ``decide_every`` steps; the
-    own ship's path following, with the VPM or under the SB-MPC's offsets, runs every step (the
-    allocation's saturation report carried from step to step across the periods).  Returns the
-    final :class:`EncounterStats` (and, with ``record``, the trajectory)."""
+@pytree_dataclass
+class EncounterMemory:
+    """What the traffic controller remembers of each target (M,): ``first_code``, the first
+    encounter code other than SAFE (−1 while none); ``acted``, whether it has acted on it;
+    ``passed``, whether it has been past and clear (Rule 8(d)) since it was first seen.  The
+    SB-MPC's decisions depend on them (a stand-on ship keeps its role after the geometry changes;
+    the return to the path after a manoeuvre)."""
+
+    first_code: jnp.ndarray
+    acted: jnp.ndarray
+    passed: jnp.ndarray
+
+
+def _remember(mem: EncounterMemory, code, act, past) -> EncounterMemory:
+    """One step of :class:`EncounterMemory` from this step's codes, give-way flags and past-and-clear flags."""
+    seen = (mem.first_code >= 0) | (code != SAFE)
+    return EncounterMemory(jnp.where((mem.first_code < 0) & (code != SAFE), code, mem.first_code), mem.acted | act,
+                           mem.passed | (seen & past))
+
+
+@pytree_dataclass
+class TrafficAvoidanceParams:
+    """The traffic controller's gains: LOS and low level (Table 8.1), the VPM (:func:`traffic_vpm`),
+    COLREGS classification and the SB-MPC."""
+
+    los: LOSParams
+    low_level: LowLevelGains
+    vpm: VPMParams
+    colregs: ColregsParams
+    sbmpc: SBMPCParams
+
+
+@pytree_dataclass
+class TrafficAvoidanceState:
+    """The path follower's state (:class:`~berthjax.avoidance.AvoidanceState`), the targets as the
+    controller tracks them (constant course and speed, propagated each step), the SB-MPC's current
+    :class:`Behaviour` and the :class:`EncounterMemory`."""
+
+    law: AvoidanceState
+    targets: Targets
+    behaviour: "Behaviour"
+    memory: EncounterMemory
+
+
+def _kinematics(cp: ColregsParams, x: PlantState, tg: Targets):
+    """Own course over ground χ (rad) and speed U (m/s); per target the CPA (time s, distance m,
+    range now m), the COLREGS encounter code and the relative bearing β from χ (rad, + = starboard)."""
+    psi = x.eta[2]
+    v_own = jnp.stack([trig.cos(psi) * x.nu[0] - trig.sin(psi) * x.nu[1], trig.sin(psi) * x.nu[0] + trig.cos(psi) * x.nu[1]])
+    chi = safe_atan2(v_own[1], v_own[0])
+    U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
+    t_cpa, d_cpa, rng = cpa(tg, x.eta[:2], v_own)
+    code = classify(cp, x.eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
+    rel = tg.position - x.eta[:2]
+    beta = wrap_angle(safe_atan2(rel[:, 1], rel[:, 0]) - chi)
+    return chi, U, t_cpa, d_cpa, rng, code, beta
+
+
+def traffic_avoidance(path, u_d, targets: Targets, ship: Ship, dt, method: str = "sbmpc", decide_every: int = 50,
+                      poa_horizon=POA_HORIZON_S, poa_margin=POA_MARGIN_M) -> Controller:
+    """Path following among constant-velocity ``targets`` as a controller of :mod:`berthjax.control`.
+
+    ``method`` ``"sbmpc"``: multi-rate — its ``tick`` (every ``decide_every`` steps) lets the SB-MPC
+    (:func:`berthjax.sbmpc.select_behaviour`) choose a course offset and propulsion factor against
+    the targets it must act on (port alterations barred where the rules forbid them), and its
+    ``step`` follows the path under that behaviour (course law and speed factor while engaged, LOS
+    otherwise; a target stays engaged until past and clear).  ``"vpm"``: every step, the targets
+    to give way to become projected obstacle areas (:func:`berthjax.traffic.poa_polygons`) with the
+    rules' rotor direction in the thesis's VPM loop.  Params :class:`TrafficAvoidanceParams`; state
+    :class:`TrafficAvoidanceState`; info: cross-track ``e`` (m), ``active``, and per target the
+    ``code``, bearing ``beta``, give-way ``act``, ``past``, ``busy`` (acting on it), ``t_cpa`` and
+    the tracked ``targets`` before this step's propagation."""
+    if method not in METHODS:
+        raise ValueError(f"unknown traffic avoidance method {method!r}; expected one of {', '.join(METHODS)}")
     none = Circles(jnp.zeros((1, 2)), jnp.ones(1), jnp.zeros(1, bool))
-    L, B = ship.vessel.L, ship.vessel.B
-    chi_path = path.course[0]
+    half_b = 0.5 * ship.vessel.B
+    m = targets.mask.shape[0]
 
-    def kinematics(x, tg):
-        psi = x.eta[2]
-        v_own = jnp.stack([trig.cos(psi) * x.nu[0] - trig.sin(psi) * x.nu[1], trig.sin(psi) * x.nu[0] + trig.cos(psi) * x.nu[1]])
-        chi = safe_atan2(v_own[1], v_own[0])
-        U = jnp.sqrt(jnp.sum(v_own**2) + 1e-12)
-        t_cpa, d_cpa, rng = cpa(tg, x.eta[:2], v_own)
-        code = classify(cp, x.eta[:2], chi, U, tg.position, tg.course, tg.speed, t_cpa, d_cpa)
-        rel = tg.position - x.eta[:2]
-        beta = wrap_angle(safe_atan2(rel[:, 1], rel[:, 0]) - chi)  # relative bearing of each target (+ = starboard)
-        return chi, U, t_cpa, d_cpa, rng, code, beta
+    def init(p: TrafficAvoidanceParams, x0):
+        law = avoidance_init(ship, p.low_level, u_d)
+        beh = Behaviour(jnp.float32(0.0), jnp.float32(1.0), jnp.zeros(m, bool), jnp.asarray(False))
+        return TrafficAvoidanceState(law, targets, beh, EncounterMemory(jnp.full(m, -1, jnp.int32), jnp.zeros(m, bool), jnp.zeros(m, bool)))
 
-    def controller(_, x, c, rep):
-        av, tg, st, beh, time = c
-        chi, U, t_cpa, d_cpa, rng, code, beta = kinematics(x, tg)
-        act = give_way(cp, code, t_cpa, d_cpa) & tg.mask
+    def step(p: TrafficAvoidanceParams, s: TrafficAvoidanceState, obs: Observation):
+        x, tg, beh = obs.x, s.targets, s.behaviour
+        chi, U, t_cpa, d_cpa, rng, code, beta = _kinematics(p.colregs, x, tg)
+        act = give_way(p.colregs, code, t_cpa, d_cpa) & tg.mask
         past = (t_cpa <= 0.0) & (rng > PAST_AND_CLEAR_M)
         if method == "vpm":
             poa = poa_polygons(tg, t_cpa, poa_horizon, poa_margin)
             poa = poa.replace(mask=poa.mask & act)
-            prefer = rotor_preference(cp, code, t_cpa, d_cpa)
-            tau, av1, e, active, _ = avoidance_control(path, los, ll, vpm, none, poa, x, av, rep, u_d, dt, 0.5 * B, prefer)
+            prefer = rotor_preference(p.colregs, code, t_cpa, d_cpa)
+            tau, law, e, active, _ = avoidance_control(path, p.los, p.low_level, p.vpm, none, poa, x, s.law, obs.report, u_d, dt, half_b,
+                                                       prefer)
             busy = act
         else:
             # a target the own ship acted on stays engaged until it is past and clear (range opening beyond d_safe)
-            engaged = (beh.engaged | act) & ~past & tg.mask
-            beh = beh.replace(engaged=engaged)
-            tau, av1, e, active = _sbmpc_control(path, los, ll, vpm, x, av, rep, u_d, dt, chi, beh)
-            busy = engaged
-        hulls = poa_polygons(tg, jnp.zeros_like(t_cpa), 0.0, 0.0)
+            beh = beh.replace(engaged=(beh.engaged | act) & ~past & tg.mask)
+            tau, law, e, active = _sbmpc_control(path, p.los, p.low_level, p.vpm, x, s.law, obs.report, u_d, dt, chi, beh)
+            busy = beh.engaged
+        info = {"e": e, "active": active, "code": code, "beta": beta, "act": act, "past": past, "busy": busy, "t_cpa": t_cpa, "targets": tg}
+        return tau, TrafficAvoidanceState(law, propagate(tg, dt), beh, _remember(s.memory, code, act, past)), info
+
+    def tick(p: TrafficAvoidanceParams, s: TrafficAvoidanceState, obs: Observation):  # the SB-MPC re-selects its behaviour
+        x, tg, beh, mem = obs.x, s.targets, s.behaviour, s.memory
+        chi, U, _, _, _, code, beta = _kinematics(p.colregs, x, tg)
+        _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], s.law.idx, 32)
+        engaged = jnp.any(beh.engaged)
+        returning = jnp.any(mem.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
+        chi_ref = jnp.where(returning, chi_p + trig.atan(-e / p.los.delta), chi_p)
+        off, fac, _ = select_behaviour(p.sbmpc, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
+                                       _port_barred(code, mem, beh, beta), beh.offset, beh.factor, chi_p)
+        on = engaged | returning
+        return s.replace(behaviour=beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning))
+
+    if method == "vpm":
+        return Controller(init, step)
+    return Controller(init, step, tick, decide_every)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "method", "decide_every"))
+def _rollout(ship: Ship, path, los, ll, vpm, cp, sb: SBMPCParams, targets: Targets, x0: PlantState, u_d, n_steps: int, dt,
+             ideal: bool, poa_horizon, poa_margin, record: bool = True, method: str = "sbmpc", decide_every: int = 50):
+    """The encounter: :func:`traffic_avoidance` through :func:`berthjax.simulate.closed_loop`
+    (multi-rate for the SB-MPC: its tick at the start of each decision period of ``decide_every``
+    steps), the hull-to-hull clearances and COLREGS judgement of :class:`EncounterStats` updated
+    around it every step.  Returns the final :class:`EncounterStats` (and, with ``record``, the
+    trajectory)."""
+    L, B = ship.vessel.L, ship.vessel.B
+    chi_path = path.course[0]
+    ctrl = traffic_avoidance(path, u_d, targets, ship, dt, method, decide_every, poa_horizon, poa_margin)
+    params = TrafficAvoidanceParams(los, ll, vpm, cp, sb)
+
+    def law(t, x, c, rep):
+        cs, st, time = c
+        tau, cs, i = ctrl.step(params, cs, Observation(t, x, rep))
+        tg, e, active, busy = i["targets"], i["e"], i["active"], i["busy"]
+        hulls = poa_polygons(tg, jnp.zeros_like(i["t_cpa"]), 0.0, 0.0)
         clear = jnp.where(tg.mask, hull_polygon_clearance(x.eta, L, B, hulls), jnp.inf)
         dev = jnp.degrees(wrap_angle(x.eta[2] - chi_path))
         finite = jnp.all(jnp.isfinite(x.eta)) & jnp.all(jnp.isfinite(x.nu))
         returning = jnp.any(st.acted) & ~jnp.any(busy) & (jnp.abs(e) > BACK_ON_TRACK_M)  # back to the path after a manoeuvre
         other = ((jnp.sum(busy) - busy.astype(jnp.int32)) > 0) | returning  # manoeuvring for another target
-        st = _update_stats(st, time + dt, clear, code, beta, act, other, past, dev, x.nu[0], e, active, finite)
-        out = (time + dt, tg.position, clear, code, act, e, active, beh.offset, beh.factor) if record else ()
-        return tau, (av1, propagate(tg, dt), st, beh, time + dt), out
+        st = _update_stats(st, time + dt, clear, i["code"], i["beta"], i["act"], other, i["past"], dev, x.nu[0], e, active, finite)
+        beh = cs.behaviour
+        out = (time + dt, tg.position, clear, i["code"], i["act"], e, active, beh.offset, beh.factor) if record else ()
+        return tau, (cs, st, time + dt), out
 
-    def decide(_, x, c):  # the SB-MPC re-selects its behaviour at the start of each decision period
-        if method != "sbmpc":
-            return c
-        av, tg, st, beh, time = c
-        chi, U, _, _, _, code, beta = kinematics(x, tg)
-        _, e, chi_p, _, _ = project(path, x.eta[0], x.eta[1], av.idx, 32)
-        engaged = jnp.any(beh.engaged)
-        returning = jnp.any(st.acted) & ~engaged & (jnp.abs(e) > BACK_ON_TRACK_M)
-        chi_ref = jnp.where(returning, chi_p + trig.atan(-e / los.delta), chi_p)
-        off, fac, _ = select_behaviour(sb, x.eta[:2], chi, U, chi_ref, u_d, tg.position, tg.velocity(), tg.mask,
-                                       _port_barred(code, st, beh, beta),
-                                       beh.offset, beh.factor, chi_p)
-        on = engaged | returning
-        beh = beh.replace(offset=jnp.where(on, off, 0.0), factor=jnp.where(on, fac, 1.0), returning=returning)
-        return av, tg, st, beh, time
-
-    m = targets.mask.shape[0]
-    beh0 = Behaviour(jnp.float32(0.0), jnp.float32(1.0), jnp.zeros(m, bool), jnp.asarray(False))
-    c0 = (avoidance_init(ship, ll, u_d), targets, EncounterStats.init(m), beh0, jnp.float32(0.0))
+    tick = None if ctrl.tick is None else (lambda t, x, c, rep: (ctrl.tick(params, c[0], Observation(t, x, rep)),) + c[1:])
+    c0 = (ctrl.init(params, x0), EncounterStats.init(targets.mask.shape[0]), jnp.float32(0.0))
     n_periods = -(-n_steps // decide_every)
-    res = closed_loop(ship, x0, controller, c0, n_periods * decide_every, Environment.calm(), dt, ideal, record=record,
-                      every=decide_every, tick=decide)
+    res = closed_loop(ship, x0, law, c0, n_periods * decide_every, Environment.calm(), dt, ideal, record=record,
+                      every=ctrl.every, tick=tick)
     if not record:
-        return res.state[2]
+        return res.state[1]
     _, xs, _, outs = res.trajectory
-    return res.state[2], (outs[0], xs) + tuple(outs[1:])
+    return res.state[1], (outs[0], xs) + tuple(outs[1:])
 
 
-def _port_barred(code, st: "EncounterStats", beh, beta):
+def _port_barred(code, st: EncounterMemory, beh, beta):
     """(M,) bool: targets for which a course to port of the planned one would break the rules
     while they are near — a give-way ship alters to starboard (Rules 14, 15; 13 by convention), and
     a stand-on ship that has to act does not turn to port for a ship on its own port side (17(c));

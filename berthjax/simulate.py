@@ -254,8 +254,8 @@ def closed_loop(
       same run;
     * ``thrust_scale``: (3,) fraction of the allocated thrust delivered (model error; None = 1);
     * ``supervisor``: phase logic and termination after each plant update — see below;
-    * ``every``, ``tick``: multi-rate.  ``tick(t, plant_state, ctrl_state) -> ctrl_state`` runs once
-      every ``every`` steps, before that step's law (a slow guidance layer whose set-points the law
+    * ``every``, ``tick``: multi-rate.  ``tick(t, plant_state, ctrl_state, last_report) -> ctrl_state``
+      runs once every ``every`` steps, before that step's law (a slow guidance layer whose set-points the law
       holds in between; an SB-MPC choosing its behaviour); ``n_steps`` must be a multiple of ``every``.
 
     The ``supervisor(t⁺, x, ctrl_state, report, x⁺, report⁺, info) -> (x⁺, ctrl_state, report⁺,
@@ -310,7 +310,7 @@ def closed_loop(
     else:
         def period(carry, ks):  # the tick once, then `every` steps under what it decided
             x, c = carry[0], carry[1]
-            c = tick((k0 + ks[0]).astype(dtype) * dt, x, c)
+            c = tick((k0 + ks[0]).astype(dtype) * dt, x, c, carry[2])
             return scan(body, (x, c) + carry[2:], ks)
 
         period = jax.checkpoint(period) if checkpoint else period

@@ -2,6 +2,8 @@
 thesis's path following step for step; a held controller commands at its own rate; phase switching
 starts each controller afresh when its phase is entered."""
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -114,3 +116,60 @@ def test_the_missions_guidance_as_a_protocol_controller_flies_the_mission():
     np.testing.assert_allclose(eta_c[:, :2], eta_m[:, :2], rtol=0, atol=1e-3)  # m, after 120 s and 480 m
     np.testing.assert_allclose(eta_c[:, 2], eta_m[:, 2], rtol=0, atol=1e-6)  # rad
     assert float(np.max(np.abs(eta_m[:, 1]))) > 1.0  # and the VPM did move the ship off its straight path (the LOS alone: 0)
+
+
+def test_multi_rate_controllers_tick_in_run_and_through_a_cascade(ship):
+    """A controller with a ``tick`` (every 20 steps) through :func:`run`: the tick's decision is
+    what ``step`` applies until the next tick; a cascade keeps the tick of its multi-rate layer;
+    ``hold`` and ``switch`` refuse a controller that already ticks."""
+
+    def tick(params, state, obs):  # a slow surge decision: thrust towards 3 m/s
+        return jnp.clip(params * (3.0 - obs.x.nu[0]), -3e6, 5e6)
+
+    def step(params, state, obs):
+        return jnp.stack([state, 0.0 * state, 0.0 * state]), state, {"X": state}
+
+    slow = Controller(lambda params, x0: jnp.float32(0.0), step, tick, 20)
+    res = jax.jit(lambda p: run(ship, slow, p, bj.PlantState.initial(speed=1.0), 200))(jnp.float32(4e5))
+    X = np.asarray(res.trajectory[3]["X"]).reshape(10, 20)
+    assert np.all(X == X[:, :1]) and len(np.unique(X[:, 0])) == 10 and X[0, 0] == pytest.approx(4e5 * 2.0)
+    with pytest.raises(ValueError, match="whole number of periods"):
+        run(ship, slow, jnp.float32(4e5), bj.PlantState.initial(speed=1.0), 30)
+    passthrough = Controller(lambda p, x0: (), lambda p, s, obs: (obs.reference, s, {}))
+    both = cascade(slow, passthrough)
+    res2 = jax.jit(lambda p: run(ship, both, (p, ()), bj.PlantState.initial(speed=1.0), 200))(jnp.float32(4e5))
+    np.testing.assert_array_equal(np.asarray(res2.trajectory[3]["outer"]["X"]), np.asarray(res.trajectory[3]["X"]))
+    with pytest.raises(ValueError, match="multi-rate"):
+        hold(slow, 5, 0.1)
+    with pytest.raises(ValueError, match="multi-rate"):
+        switch([slow], 0, lambda phase, obs: phase)
+    with pytest.raises(ValueError, match="only one"):
+        cascade(slow, slow)
+
+
+@pytest.mark.slow
+def test_the_encounters_sbmpc_is_a_protocol_controller():
+    """:func:`berthjax.encounter.traffic_avoidance` (the SB-MPC choosing its behaviour every 5 s)
+    through :func:`run` flies the encounter simulator's head-on: the same track to float rounding
+    and the same behaviour at the end (the encounter scores the same controller in the same loop)."""
+    from berthjax import encounter as E
+    from berthjax.colregs import ColregsParams
+    from berthjax.guidance import LOSParams
+    from berthjax.sbmpc import SBMPCParams
+    from berthjax.traffic import Targets
+
+    ship = bj.Ship.default()
+    spec = E.head_on(4000.0, offset=50.0)
+    duration, dt = 400.0, 0.1
+    r = E.encounter(spec, duration=duration)
+    vpm = E.traffic_vpm()
+    L = float(ship.vessel.L)
+    params = E.TrafficAvoidanceParams(LOSParams.thesis(ship), LowLevelGains.thesis(ship), vpm, ColregsParams.default(L),
+                                      SBMPCParams.default(L, float(vpm.omega_max)))
+    path, x0 = E._own_start((0.0, 0.0, 0.0), 4.0, 16000.0)
+    ctrl = E.traffic_avoidance(path, jnp.float32(4.0), Targets.from_lists(spec), ship, jnp.float32(dt))
+    res = jax.jit(lambda p: run(ship, ctrl, p, x0, int(round(duration / dt))))(params)
+    eta = np.asarray(res.trajectory[1].eta)
+    np.testing.assert_allclose(eta[:, :2], r["trajectory"]["eta"][:, :2], rtol=0, atol=1e-2)
+    assert float(np.max(np.abs(eta[:, 1]))) > 10.0  # it did give way (the path runs due north along east = 0)
+    assert float(res.state.behaviour.offset) == pytest.approx(math.radians(float(r["trajectory"]["course_offset_deg"][-1])), abs=1e-6)

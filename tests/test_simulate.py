@@ -192,7 +192,7 @@ def test_closed_loop_segments_tick_and_supervisor(ship):
         held, n_sat, t_seen = c
         return jnp.array([held, 0.0, -2e7 * x.nu[2]]), (held, n_sat + (rep.scale < 1.0), t), x.nu[0]
 
-    def tick(t, x, c):  # a slow surge set-point: thrust towards 3 m/s, decided every 20 steps
+    def tick(t, x, c, rep):  # a slow surge set-point: thrust towards 3 m/s, decided every 20 steps
         return (jnp.clip(4e5 * (3.0 - x.nu[0]), -3e6, 5e6), c[1], c[2])
 
     def supervise(t1, x, c, rep, x1, rep1, info):

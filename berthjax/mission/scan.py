@@ -50,7 +50,7 @@ def simulate_mission(ship: Ship, world: MissionWorld, gains: MissionGains, param
         def guide(t, x, m):
             return _guidance(ship, world, gains, params, x, m, t, G * dt, window)
 
-        def hold_guidance(t, x, c):
+        def hold_guidance(t, x, c, _report):
             return (c[0], guide(t, x, c[0]))
 
         tick = hold_guidance
