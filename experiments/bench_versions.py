@@ -11,12 +11,17 @@ version: the median and the fastest run (vessel-steps/s); the ratios new / base 
 noisy machine the ratio of the fastest runs is the steadier estimate of the cost of the code
 (interference only ever slows a run down).
 
-    python experiments/bench_versions.py [--base ca14ff2] [--runs 15] [--out experiments/out/bench_versions.json]
+    python experiments/bench_versions.py [--base ca14ff2] [--runs 15] [--allocation same|as-shipped] [--out experiments/out/bench_versions.json]
+
+The benchmark world's scenario asks for the redistributing allocation since 0d16cb9; a base
+before that has only scaling, so by default (``--allocation same``) the new version runs the
+scaling allocation too — the comparison is then of the code, on the same plant.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import inspect
 import json
@@ -60,6 +65,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="ca14ff2")
     ap.add_argument("--runs", type=int, default=15)
+    ap.add_argument("--allocation", choices=("same", "as-shipped"), default="same",
+                    help="same: the new version on the base's (scaling) allocation where the base has no other; as-shipped: each as its scenario says")
     ap.add_argument("--out", default=os.path.join(ROOT, "experiments", "out", "bench_versions.json"))
     args = ap.parse_args()
     os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={min(os.cpu_count() or 1, 8)}")
@@ -71,7 +78,12 @@ def main() -> None:
     from berthjax.montecarlo import device_mesh
 
     mesh = device_mesh()
-    versions = (("base", "berthjax_base", old_bench.bench_world(16)), ("new", "berthjax", new_bench.bench_world(16)))
+    old_prep, new_prep = old_bench.bench_world(16), new_bench.bench_world(16)
+    if args.allocation == "same" and hasattr(new_prep.ship, "allocation") and not hasattr(old_prep.ship, "allocation"):
+        # the base has only the scaling allocation; the shipped port now asks for redistribution
+        # (more work per saturated step, on purpose: berthjax.allocation) — compare the code on the same plant
+        new_prep = dataclasses.replace(new_prep, ship=new_prep.ship.replace(allocation="scale"))
+    versions = (("base", "berthjax_base", old_prep), ("new", "berthjax", new_prep))
     configs = [(1, 2000, 8, None, 1), (1024, 100, 32, mesh, 1), (4096, 40, 32, mesh, 1), (4096, 40, 256, mesh, 1)]
     if "guidance_every" in inspect.signature(old_bench.bench_mission).parameters:  # multi-rate guidance in both
         configs.append((4096, 40, 256, mesh, 10))
@@ -100,7 +112,7 @@ def main() -> None:
     mach = new_bench.machine()
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
-        json.dump({"base": args.base, "machine": mach, "rows": rows}, f, indent=2)
+        json.dump({"base": args.base, "allocation": args.allocation, "machine": mach, "rows": rows}, f, indent=2)
     print(f"wrote {args.out}")
 
 

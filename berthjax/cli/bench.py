@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import UserError, _check_count, _check_output, _json_clean, _write_json, _set_cpu_devices
+from .common import _check_count, _check_output, _json_clean, _write_json, _set_cpu_devices
 
 MAX_REPEATS = 100
 """Timed repeats per case at most (the median of 100 is already steady; more only takes longer)."""
