@@ -70,7 +70,7 @@ class Controller(NamedTuple):
     ``every`` steps before that step's ``step`` (a decision layer — the SB-MPC choosing its
     behaviour — whose choice ``step`` applies in between).  :func:`run` hands both to the closed
     loop's ``every``/``tick``, so under ``vmap`` the tick costs once per period, not once per step
-    (what a ``lax.cond`` inside ``step`` would cost, :func:`hold`)."""
+    (what a ``lax.cond`` inside ``step`` would cost)."""
 
     init: Callable[[Any, PlantState], Any]
     step: Callable[[Any, Any, Observation], tuple[jnp.ndarray, Any, Any]]
@@ -161,12 +161,12 @@ def cascade(outer: Controller, inner: Controller) -> Controller:
     return Controller(init, step)
 
 
-def hold(controller: Controller, every: int, dt: float) -> Controller:
-    """``controller`` run at a slower rate: it steps at the first of every ``every`` steps (``dt``
-    s each, counted from ``obs.t``) and its command and info are held in between (zero-order hold,
-    as a slow guidance computer's set-points are).  State: ``(its state, held command, held info)``.
-    Under ``vmap`` the skipped steps cost as much as the others (``lax.cond`` becomes a select);
-    :func:`berthjax.simulate.closed_loop`'s ``every``/``tick`` runs a slow layer only at its ticks."""
+def hold(controller: Controller, every: int) -> Controller:
+    """``controller`` run at a slower rate: it steps once every ``every`` steps (at steps 0,
+    ``every``, 2·``every``, … of the run) and its command and info are held in between (zero-order
+    hold, as a slow guidance computer's set-points are).  A multi-rate controller: the held
+    controller's step is the tick, so under ``vmap`` it costs once per period.  State: ``(its
+    state, held command, held info)``."""
     import jax
 
     if not (isinstance(every, int) and every >= 1):
@@ -179,19 +179,16 @@ def hold(controller: Controller, every: int, dt: float) -> Controller:
         obs0 = Observation(jnp.zeros((), x0.eta.dtype), x0, StepReport.idle(x0.eta.dtype))
         cmd, _, info = jax.eval_shape(controller.step, params, s0, obs0)
         zeros = lambda tree: jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), tree)  # noqa: E731
-        return s0, zeros(cmd), zeros(info)
+        return s0, zeros(cmd), zeros(info)  # overwritten by the first tick
+
+    def tick(params, state, obs):
+        cmd, s, info = controller.step(params, state[0], obs)
+        return s, cmd, info
 
     def step(params, state, obs):
-        k = jnp.round(obs.t / dt).astype(jnp.int32)
+        return state[1], state, state[2]
 
-        def fresh(st):
-            cmd, s, info = controller.step(params, st[0], obs)
-            return s, cmd, info
-
-        s, cmd, info = jax.lax.cond(k % every == 0, fresh, lambda st: st, state)
-        return cmd, (s, cmd, info), info
-
-    return Controller(init, step)
+    return Controller(init, step, tick, every)
 
 
 def switch(controllers, phase0: int, transition: Callable) -> Controller:

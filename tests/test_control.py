@@ -52,7 +52,7 @@ def test_hold_commands_at_its_own_rate(ship):
     law = Controller(guidance_init, guidance_step)
     x0 = bj.PlantState.initial(speed=3.0)
     ll = LowLevelGains.thesis(ship)
-    r = {every: jax.jit(lambda q, e=every: run(ship, cascade(hold(law, e, dt), low_level_loops(dt)), q, x0, 60))((jnp.float32(0.01), ll))
+    r = {every: jax.jit(lambda q, e=every: run(ship, cascade(hold(law, e), low_level_loops(dt)), q, x0, 60))((jnp.float32(0.01), ll))
          for every in (1, 10)}
     fast = np.asarray(r[1].trajectory[3]["outer"]["r_d"])
     slow = np.asarray(r[10].trajectory[3]["outer"]["r_d"])
@@ -86,7 +86,7 @@ def test_switch_hands_over_and_starts_the_next_controller_fresh(ship):
         with pytest.raises(ValueError, match="one or more Controller"):
             switch(bad, 0, lambda phase, obs: phase)
     with pytest.raises(ValueError, match="whole number of steps"):
-        hold(Controller(init, ahead_step), 0, 0.1)
+        hold(Controller(init, ahead_step), 0)
 
 
 @pytest.mark.slow
@@ -140,7 +140,7 @@ def test_multi_rate_controllers_tick_in_run_and_through_a_cascade(ship):
     res2 = jax.jit(lambda p: run(ship, both, (p, ()), bj.PlantState.initial(speed=1.0), 200))(jnp.float32(4e5))
     np.testing.assert_array_equal(np.asarray(res2.trajectory[3]["outer"]["X"]), np.asarray(res.trajectory[3]["X"]))
     with pytest.raises(ValueError, match="multi-rate"):
-        hold(slow, 5, 0.1)
+        hold(slow, 5)
     with pytest.raises(ValueError, match="multi-rate"):
         switch([slow], 0, lambda phase, obs: phase)
     with pytest.raises(ValueError, match="only one"):
