@@ -1,16 +1,17 @@
 """Encounters with moving traffic: the avoidance loop against constant-velocity target ships.
 
 The own ship's controller is :func:`traffic_avoidance`, a controller of the :mod:`berthjax.control`
-protocol (multi-rate for the SB-MPC); the encounter runs it through the one closed loop and scores
-it.  Each step: the targets move on at constant course and speed; for
-each, the CPA with the own ship (:func:`berthjax.traffic.cpa`) and the COLREGS encounter
-(:func:`berthjax.colregs.classify`) are computed; the targets the own ship must give way to
-(Rules 13–15, or as stand-on ship past Rule 17's emergency point, :func:`berthjax.colregs.give_way`)
-become projected obstacle areas (:func:`berthjax.traffic.poa_polygons`) in the VPM's local
-space, each with the rotor direction the rules ask for (a starboard alteration); the others are
-ignored — a stand-on ship keeps course and speed.  Underneath is the thesis's avoidance loop
-(:func:`berthjax.avoidance.avoidance_control`: LOS path following, the VPM while its local space
-is non-empty, the yaw-rate and surge controllers).
+protocol; the encounter runs it through the one closed loop and scores it.  Each step the targets
+move on at constant course and speed; for each, the CPA with the own ship
+(:func:`berthjax.traffic.cpa`) and the COLREGS encounter (:func:`berthjax.colregs.classify`) are
+computed, and the targets the own ship must give way to (Rules 13–15, or as stand-on ship past
+Rule 17's emergency point, :func:`berthjax.colregs.give_way`) are acted on — a stand-on ship keeps
+course and speed.  Two methods: the SB-MPC (default; :mod:`berthjax.sbmpc`) chooses a course
+offset and a speed factor every 5 s (the controller's tick) and the path follower flies them;
+the VPM method turns those targets into projected obstacle areas
+(:func:`berthjax.traffic.poa_polygons`) in the thesis's avoidance loop
+(:func:`berthjax.avoidance.avoidance_control`), each with the rotor direction the rules ask for
+(a starboard alteration).
 
 Recorded per step: own η, the targets' positions, the hull-to-hull clearance to each target
 (the own L × B rectangle against each target's L × B rectangle), the encounter codes and
