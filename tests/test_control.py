@@ -145,6 +145,11 @@ def test_multi_rate_controllers_tick_in_run_and_through_a_cascade(ship):
         switch([slow], 0, lambda phase, obs: phase)
     with pytest.raises(ValueError, match="only one"):
         cascade(slow, slow)
+    from berthjax import encounter as E
+    from berthjax.traffic import Targets
+
+    with pytest.raises(ValueError, match="unknown traffic avoidance method 'bogus'"):
+        E.traffic_avoidance(make_path(np.array([[0.0, 0.0], [1000.0, 0.0]])), 4.0, Targets.from_lists(E.head_on()), ship, 0.1, "bogus")
 
 
 @pytest.mark.slow
