@@ -21,7 +21,8 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
     (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
     their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
-    stop ("stop"): the whole batch runs the mission's own step (the same compiled program) on the
+    stop ("stop"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
+    lifted ("lift"): the whole batch runs the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
     sensed so far."""
     n = len(known_c)
@@ -52,7 +53,8 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
                    planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
                    planned_p=jnp.where(new_route[:, None], jnp.asarray(known_p), m.planned_p) if has_p else m.planned_p,
                    stop=jnp.where(sl, mode == "stop", m.stop),
-                   u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed, m.u_cap).astype(m.u_cap.dtype),
+                   u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed,
+                                   jnp.where(sl & (mode == "lift"), jnp.inf, m.u_cap)).astype(m.u_cap.dtype),
                    k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))
     xr, repr_ = x, rep
     for _ in range(n_seg):

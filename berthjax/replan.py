@@ -21,7 +21,8 @@ turning circle at speed (R ≈ 1500 m at 4 m/s) nor its stopping distance.  So e
 checked ahead, ``horizon_s`` s in **the mission's own closed loop** — the same compiled step, on
 the controllers' nominal model (no model error, no gusts), in a world that holds only the
 obstacles sensed so far, with the targets' constant-velocity tracks — in this order: flown at
-speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern);
+speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern
+and the check flies the rest at speed safely);
 or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
 slowed.  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
@@ -72,7 +73,10 @@ class ReplanOptions:
     route (module docstring); resume_speed (m/s), wait_s (s): a paused ship plans again once held
     below this speed, and stops for good when no safe route turned up within this time; drift_m,
     drift_range_m, drift_every_s: a ship more than drift_m off its re-planned route with a known
-    obstacle within drift_range_m is decided on again (at most once per drift_every_s)."""
+    obstacle within drift_range_m is decided on again (at most once per drift_every_s);
+    lift_every_s: a slowed ship's cap goes once the obstacle it was slowed for is astern and the
+    check flies the route from there at speed safely (the route was checked slowed; another
+    obstacle may lie ahead), tried at most once per lift_every_s."""
 
     inflations: tuple = (60.0, 30.0, 0.0)
     lead_time_s: float = 40.0
@@ -86,6 +90,7 @@ class ReplanOptions:
     drift_m: float = 50.0
     drift_range_m: float = 800.0
     drift_every_s: float = 60.0
+    lift_every_s: float = 60.0
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
 
@@ -162,6 +167,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
     last_tlook = np.full(n, -10**9)  # … and at its last traffic decision
+    last_lift = np.full(n, -10**9)  # … and when its speed cap was last checked for lifting
     slowed_t: set = set()  # missions slowed for traffic
     recheck: set = set()  # missions with no route that carried on: plan again at the next look
     reasons = [""] * n
@@ -197,7 +203,12 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         if has_p:
             known_p |= vp
         lift = [i for i, k in slowed.items() if is_astern(eta[i], obstacle_centre(k, c, p, i, K, p_cen if has_p else None),
-                                                           0.5 * float(ship.vessel.L))]
+                                                           0.5 * float(ship.vessel.L)) and (done - last_lift[i]) * dt >= options.lift_every_s]
+        if lift:  # … if the check flies the route at speed safely from here (it was checked slowed only)
+            last_lift[lift] = done
+            sc = rollout(ship, world, gains, params, x, m, rep, lift, {i: (None, -1) for i in lift}, "lift", known_c, known_p, has_p,
+                         options, seg, dt, ideal, axes, block, mesh, new_path=False)
+            lift = [i for i in lift if sc[i] >= 0.0]
         if lift:  # the obstacle a ship was slowed for is astern: the cap goes
             cap = np.array(mh.u_cap)
             for i in lift:

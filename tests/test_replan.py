@@ -115,3 +115,31 @@ def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(rea
     eta = np.asarray(x.eta)[0]
     assert np.hypot(*(eta[:2] - hold[:2])) < 5.0 and 50.0 < hold[0] < 600.0  # it stopped within a few hundred metres
     assert abs(eta[2]) < np.radians(2.0)  # heading held while braking
+
+
+
+def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
+    """A ship at rest in the water of a 0.35 m/s beam current drifts with it over ground: asked to
+    stop, it is handed to DP at once (below STOP_HOLD_SPEED = 0.3 m/s through the water,
+    ν_r = ν − ν_c) and held where it was — judged over ground it was still "too fast" to hold
+    (the mirrored-Kiel stop that drifted onto its obstacle, experiments/replay_failures.py)."""
+    import jax.numpy as jnp
+
+    from berthjax.environment import Environment, current_body
+    from test_mission import open_water_transit
+
+    prep = prepare(open_water_transit(duration=600.0))
+    env = Environment.from_degrees(current_speed=0.35, current_towards_deg=90.0)
+    world1 = batch_world([prep.world.replace(env=env)])
+    u_c, v_c = current_body(env, prep.x0.eta[2])
+    x0 = prep.x0.replace(nu=jnp.stack([u_c, v_c, 0.0]).astype(prep.x0.nu.dtype))  # drifting with the water
+    x, m = expand(x0), M.init_batch(prep.ship, world1, prep.gains, expand(x0), 6000, M.TRANSIT)
+    m = m.replace(stop=jnp.ones((1,), bool), stop_reason=jnp.full((1,), M.STOP_PAUSE, jnp.int32))
+    (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, None, n_steps=10, dt=jnp.float32(0.1))
+    assert bool(m.dp_on[0])  # within the first second
+    hold = np.asarray(m.hold)[0]
+    assert np.hypot(*(hold[:2] - np.asarray(x0.eta[:2]))) < 1.0
+    for _ in range(3):
+        (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
+    eta = np.asarray(x.eta)[0]
+    assert np.hypot(*(eta[:2] - hold[:2])) < 15.0  # held against the current, not drifting on with it (105 m in 300 s)

@@ -13,6 +13,7 @@ from .._xp import wrap_angle
 from ..geometry import hull_circle_clearance, hull_polygon_clearance
 from ..control import Controller, Observation
 from ..dp import dp_control
+from ..environment import current_body
 from ..land import hull_land_nearest
 from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
@@ -197,8 +198,11 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
         handover = (following & (m.phase == APPROACH) & (g.s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
         c_, s_ = trig.cos(eta[2]), trig.sin(eta[2])
         v_ned = jnp.stack([c_ * nu[0] - s_ * nu[1], s_ * nu[0] + c_ * nu[1], nu[2]])
-        # a stopping ship slow enough: DP holds it where it is
-        hold_now = following & m.stop & (jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12) < STOP_HOLD_SPEED)
+        # a stopping ship slow enough through the water: DP holds it where it is.  Speed through the
+        # water ν_r = ν − ν_c (thesis eq. 3.2): a ship stopped in a current drifts with it at
+        # V_c over ground and would never come below the threshold if that were measured over ground
+        u_c, v_c = current_body(world.env, eta[2])
+        hold_now = following & m.stop & (jnp.sqrt((nu[0] - u_c) ** 2 + (nu[1] - v_c) ** 2 + 1e-12) < STOP_HOLD_SPEED)
         handover = handover | hold_now
         hold = jnp.where(hold_now, eta, m.hold)
         ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)

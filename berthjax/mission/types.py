@@ -52,7 +52,7 @@ STOP_REASONS = ("", "passage blocked by obstacle {k}", "no safe way past obstacl
 """Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based).
 ``STOP_PAUSE``: a stop that does not end the mission — the ship brakes and holds until the host
 resumes it (the re-planner's stop-and-go when a new route cannot be flown at speed)."""
-STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed
+STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed through the water
 STOP_HOLD_RADIUS = 5.0  # m: the hold counts as held within this of the hold pose (and at berth_speed, berth_yaw_rate)
 
 
@@ -310,7 +310,7 @@ class MissionState:
     t_berth (s, −1 = not berthed), sailed (m), vpm_steps, max_v_near_berth: the largest sway speed
     |v| (m/s) within :data:`NEAR_BERTH_M` of the final berth pose (−1 = never that close).
     stop: a stop is asked for (set from outside the scan, between segments): the speed set-point
-    is 0, and below :data:`STOP_HOLD_SPEED` DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
+    is 0, and below :data:`STOP_HOLD_SPEED` through the water DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
     held for ``berth_dwell`` s the mission ends ``stopped``.  stop_reason (:data:`STOP_REASONS`) and
     stop_obstacle (the obstacle's index, −1 = none) say why.  planned_c (K,), planned_p (P,): the
     circles and polygons the current path was planned round (set from outside the scan by the
