@@ -26,7 +26,9 @@ and the check flies the rest at speed safely);
 or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
 slowed.  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
-re-planned route near a known obstacle is decided on again.
+re-planned route near a known obstacle is decided on again, and so is one whose route, checked
+again every ``recheck_every_s`` as it goes on (a receding horizon: the first check saw only
+``horizon_s`` ahead), is now predicted to come closer than ``safe_clearance`` to anything.
 
 When no inflation leaves a route at all, the mission is asked to stop
 (:attr:`MissionState.stop`): it brakes, DP takes over below 0.3 m/s to hold it where it is, and
@@ -76,7 +78,9 @@ class ReplanOptions:
     obstacle within drift_range_m is decided on again (at most once per drift_every_s);
     lift_every_s: a slowed ship's cap goes once the obstacle it was slowed for is astern and the
     check flies the route from there at speed safely (the route was checked slowed; another
-    obstacle may lie ahead), tried at most once per lift_every_s."""
+    obstacle may lie ahead), tried at most once per lift_every_s; recheck_every_s: a ship on a
+    re-planned route has it checked again this often as it goes on (the check looks only horizon_s
+    ahead), and is decided on again where the check now predicts contact."""
 
     inflations: tuple = (60.0, 30.0, 0.0)
     lead_time_s: float = 40.0
@@ -91,6 +95,7 @@ class ReplanOptions:
     drift_range_m: float = 800.0
     drift_every_s: float = 60.0
     lift_every_s: float = 60.0
+    recheck_every_s: float = 240.0
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
 
@@ -167,6 +172,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
     last_tlook = np.full(n, -10**9)  # … and at its last traffic decision
+    last_check = np.full(n, -10**9)  # … and when its route was last checked again (receding horizon)
     last_lift = np.full(n, -10**9)  # … and when its speed cap was last checked for lifting
     slowed_t: set = set()  # missions slowed for traffic
     recheck: set = set()  # missions with no route that carried on: plan again at the next look
@@ -242,6 +248,19 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         for i in list(recheck):
             recheck.discard(i)
             drift[i] = True
+        # receding horizon: the check of a route looked horizon_s ahead, so a ship flying a re-planned
+        # route is checked again every recheck_every_s as it goes on; one predicted to touch land, an
+        # obstacle or traffic is decided on again, with every known obstacle counted as in its way
+        forced: set = set()
+        due = [i for i in np.flatnonzero(running & ~mh.dp_on & ~mh.stop & (replans > 0) & ~drift)
+               if (done - max(last_look[i], last_check[i])) * dt >= options.recheck_every_s]
+        if due:
+            last_check[due] = done
+            sc = rollout(ship, world, gains, params, x, m, rep, due, {i: (None, -1) for i in due}, "keep", known_c, known_p, has_p,
+                         options, seg, dt, ideal, axes, block, mesh, new_path=False)
+            forced = {i for i in due if sc[i] < 0.0}
+            for i in forced:
+                drift[i] = True
         act = running & ~mh.dp_on & ~mh.stop & (new_c.any(axis=1) | new_p.any(axis=1) | drift)
         if not act.any():
             continue
@@ -258,12 +277,12 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             fresh_c, fresh_p = (known_c[i], known_p[i]) if drift[i] else (new_c[i], new_p[i])
             if drift[i]:  # off the route: every known obstacle near the ship counts
                 d_c = np.minimum(d_c, np.hypot(c.centres[i][:, 0] - eta[i, 0], c.centres[i][:, 1] - eta[i, 1]) - c.radii[i] - options.drift_range_m + way)
-            in_way_c = fresh_c & c.mask[i] & (d_c <= way)
+            in_way_c = fresh_c & c.mask[i] & ((d_c <= way) | (i in forced))
             in_way_p = np.zeros(P, bool)
             d_p = np.zeros(P)
             if has_p:
                 d_p = route_distance(pts_i, nv, int(idx[i]), p_cen[i], p_rad[i])
-                in_way_p = fresh_p & p.mask[i] & (d_p <= way)
+                in_way_p = fresh_p & p.mask[i] & ((d_p <= way) | (i in forced))
             last_look[i] = done
             if not (in_way_c.any() or in_way_p.any()):
                 continue

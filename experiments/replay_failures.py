@@ -8,7 +8,7 @@ sway speed, yaw rate, heading, speed set-point, whether the VPM steered, phase, 
 cross-track error and the produced τ — what tells a late decision from a drift from a VPM that
 never engaged.
 
-    python experiments/replay_failures.py experiments/out/mission_obstacles_mirrored.json --scenario kiel --mirror --weather weather
+    python experiments/replay_failures.py experiments/out/mission_obstacles_mirrored.json --scenario kiel --mirror --weather weather [--plot DIR]
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mirror", action="store_true")
     ap.add_argument("--weather", default="weather", choices=sorted(MO.WEATHER))
     ap.add_argument("--minutes", type=float, default=3.0)
+    ap.add_argument("--plot", metavar="DIR", help="also draw each failure (harbour, routes, track, hull every 60 s) as DIR/failure_N.png")
     a = ap.parse_args(argv)
     try:
         with open(a.json) as f:
@@ -83,7 +84,45 @@ def main(argv=None) -> int:
             print(f"  t {rec.t[i, j]:7.1f} s  u {nu[0]:5.2f}  v {nu[1]:5.2f} m/s  r {np.degrees(nu[2]):6.3f} °/s  ψ {np.degrees(eta[2]):7.1f}°  "
                   f"u_d {rec.u_d[i, j]:4.2f}  VPM {'on ' if rec.vpm_active[i, j] else 'off'}  phase {int(rec.phase[i, j])}  "
                   f"clearance {rec.clearance[i, j]:7.1f} m  e {rec.e[i, j]:7.1f} m  τ {np.round(rec.tau[i, j] / 1e3).astype(int)} kN, kN·m")
+    if a.plot:
+        os.makedirs(a.plot, exist_ok=True)
+        for i, fld in enumerate(fields):
+            k = int(round(float(m.t_end[i]) / spec.dt)) if float(m.t_end[i]) >= 0 else n
+            out = os.path.join(a.plot, f"failure_{i + 1}.png")
+            _plot_failure(harbour, prep, fld, rec.x.eta[i, :k], log.routes[i], float(spec.dt),
+                          f"{key}, failure {i + 1}: {M.outcome(int(m.status[i]))} at {float(m.t_end[i]):.0f} s, {int(log.replans[i])} re-plans",
+                          out)
+            print(f"wrote {out}")
     return 0
+
+
+def _plot_failure(harbour, prep, fld, eta, route, dt, title, out):
+    """The harbour round the track, the route planned before the mission, the route flown last, the
+    track, the hull every 60 s (grey) and where the mission ended (red), the obstacles."""
+    from berthjax.plotting.figure import _draw_obstacles, _plt, draw_map, hull_outline
+
+    plt = _plt()
+    L, B = float(prep.ship.vessel.L), float(prep.ship.vessel.B)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    draw_map(ax, harbour)
+    _draw_obstacles(ax, fld)
+    plan = np.asarray(prep.plan_points)
+    ax.plot(plan[:, 1], plan[:, 0], "k--", lw=0.8, label="route planned before the mission")
+    ax.plot(route[:, 1], route[:, 0], "C0-", lw=1.0, label="route flown last")
+    ax.plot(eta[:, 1], eta[:, 0], "C3-", lw=0.8, label="track")
+    for j in range(0, len(eta), max(1, int(round(60.0 / dt)))):
+        hull = hull_outline(*eta[j], L, B)
+        ax.plot(hull[:, 0], hull[:, 1], color="0.4", lw=0.5)
+    hull = hull_outline(*eta[-1], L, B)
+    ax.fill(hull[:, 0], hull[:, 1], color="C3", alpha=0.7, label="the hull at the end")
+    lo, hi = eta[:, :2].min(axis=0) - 400.0, eta[:, :2].max(axis=0) + 400.0
+    ax.set_xlim(lo[1], hi[1])
+    ax.set_ylim(lo[0], hi[0])
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
