@@ -85,7 +85,10 @@ def main(argv=None) -> int:
                   f"u_d {rec.u_d[i, j]:4.2f}  VPM {'on ' if rec.vpm_active[i, j] else 'off'}  phase {int(rec.phase[i, j])}  "
                   f"clearance {rec.clearance[i, j]:7.1f} m  e {rec.e[i, j]:7.1f} m  τ {np.round(rec.tau[i, j] / 1e3).astype(int)} kN, kN·m")
     if a.plot:
-        os.makedirs(a.plot, exist_ok=True)
+        try:
+            os.makedirs(a.plot, exist_ok=True)
+        except OSError as e:
+            ap.error(f"--plot {a.plot}: cannot make that folder ({e.strerror})")
         for i, fld in enumerate(fields):
             k = int(round(float(m.t_end[i]) / spec.dt)) if float(m.t_end[i]) >= 0 else n
             out = os.path.join(a.plot, f"failure_{i + 1}.png")
