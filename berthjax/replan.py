@@ -45,6 +45,7 @@ segmented scan.  The parts: :mod:`berthjax.reroute` (routes round what was sense
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -98,6 +99,12 @@ class ReplanOptions:
     recheck_every_s: float = 240.0
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
+
+    def __post_init__(self):
+        for name in ("segment_s", "horizon_s", "drift_every_s", "lift_every_s", "recheck_every_s", "traffic_every_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"ReplanOptions.{name} must be a finite number of seconds > 0, got {v!r}")
 
 
 @dataclass

@@ -143,3 +143,12 @@ def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
         (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
     eta = np.asarray(x.eta)[0]
     assert np.hypot(*(eta[:2] - hold[:2])) < 15.0  # held against the current, not drifting on with it (105 m in 300 s)
+
+
+def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds():
+    from berthjax.replan import ReplanOptions
+
+    for bad in (float("nan"), 0.0, -30.0, float("inf")):
+        with pytest.raises(ValueError, match="recheck_every_s"):
+            ReplanOptions(recheck_every_s=bad)
+    assert ReplanOptions(lift_every_s=30.0).lift_every_s == 30.0
