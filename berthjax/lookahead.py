@@ -10,9 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import mission as M
+from .batching import leaf_flags
 from .reroute import stack_paths
 
-__all__ = ["rollout", "host"]
+__all__ = ["rollout", "check_rows", "host"]
 
 
 def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
@@ -24,7 +25,9 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     stop ("stop"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
     lifted ("lift"): the whole batch runs the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
-    sensed so far."""
+    sensed so far.  Only the missions ``ids`` are flown (:func:`check_rows`): a mission's rollout
+    is bit-identical alone or in any batch (:mod:`berthjax.batching`), so the margins are those the
+    whole batch would give, at the cost of the missions checked."""
     n = len(known_c)
     n_seg = max(1, int(round(options.horizon_s / (seg * dt))))
     sel = np.zeros(n, bool)
@@ -57,6 +60,13 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
                                    jnp.where(sl & (mode == "lift"), jnp.inf, m.u_cap)).astype(m.u_cap.dtype),
                    k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))
     xr, repr_ = x, rep
+    rows = check_rows(ids, n, block, mesh)
+    pos = {i: j for j, i in enumerate(ids)} if rows is not None else {i: i for i in ids}
+    if rows is not None:  # the missions checked, alone (padded to whole blocks)
+        take = lambda tree, ax: jax.tree_util.tree_map(lambda a, f: a[rows] if f else a, tree, leaf_flags(tree, ax))  # noqa: E731
+        ship, w, gains, params = (take(t, ax) for t, ax in zip((ship, w, gains, params), axes))
+        xr, mr = take(xr, 0), take(mr, 0)
+        repr_ = None if repr_ is None else take(repr_, 0)
     for _ in range(n_seg):
         (xr, mr, repr_), _ = M.simulate_batch(ship, w, gains, params, xr, mr, repr_, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
                                               axes=axes, block=block, mesh=mesh)
@@ -64,7 +74,24 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     if mr.traffic is not None:  # and one ship length (options.traffic_cpa) hull to hull from every other ship
         L = float(ship.vessel.L) if options.traffic_cpa is None else options.traffic_cpa
         score = np.minimum(score, host(mr.traffic.min_cpa) - L)
-    return {i: float(score[i]) for i in ids}
+    return {i: float(score[pos[i]]) for i in ids}
+
+
+def check_rows(ids, n: int, block: int, mesh) -> np.ndarray | None:
+    """The rows of a batch of ``n`` that a check of missions ``ids`` flies: ``ids`` padded with
+    copies of the first to a whole number of blocks per device, that number rounded up to a power
+    of two (so that a study compiles the check's program for a few batch shapes only); None — the
+    whole batch, as it is — where that is no smaller, or across several processes (each holds only
+    its own shards)."""
+    if jax.process_count() > 1 or not len(ids):
+        return None
+    unit = block * (1 if mesh is None else int(mesh.devices.size))
+    k = -(-len(ids) // unit)
+    size = (1 << (k - 1).bit_length()) * unit
+    if size >= -(-n // unit) * unit:
+        return None
+    ids = [int(i) for i in ids]
+    return np.asarray(ids + [ids[0]] * (size - len(ids)))
 
 
 def host(a) -> np.ndarray:

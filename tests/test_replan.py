@@ -152,3 +152,51 @@ def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds
         with pytest.raises(ValueError, match="recheck_every_s"):
             ReplanOptions(recheck_every_s=bad)
     assert ReplanOptions(lift_every_s=30.0).lift_every_s == 30.0
+
+
+@pytest.mark.slow
+def test_the_check_flies_only_the_missions_it_checks_and_predicts_contact_on_a_route_through_an_obstacle():
+    """The re-planner's predictive check (:func:`berthjax.lookahead.rollout`, the receding-horizon
+    re-check's "keep" and the stop's "stop"): mission 0 heads at 2 m/s for an obstacle of 250 m radius
+    33 m off its bow, mission 1 has open water ahead.  Kept on its route, mission 0 is predicted to touch
+    (margin < 0) and mission 1 not; braked, mission 0 keeps farther off it.  Checked alone, a
+    mission's margin is bit-identical to that of the whole batch flown (:func:`check_rows`)."""
+    import jax
+    import jax.numpy as jnp
+
+    from berthjax import lookahead
+    from berthjax.replan import ReplanOptions
+    from test_mission import open_water_transit
+
+    preps = [prepare(open_water_transit(duration=600.0, circles=[c])) for c in [(430.0, 0.0, 250.0), (1000.0, 2000.0, 50.0)]]
+    prep = preps[0]
+    world = batch_world([p.world for p in preps])
+    world = world.replace(path=jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (2,) + a.shape), prep.world.path))
+    axes = (None, M.WORLD_AXES.replace(path=0), None, None)
+    x = expand(prep.x0, 2)
+    m = M.init_batch(prep.ship, world, prep.gains, x, 6000, M.TRANSIT, axes=axes[:3])
+    known = np.ones((2, 1), bool)
+    opts = ReplanOptions(horizon_s=200.0)
+
+    def check(ids, mode, whole=False):
+        if whole:  # the whole batch flown, as before checks flew only what they check
+            orig, lookahead.check_rows = lookahead.check_rows, lambda *a: None
+        try:
+            return lookahead.rollout(prep.ship, world, prep.gains, prep.params, x, m, None, ids, {i: (None, -1) for i in ids}, mode,
+                                     known, np.zeros((2, 0), bool), False, opts, 1000, 0.1, False, axes, 1, None, new_path=False)
+        finally:
+            if whole:
+                lookahead.check_rows = orig
+
+    assert lookahead.check_rows([1], 2, 1, None).tolist() == [1] and lookahead.check_rows([0, 1], 2, 1, None) is None
+    assert lookahead.check_rows([5], 40, 8, None).tolist() == [5] * 8
+    assert lookahead.check_rows(list(range(9)), 40, 8, None).tolist() == list(range(9)) + [0] * 7  # two blocks of 8
+    assert len(lookahead.check_rows(list(range(17)), 40, 8, None)) == 32  # three blocks, rounded up to four
+    assert lookahead.check_rows(list(range(33)), 40, 8, None) is None  # eight blocks: more than the batch's five
+    keep = check([0, 1], "keep")
+    assert keep[0] < 0.0 < keep[1], keep
+    alone = check([0], "keep")
+    assert alone[0] == keep[0]  # bit-identical: the batch of two flew both, this one flew mission 0 only
+    stop = check([0], "stop")
+    assert stop[0] > keep[0], (stop, keep)
+    assert check([1], "stop", whole=True)[1] == check([1], "stop")[1]
