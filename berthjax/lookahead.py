@@ -22,8 +22,9 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
     (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
     their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
-    stop ("stop"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
-    lifted ("lift"): the whole batch runs the mission's own step (the same compiled program) on the
+    stop ("stop"); a paused ship resuming its new route from the DP hold slowed ("resume") or at
+    speed ("resume-speed"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
+    lifted ("lift"): the missions run the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
     sensed so far.  Only the missions ``ids`` are flown (:func:`check_rows`): a mission's rollout
     is bit-identical alone or in any batch (:mod:`berthjax.batching`), so the margins are those the
@@ -44,11 +45,11 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     mh = jax.tree_util.tree_map(np.asarray, m)
     sl = jnp.asarray(sel)
     new_route = sl & (mode != "stop") & new_path
-    resume = sl & (mode == "resume")
-    if mode == "resume":  # from the DP hold back to path following, slowed
+    if mode in ("resume", "resume-speed"):  # from the DP hold back to path following, slowed (or not)
+        resume = sl
         m = m.replace(dp_on=jnp.where(resume, False, m.dp_on), integ=jnp.where(resume, 0.0, m.integ),
                       dwell=jnp.where(resume, 0.0, m.dwell), stop_reason=jnp.where(resume, M.STOP_NONE, m.stop_reason))
-        mode = "slow"
+        mode = "slow" if mode == "resume" else "lift"
     if m.traffic is not None:
         m = m.replace(traffic=m.traffic.replace(min_cpa=jnp.full_like(m.traffic.min_cpa, jnp.inf)))
     mr = m.replace(min_clearance=jnp.full_like(m.min_clearance, jnp.inf),

@@ -45,6 +45,7 @@ segmented scan.  The parts: :mod:`berthjax.reroute` (routes round what was sense
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -81,7 +82,9 @@ class ReplanOptions:
     check flies the route from there at speed safely (the route was checked slowed; another
     obstacle may lie ahead), tried at most once per lift_every_s; recheck_every_s: a ship on a
     re-planned route has it checked again this often as it goes on (the check looks only horizon_s
-    ahead), and is decided on again where the check now predicts contact."""
+    ahead), and is decided on again where the check now predicts contact; resume_land_margin_m: a
+    paused ship whose new route is not safe to fly slowed from the hold tries one planned this much
+    farther off the land (slowed, then at speed), then its first route at speed."""
 
     inflations: tuple = (60.0, 30.0, 0.0)
     lead_time_s: float = 40.0
@@ -97,6 +100,7 @@ class ReplanOptions:
     drift_every_s: float = 60.0
     lift_every_s: float = 60.0
     recheck_every_s: float = 240.0
+    resume_land_margin_m: float = 60.0
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
 
@@ -403,15 +407,17 @@ def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, las
 def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
             K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done):
     """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
-    on — slowed — if the new route flies clear in the predictive check; a mission with no route
-    left, or still without a safe one after ``options.wait_s``, stops for good."""
+    on — slowed — if the new route flies clear in the predictive check (else one planned
+    ``options.resume_land_margin_m`` farther off the land, slowed, then at speed; else the first at
+    speed); a mission with no route left, or still without a safe one after ``options.wait_s``,
+    stops for good."""
     mh = jax.tree_util.tree_map(np.asarray, m)
     stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
     dp_on, idx, e_int, integ, dwell = np.array(mh.dp_on), np.array(mh.idx), np.array(mh.e_int), np.array(mh.integ), np.array(mh.dwell)
     planned_c, planned_p, u_cap = np.array(mh.planned_c), np.array(mh.planned_p), np.array(mh.u_cap)
-    decided = {}
+    decided, flds = {}, {}
     for i in held:
-        fld = sensed_field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
+        fld = flds[i] = sensed_field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
                      p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
         route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, options)
         k = paused[i][0]
@@ -422,15 +428,39 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
         else:
             decided[i] = (route_path(route, n_pts, sigma, spacing), k)
     if decided:
-        clr = rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
-                       ideal, axes, block, mesh)
         # a ship held closer than safe_clearance to something may leave it as long as it gets no closer (less 5 m)
         d_c = np.where(c.mask, np.asarray(mh.hull_d_c), np.inf)
         now = np.minimum(np.asarray(mh.land_d), np.min(d_c, axis=-1))
         if has_p:
             now = np.minimum(now, np.min(np.where(p.mask, np.asarray(mh.hull_d_p), np.inf), axis=-1))
+        need = {i: min(0.0, float(now[i]) - options.safe_clearance - 5.0) for i in decided}
+        clr = rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
+                       ideal, axes, block, mesh)
+        ok = {i for i in decided if clr[i] >= need[i]}
+        fast: set = set()
+        # not safe slowed: a route with more room off the land (A* keeps the ship's centre only half
+        # the beam + 10 m off it; a 294 m hull turning round a pier's end in a crosswind sweeps wider),
+        # slowed; then that route or the first at speed (more steerage against the wind and current)
+        wide_opts = dataclasses.replace(planner, safety_margin=planner.safety_margin + options.resume_land_margin_m)
+        wide = {}
+        for i in [i for i in decided if i not in ok]:
+            route = replan_route(harbour, wide_opts, flds[i], eta[i], 0.0, goal, options)
+            if route is not None:
+                wide[i] = (route_path(route, n_pts, sigma, spacing), decided[i][1])
+        for cand, mode in ((wide, "resume"), (wide, "resume-speed"), (decided, "resume-speed")):
+            ids = [i for i in cand if i not in ok]
+            if not ids:
+                continue
+            sc = rollout(ship, world, gains, params, x, m, rep, ids, cand, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes,
+                         block, mesh)
+            for i in ids:
+                if sc[i] >= need[i]:
+                    ok.add(i)
+                    decided[i] = cand[i]
+                    if mode == "resume-speed":
+                        fast.add(i)
         for i, (pth, k) in decided.items():
-            if clr[i] >= min(0.0, float(now[i]) - options.safe_clearance - 5.0):
+            if i in ok:
                 paths[i] = pth
                 routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
                 stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False
@@ -438,8 +468,11 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
                 planned_c[i] = known_c[i] & c.mask[i]
                 if has_p:
                     planned_p[i] = known_p[i] & p.mask[i]
-                u_cap[i] = options.slow_speed
-                slowed[i] = k
+                if i in fast:
+                    u_cap[i] = np.inf
+                else:
+                    u_cap[i] = options.slow_speed
+                    slowed[i] = k
                 replans[i] += 1
                 del paused[i]
             elif (done - paused[i][1]) * dt >= options.wait_s:

@@ -3,7 +3,7 @@ mission, calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, side b
 avoidance methods on the same fields.
 
     python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis]
-        [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance]
+        [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance] [--only 6,15]
 
 Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
 of the route; ``--polygons`` the fraction that are polygons), each classified *passable* or not by
@@ -41,7 +41,7 @@ from berthjax.costmap import distance_to_obstacles
 from berthjax.environment import Environment
 from berthjax.maps import load_map
 from berthjax.obstacle_fields import draw_field, passable
-from berthjax.replan import run_batch
+from berthjax.replan import ReplanOptions, run_batch
 from berthjax.runner import batch_world, expand, prepare
 from berthjax.scenario_file import load_scenario, shipped_scenarios
 from berthjax.vpm import Circles, Polygons
@@ -134,6 +134,10 @@ def main(argv=None) -> int:
     ap.add_argument("--tight-guidance", action="store_true",
                     help="plan with the R(u) and VPM ω_max of --allocation itself (default: of the scaling allocation, "
                          "berthjax.capability) — the variant measured and not chosen")
+    ap.add_argument("--check-clearance", type=float, default=None, metavar="M",
+                    help="the re-planner's predictive check asks for this hull clearance (m; default ReplanOptions.safe_clearance)")
+    ap.add_argument("--only", default="", metavar="I,J,…",
+                    help="fly only these fields (0-based indices of the --fields drawn; the draw is the same) — to look again at a few")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
     methods = [s for s in a.method.split(",") if s]
@@ -141,7 +145,9 @@ def main(argv=None) -> int:
         ap.error(f"--method: a comma-separated list of replan, vpm, thesis, got {a.method!r}")
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
-              "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons}, "cases": {}}
+              "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons},
+              "check_clearance_m": ReplanOptions().safe_clearance if a.check_clearance is None else a.check_clearance,
+              "only": a.only or None, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -164,6 +170,15 @@ def main(argv=None) -> int:
         r_lo, r_hi = (float(v) for v in a.radii.split(","))
         fields = [draw_field(rng, harbour, prep.plan_points, prep.plan_points[0], goal, n_obstacles=(lo, hi), polygon_fraction=a.polygons,
                              radii=(r_lo, r_hi), land_distance=dist) for _ in range(a.fields)]
+        index = list(range(len(fields)))
+        if a.only:
+            try:
+                index = sorted({int(v) for v in a.only.split(",")})
+            except ValueError:
+                ap.error(f"--only: a comma-separated list of field indices, got {a.only!r}")
+            if not all(0 <= i < len(fields) for i in index):
+                ap.error(f"--only: indices must lie in 0…{len(fields) - 1} (--fields {a.fields}), got {a.only!r}")
+            fields = [fields[i] for i in index]
         t0 = time.perf_counter()
         ok = np.array([passable(harbour, f, prep.start_pose, goal, opts) for f in fields])
         print(f"{name}{' (mirrored)' if a.mirror else ''}: {ok.sum()}/{len(fields)} fields passable ({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -175,8 +190,9 @@ def main(argv=None) -> int:
             for method in methods:
                 t0 = time.perf_counter()
                 if method == "replan":
+                    ropts = ReplanOptions() if a.check_clearance is None else ReplanOptions(safe_clearance=a.check_clearance)
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
-                                                     record=True)
+                                                     options=ropts, record=True)
                     replans, reasons = log.replans.tolist(), log.reasons
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")
@@ -211,11 +227,11 @@ def main(argv=None) -> int:
                     "single_obstacle_fields": len(single),
                     "detour_over_target_max_m": float(max(excess)) if excess else None,
                     "detour_target_met": int(sum(e <= 0 for e in excess)),
-                    "per_field": [{"status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
+                    "per_field": [{"field_index": index[i], "status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
                                    "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
                                    "reason": reasons[i]} for i in range(len(st))],
                     "closest_fields": [fields[i].to_json() for i in np.argsort(clear)[:3]],
-                    "failures": [{"field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
+                    "failures": [{"field_index": index[i], "field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
                                   "obstacle_clearance_m": float(clear[i])}
                                  for i in range(len(st)) if st[i] not in ("berthed",) and not (st[i] == "stopped" and not ok[i])]}
                 _write(a, report)
