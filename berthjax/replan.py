@@ -24,11 +24,15 @@ obstacles sensed so far, with the targets' constant-velocity tracks — in this 
 speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern
 and the check flies the rest at speed safely);
 or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
-slowed.  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
+slowed (where that route is not safe slowed: one planned ``resume_land_margin_m`` farther off the
+land, slowed, then at speed; then the first at speed).  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
 re-planned route near a known obstacle is decided on again, and so is one whose route, checked
 again every ``recheck_every_s`` as it goes on (a receding horizon: the first check saw only
 ``horizon_s`` ahead), is now predicted to come closer than ``safe_clearance`` to anything.
+Each check flies only the missions it checks (:func:`berthjax.lookahead.check_rows`; a mission's
+rollout is bit-identical alone or in a batch), so its cost grows with the missions decided on,
+not with the batch.
 
 When no inflation leaves a route at all, the mission is asked to stop
 (:attr:`MissionState.stop`): it brakes, DP takes over below 0.3 m/s to hold it where it is, and
@@ -109,6 +113,9 @@ class ReplanOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ReplanOptions.{name} must be a finite number of seconds > 0, got {v!r}")
+        v = self.resume_land_margin_m
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"ReplanOptions.resume_land_margin_m must be a finite number of metres ≥ 0, got {v!r}")
 
 
 @dataclass

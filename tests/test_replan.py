@@ -152,6 +152,10 @@ def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds
         with pytest.raises(ValueError, match="recheck_every_s"):
             ReplanOptions(recheck_every_s=bad)
     assert ReplanOptions(lift_every_s=30.0).lift_every_s == 30.0
+    for bad in (float("nan"), -1.0, float("inf")):
+        with pytest.raises(ValueError, match="resume_land_margin_m"):
+            ReplanOptions(resume_land_margin_m=bad)
+    assert ReplanOptions(resume_land_margin_m=0.0).resume_land_margin_m == 0.0
 
 
 @pytest.mark.slow
