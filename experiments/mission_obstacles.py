@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -143,6 +144,8 @@ def main(argv=None) -> int:
     methods = [s for s in a.method.split(",") if s]
     if not methods or set(methods) - {"replan", "vpm", "thesis"}:
         ap.error(f"--method: a comma-separated list of replan, vpm, thesis, got {a.method!r}")
+    if a.check_clearance is not None and not (math.isfinite(a.check_clearance) and a.check_clearance >= 0):
+        ap.error(f"--check-clearance: a finite number of metres >= 0, got {a.check_clearance!r}")
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
               "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons},
