@@ -23,7 +23,7 @@ the controllers' nominal model (no model error, no gusts), in a world that holds
 obstacles sensed so far, with the targets' constant-velocity tracks — in this order: flown at
 speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern
 and the check flies the rest at speed safely);
-or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
+or a stop-and-go: brake with the heading held and the sway speed damped, hold with DP, plan again from standstill and go on
 slowed (where that route is not safe slowed: one planned ``resume_land_margin_m`` farther off the
 land, slowed, then at speed; then the first at speed).  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
@@ -121,12 +121,14 @@ class ReplanOptions:
 @dataclass
 class ReplanLog:
     """Per mission: the number of re-plans, the stop reason ('' = none), the route flown last
-    ((M, 2) m), and the seconds spent planning (all missions)."""
+    ((M, 2) m), the seconds spent planning (all missions), and the number of stops asked for
+    (stop-and-go pauses and final stops, each counted once when it began)."""
 
     replans: np.ndarray
     reasons: list
     routes: list
     plan_s: float = 0.0
+    stops: np.ndarray | None = None
 
 
 @jax.jit
@@ -186,6 +188,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         p_rad = np.array([[np.max(np.hypot(*(v[vm] - cc).T)) if vm.any() else 0.0 for v, vm, cc in zip(vs, vms, ccs)]
                           for vs, vms, ccs in zip(p.vertices, p.vmask, p_cen)])
     replans = np.zeros(n, int)
+    stops = np.zeros(n, int)
+    was_stopping = np.zeros(n, bool)
     slowed: dict = {}  # mission → the obstacle it was slowed for
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
@@ -216,6 +220,9 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                 progress(min(done, n_total) * dt, n_total * dt)
         first = False
         mh = jax.tree_util.tree_map(host, m)
+        stopping = np.asarray(mh.stop, bool)
+        stops += stopping & ~was_stopping
+        was_stopping = stopping
         running = (mh.status == M.RUNNING) & (mh.k < mh.k_stop)
         if done >= n_total or not running.any():
             break
@@ -369,7 +376,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         m = m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
                       idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(planned_c),
                       planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
-    return (x, m, rep), recs, ReplanLog(replans, reasons, routes, plan_s)
+    return (x, m, rep), recs, ReplanLog(replans, reasons, routes, plan_s, stops)
 
 
 def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, last_tlook, slowed_t, paused, known_c, known_p, has_p,

@@ -196,7 +196,7 @@ def main(argv=None) -> int:
                     ropts = ReplanOptions() if a.check_clearance is None else ReplanOptions(safe_clearance=a.check_clearance)
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
                                                      options=ropts, record=True)
-                    replans, reasons = log.replans.tolist(), log.reasons
+                    replans, reasons, stops = log.replans.tolist(), log.reasons, log.stops.tolist()
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")
                     recs = []
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
                         recs.append(jax.device_get(rec))
                         if not bool(np.any(np.asarray(m.status) == M.RUNNING)):
                             break
-                    replans, reasons = [0] * len(worlds), [""] * len(worlds)
+                    replans, reasons, stops = [0] * len(worlds), [""] * len(worlds), [0] * len(worlds)
                 wall = time.perf_counter() - t0
                 m = jax.device_get(m)
                 st = [M.outcome(v) for v in m.status]
@@ -226,12 +226,12 @@ def main(argv=None) -> int:
                     "counts": counts, "fields": len(fields), "passable": int(ok.sum()), "berthed_among_passable": berthed_p,
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
-                    "replans": int(np.sum(replans)),
+                    "replans": int(np.sum(replans)), "stops": int(np.sum(stops)),
                     "single_obstacle_fields": len(single),
                     "detour_over_target_max_m": float(max(excess)) if excess else None,
                     "detour_target_met": int(sum(e <= 0 for e in excess)),
                     "per_field": [{"field_index": index[i], "status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
-                                   "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
+                                   "stops": int(stops[i]), "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
                                    "reason": reasons[i]} for i in range(len(st))],
                     "closest_fields": [fields[i].to_json() for i in np.argsort(clear)[:3]],
                     "failures": [{"field_index": index[i], "field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
@@ -240,7 +240,7 @@ def main(argv=None) -> int:
                 _write(a, report)
                 print(f"  {wname:7s} {method:6s}: {counts}; berthed {berthed_p}/{int(ok.sum())} passable, stopped {stopped_i}/"
                       f"{int((~ok).sum())} impassable; obstacle clearance p1 {np.percentile(clear, 1):.0f} m, min {clear.min():.0f} m; "
-                      f"{int(np.sum(replans))} re-plans; detour ≤ r + B + 150 m on {sum(e <= 0 for e in excess)}/{len(single)} single-obstacle fields "
+                      f"{int(np.sum(replans))} re-plans, {int(np.sum(stops))} stops; detour ≤ r + B + 150 m on {sum(e <= 0 for e in excess)}/{len(single)} single-obstacle fields "
                       f"({wall:.0f} s)", flush=True)
     _write(a, report)
     return 0
