@@ -90,7 +90,7 @@ class ReplanOptions:
     paused ship whose new route is not safe to fly slowed from the hold tries one planned this much
     farther off the land (slowed, then at speed), then its first route at speed."""
 
-    inflations: tuple = (60.0, 30.0, 0.0)
+    inflations: tuple = (50.0, 30.0, 0.0)
     lead_time_s: float = 40.0
     corridor_m: float = 60.0
     segment_s: float = 30.0
