@@ -145,6 +145,7 @@ def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
     assert np.hypot(*(eta[:2] - hold[:2])) < 15.0  # held against the current, not drifting on with it (105 m in 300 s)
 
 
+@pytest.mark.slow
 def test_a_stop_in_a_crosswind_and_current_holds_its_sway_while_it_brakes():
     """A ship path following north at 4 m/s in a 0.3 m/s beam current and a 10 m/s beam wind (both
     setting east; it crabs at ~0.8 m/s of sway) is asked to stop: it brakes with its heading held
