@@ -28,7 +28,7 @@ from .pytree import pytree_dataclass
 from .reference_model import RefModelParams, RefModelState, ref_model_init, ref_model_matrices, ref_model_step
 from .vessel import wind_force
 
-__all__ = ["DPGains", "dp_control", "DPTrackingParams", "DPTrackingState", "dp_tracking"]
+__all__ = ["DPGains", "dp_control", "hold_force_limit", "DPTrackingParams", "DPTrackingState", "dp_tracking"]
 
 
 @pytree_dataclass
@@ -80,7 +80,7 @@ class DPGains:
         return cls(Kp, 2.0 * zeta * Md * w, ki_factor * w * Kp, jnp.asarray(accel_ff, Md.dtype))
 
 
-def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_diag=None, tau_wind_hat=None):
+def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_diag=None, tau_wind_hat=None, tau_max=None):
     """One step of the DP law.  Returns (τ = [X, Y, N], z⁺).
 
     Args:
@@ -90,6 +90,10 @@ def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_
         saturated: bool, the previous step's allocation saturated (freezes the integrator).
         M_diag: (3,) diagonal of M for the acceleration feed-forward (needed if gains.accel_ff ≠ 0).
         tau_wind_hat: (3,) estimated wind load to cancel, or None.
+        tau_max: (3,) limits |X| ≤ tau_max[0] N, |Y| ≤ tau_max[1] N, |N| ≤ tau_max[2] N·m on the
+            command (after the feed-forwards), or None (no limit).  A step whose command was limited
+            does not integrate either (the same conditional integration as ``saturated``).  See
+            :func:`hold_force_limit` for why a station-keeping ship needs one.
     """
     psi = eta[2]
     c, s = trig.cos(psi), trig.sin(psi)
@@ -104,8 +108,33 @@ def dp_control(gains: DPGains, eta, nu, ref: RefModelState, z, saturated, dt, M_
         tau = tau + gains.accel_ff * M_diag * to_body(ref.a_d)
     if tau_wind_hat is not None:
         tau = tau - tau_wind_hat
+    if tau_max is not None:
+        limited = jnp.any(jnp.abs(tau) > tau_max)
+        tau = jnp.clip(tau, -tau_max, tau_max)
+        saturated = saturated | limited
     z_next = jnp.where(saturated, z, z + e * dt)
     return tau, z_next
+
+
+def hold_force_limit(thr) -> jnp.ndarray:
+    """The force limit of a DP *hold* (station keeping where a stop ended), [X, Y, N] in N, N, N·m:
+    |X| ≤ 0.8 · Σ (the azimuths' astern thrust), Y and N unlimited.
+
+    Why.  The azimuths give astern thrust by reversing the propeller only up to their astern rating
+    (``ThrusterParams.az_rev``, 1.2 MN each on the seed's ship, against 2 MN ahead); the allocation
+    (:func:`berthjax.allocation.allocate`) meets a larger astern demand by turning the azimuth
+    through 180°, which at 5°/s takes 36 s.  With the gains the mission berths with, a ship handed
+    to DP while still moving demands far more than that (Kd·u = 9 MN at 1 m/s), so every sign change
+    of X becomes a 36 s half-turn of both azimuths: a delay in the surge loop that, from some
+    hand-over states, grows into a limit cycle at full thrust (measured: ±3.4 m/s, period ~210 s,
+    ±110 m along the hull, in 9 of 256 random moving hand-overs in 0.3 m/s current and 10 m/s wind,
+    one of them 3 m off an obstacle in a harbour mission).  Capped at 80 % of what the propellers
+    give either way without turning (the rest left for the yaw moment's differential thrust), the
+    surge loop is a saturated PD with only the propeller lag, and every one of those 256 hand-overs
+    settles (``tests/test_dp.py``).  Holding against the weather needs far less (10 m/s wind and
+    0.3 m/s current head-on: ~0.2 MN on the seed's ship)."""
+    big = jnp.asarray(jnp.finfo(jnp.asarray(thr.az_rev).dtype).max, jnp.asarray(thr.az_rev).dtype)
+    return jnp.stack([0.8 * jnp.sum(thr.az_rev), big, big])
 
 
 @pytree_dataclass
@@ -126,11 +155,12 @@ class DPTrackingState:
     mats: tuple
 
 
-def dp_tracking(target, dt, vessel=None, env=None, wind_ff=None):
+def dp_tracking(target, dt, vessel=None, env=None, wind_ff=None, tau_max=None):
     """DP to the set-point ``target`` = [N, E, ψ] (m, m, rad) through the reference model, as a
     :mod:`berthjax.control` controller (thesis §7, §8.4).  With ``wind_ff`` (0…1), the wind load the
     controller measures in ``env`` on ``vessel`` is fed forward, scaled by it (as the mission's
-    BERTH phase does).  Params: :class:`DPTrackingParams`.  Info: ``eta_d``, the reference pose."""
+    BERTH phase does); ``tau_max`` (3,) limits the command (:func:`dp_control`; for station keeping
+    :func:`hold_force_limit`).  Params: :class:`DPTrackingParams`.  Info: ``ref``, the reference state."""
     def init(params: DPTrackingParams, x0) -> DPTrackingState:
         return DPTrackingState(ref_model_init(x0.eta), jnp.zeros(3), ref_model_matrices(params.ref, dt))
 
@@ -138,7 +168,7 @@ def dp_tracking(target, dt, vessel=None, env=None, wind_ff=None):
         x = obs.x
         ref = ref_model_step(params.ref, state.ref, target, dt, state.mats)
         w = None if wind_ff is None else wind_ff * wind_force(vessel, env, x.eta[2], x.nu)
-        tau, z = dp_control(params.dp, x.eta, x.nu, ref, state.z, obs.report.scale < 1.0, dt, tau_wind_hat=w)
+        tau, z = dp_control(params.dp, x.eta, x.nu, ref, state.z, obs.report.scale < 1.0, dt, tau_wind_hat=w, tau_max=tau_max)
         return tau, DPTrackingState(ref, z, state.mats), {"ref": ref}
 
     return Controller(init, step)

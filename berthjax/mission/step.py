@@ -12,7 +12,7 @@ from .. import trig
 from .._xp import wrap_angle
 from ..geometry import hull_circle_clearance, hull_polygon_clearance
 from ..control import Controller, Observation
-from ..dp import dp_control
+from ..dp import dp_control, hold_force_limit
 from ..environment import current_body
 from ..land import hull_land_nearest
 from ..low_level import low_level_tau
@@ -210,12 +210,17 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
         dp_on = m.dp_on | handover
         target = jnp.where(m.stop, hold, jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial))
         ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
+        # holding where a stop ended: the surge force within what the azimuths give either way
+        # without turning (dp.hold_force_limit: a moving hand-over can otherwise limit-cycle)
+        lim = hold_force_limit(ship.thrusters).astype(dtype)
+        lim = jnp.where(m.stop, lim, jnp.finfo(dtype).max)
         if gains.dp_law is None:  # the nonlinear PID (7.5)
-            tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind)
+            tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind, tau_max=lim)
             dp_state = m.dp_state
         else:  # a DP law of the control protocol (MissionGains.dp_law), restarted at the handover
             s0 = _where(handover, gains.dp_law.init(gains.dp_params, x), m.dp_state)
             tau_dp, dp_state, _ = gains.dp_law.step(gains.dp_params, s0, Observation(t, x, rep, reference=ref, tau_wind=tau_wind))
+            tau_dp = jnp.clip(tau_dp, -lim, lim)
             z = m.z
         tau_cmd = jnp.where(dp_on, tau_dp, tau_pf)
         return tau_cmd, c, Command(g, integ, following, dp_on, hold, ref, z, dp_state, tau_cmd)
