@@ -127,12 +127,16 @@ def hold_force_limit(thr) -> jnp.ndarray:
     to DP while still moving demands far more than that (Kd·u = 9 MN at 1 m/s), so every sign change
     of X becomes a 36 s half-turn of both azimuths: a delay in the surge loop that, from some
     hand-over states, grows into a limit cycle at full thrust (measured: ±3.4 m/s, period ~210 s,
-    ±110 m along the hull, in 9 of 256 random moving hand-overs in 0.3 m/s current and 10 m/s wind,
-    one of them 3 m off an obstacle in a harbour mission).  Capped at 80 % of what the propellers
-    give either way without turning (the rest left for the yaw moment's differential thrust), the
-    surge loop is a saturated PD with only the propeller lag, and every one of those 256 hand-overs
-    settles (``tests/test_dp.py``).  Holding against the weather needs far less (10 m/s wind and
-    0.3 m/s current head-on: ~0.2 MN on the seed's ship)."""
+    ±110 m along the hull; one of them came 3 m off an obstacle in a harbour mission).  In 0.3 m/s
+    current and 10 m/s wind, from random hand-over states (speed ≤ 1 or ≤ 0.4 m/s, any heading,
+    azimuth angles and thrusts), 71 of 1,280 were still more than 5 m off or faster than 0.2 m/s
+    in the last 500 s of 2000 s.  Capped at 80 % of what the propellers give either way without
+    turning (the rest left for the yaw moment's differential thrust), the surge loop is a
+    saturated PD with only the propeller lag: 0 of the 1,280, the largest excursion 52 m
+    (``python experiments/dp_hold.py``; ``tests/test_dp.py`` flies eight of them).
+    Holding against the weather needs far less surge force: 10 m/s wind and 0.3 m/s current
+    head-on load the seed's ship with 0.05 MN (abeam they load its sway, 0.95 MN, which is not
+    limited)."""
     big = jnp.asarray(jnp.finfo(jnp.asarray(thr.az_rev).dtype).max, jnp.asarray(thr.az_rev).dtype)
     return jnp.stack([0.8 * jnp.sum(thr.az_rev), big, big])
 

@@ -82,57 +82,23 @@ def test_dp_with_thrust_allocation_shows_the_thesis_heading_coupling():
     assert ta["berth_position_error_m"] < 0.5
 
 
-def _hold_from_moving_handovers(indices, tau_max):
-    """DP holding where a ship was handed over while still moving (the mission's stop hold), in
-    0.3 m/s current and 10 m/s wind, from random hand-over states (speed ≤ 0.4 m/s, any heading,
-    azimuth angles and thrusts): the largest excursion (m) in the last 500 s of 2000 s and the
-    largest |u| (m/s) there, per state."""
-    from berthjax.control import run
-    from berthjax.dp import DPTrackingParams, DPTrackingState, dp_tracking
-    from berthjax.environment import Environment
-    from berthjax.reference_model import RefModelState, ref_model_matrices
-    from berthjax.simulate import PlantState, Ship
-    from berthjax.thrusters import ThrusterState
-
-    n_all = 512
-    rng = np.random.default_rng(3)
-    psi = rng.uniform(-np.pi, np.pi, n_all)
-    u = rng.uniform(-0.4, 0.4, n_all)
-    v = rng.uniform(-0.4, 0.4, n_all)
-    alpha = rng.uniform(-np.pi, np.pi, (n_all, 2))
-    thrust = np.concatenate([rng.uniform(-1.2e6, 2e6, (n_all, 2)), rng.uniform(-1e6, 1e6, (n_all, 1))], 1)
-    idx = np.asarray(indices)
-    f32 = lambda a: jnp.asarray(a, jnp.float32)
-    eta0 = f32(np.stack([np.zeros(len(idx)), np.zeros(len(idx)), psi[idx]], 1))
-    nu0 = f32(np.stack([u[idx], v[idx], np.zeros(len(idx))], 1))
-    ship = Ship.default().replace(allocation="redistribute")
-    env = Environment.from_degrees(0.3, 45.0, 10.0, 200.0)
-    gains, refp = DPGains.tuned_with_ta(), RefModelParams.tuned()
-
-    def one(eta, nu, al, thr):
-        ctl = dp_tracking(eta, 0.1, vessel=ship.vessel, env=env, wind_ff=1.0, tau_max=tau_max)
-        c, s = jnp.cos(eta[2]), jnp.sin(eta[2])
-        v_ned = jnp.stack([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]])  # the mission's bumpless hand-over
-        s0 = DPTrackingState(RefModelState(eta, v_ned, jnp.zeros(3)), jnp.zeros(3), ref_model_matrices(refp, 0.1))
-        xs = run(ship, ctl, DPTrackingParams(gains, refp), PlantState(eta, nu, ThrusterState(al, thr)), 20000, env, 0.1,
-                 state0=s0).trajectory[1]
-        off = jnp.hypot(xs.eta[-5000:, 0] - eta[0], xs.eta[-5000:, 1] - eta[1])
-        return off.max(), jnp.abs(xs.nu[-5000:, 0]).max()
-
-    off, u_late = jax.jit(jax.vmap(one))(eta0, nu0, f32(alpha[idx]), f32(thrust[idx]))
-    return np.asarray(off), np.asarray(u_late)
-
 
 @pytest.mark.slow
 def test_hold_force_limit_settles_moving_handovers_that_limit_cycle_without_it():
-    """Without :func:`berthjax.dp.hold_force_limit`, 31 of these 512 hand-overs limit-cycle (full
-    thrust, azimuths turning through 180° each half period; measured); the first four of them and
-    four that settle anyway are flown here.  With it, every one settles within 5 m."""
-    from berthjax.dp import hold_force_limit
-    from berthjax.simulate import Ship
+    """``experiments/dp_hold.py``: of 512 random moving hand-overs in weather (seed 3, |u| ≤ 0.4
+    m/s), 31 limit-cycle without :func:`berthjax.dp.hold_force_limit` (full thrust, the azimuths
+    turning through 180° each half period; measured).  The first four of them and four that settle
+    anyway are flown here, without and with the limit."""
+    import importlib.util
+    import os
 
-    cycling, settling = [4, 15, 48, 55], [0, 1, 2, 3]
-    off, u_late = _hold_from_moving_handovers(cycling + settling, None)
-    assert np.all((off[:4] > 5.0) | (u_late[:4] > 0.2)), (off, u_late)  # the test case is a real one
-    off, u_late = _hold_from_moving_handovers(cycling + settling, hold_force_limit(Ship.default().thrusters))
-    assert np.all(off < 5.0) and np.all(u_late < 0.2), (off, u_late)
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "experiments", "dp_hold.py")
+    spec = importlib.util.spec_from_file_location("dp_hold", path)
+    dp_hold = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dp_hold)
+    idx = np.array([4, 15, 48, 55, 0, 1, 2, 3])
+    states = tuple(x[idx] for x in dp_hold.handover_states(512, 3, 0.4))
+    _, late, u_late, bad = dp_hold.hold_outcomes(states, limit=False)
+    assert bad[:4].all() and not bad[4:].any(), (late, u_late)  # the cases are real ones
+    _, late, u_late, bad = dp_hold.hold_outcomes(states, limit=True)
+    assert not bad.any(), (late, u_late)
