@@ -23,7 +23,7 @@ the controllers' nominal model (no model error, no gusts), in a world that holds
 obstacles sensed so far, with the targets' constant-velocity tracks — in this order: flown at
 speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern
 and the check flies the rest at speed safely);
-or a stop-and-go: brake with the heading held, hold with DP, plan again from standstill and go on
+or a stop-and-go: brake with the heading held and the sway speed damped, hold with DP, plan again from standstill and go on
 slowed (where that route is not safe slowed: one planned ``resume_land_margin_m`` farther off the
 land, slowed, then at speed; then the first at speed).  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its

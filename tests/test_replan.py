@@ -145,6 +145,37 @@ def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
     assert np.hypot(*(eta[:2] - hold[:2])) < 15.0  # held against the current, not drifting on with it (105 m in 300 s)
 
 
+@pytest.mark.slow
+def test_a_stop_in_a_crosswind_and_current_holds_its_sway_while_it_brakes():
+    """A ship path following north at 4 m/s in a 0.3 m/s beam current and a 10 m/s beam wind (both
+    setting east; it crabs at ~0.8 m/s of sway) is asked to stop: it brakes with its heading held
+    and its sway speed over ground damped (M.STOP_SWAY_RATE), comes to rest, is handed to DP and
+    held.  Measured with the redistributing allocation the harbour studies fly: set 34 m east from
+    where the stop began; left free in sway (the law before) 68 m — the ship that came to rest 1.1 m
+    off its obstacle on seed 1's mirrored port in the wind."""
+    import jax.numpy as jnp
+
+    from berthjax.environment import Environment
+    from test_mission import open_water_transit
+
+    prep = prepare(open_water_transit(duration=600.0, start={"north": 0.0, "east": 0.0, "heading_deg": 0.0, "speed": 4.0}))
+    ship = prep.ship.replace(allocation="redistribute")
+    env = Environment.from_degrees(current_speed=0.3, current_towards_deg=90.0, wind_speed=10.0, wind_from_deg=270.0)
+    world1 = batch_world([prep.world.replace(env=env)])
+    x, m = expand(prep.x0), M.init_batch(ship, world1, prep.gains, expand(prep.x0), 6000, M.TRANSIT)
+    (x, m, rep), _ = M.simulate_batch(ship, world1, prep.gains, prep.params, x, m, None, n_steps=600, dt=jnp.float32(0.1))
+    eta0 = np.asarray(x.eta)[0]
+    assert float(np.asarray(x.nu)[0, 0]) > 3.0 and float(np.asarray(x.nu)[0, 1]) > 0.5  # at speed, crabbing east
+    m = m.replace(stop=jnp.ones((1,), bool), stop_reason=jnp.full((1,), M.STOP_PAUSE, jnp.int32))
+    for _ in range(3):
+        (x, m, rep), _ = M.simulate_batch(ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
+    eta = np.asarray(x.eta)[0]
+    assert bool(m.dp_on[0]) and int(m.status[0]) == M.RUNNING  # held, a pause: still running
+    assert float(np.hypot(*np.asarray(x.nu)[0, :2])) < 0.1
+    assert eta[1] - eta0[1] < 45.0, f"set {eta[1] - eta0[1]:.1f} m sideways while stopping"
+    assert abs(eta[2] - eta0[2]) < np.radians(3.0)  # heading held
+
+
 def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds():
     from berthjax.replan import ReplanOptions
 

@@ -19,7 +19,7 @@ from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, loop_step
 from ..vessel import damping_force, wind_force
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_SWAY_RATE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import traffic_clearance
 from .guidance import _guidance, _no_guidance
 from .parts import named
@@ -97,9 +97,10 @@ def true_plant(ship: Ship, world: MissionWorld) -> Ship:
 def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams, x: PlantState, integ, stop, g: Guidance,
                           saturated, dt, tau_wind):
     """The low-level loops under the guidance: yaw-rate control (3.7) for N, the surge-speed PI (3.9)
-    for X (from the integrator ``integ``), the sway assist for Y (off while the VPM steers or a stop,
-    ``stop``, brakes), minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N, N·m; the
-    surge integrator after this step)."""
+    for X (from the integrator ``integ``), the sway assist for Y (off while the VPM steers; while a
+    stop, ``stop``, brakes, Y damps the sway speed over ground instead, τ_Y = −M22 ·
+    :data:`STOP_SWAY_RATE` · v, with the scaling allocation at most the tunnel's rated thrust), minus the measured-wind feed-forward.  Returns (τ_pf (3,) in N, N,
+    N·m; the surge integrator after this step)."""
     eta, nu = x.eta, x.nu
     e, chi_p, active = g.e, g.chi_p, g.active
     tau_ll, integ = low_level_tau(gains.low_level, nu, g.r_d, g.u_d, integ, saturated, dt)  # yaw rate 3.7, surge PI 3.9
@@ -113,10 +114,16 @@ def _path_following_loops(ship: Ship, gains: MissionGains, params: MissionParams
     fade = jnp.clip((params.sway_speed - nu[0]) / (0.5 * params.sway_speed), 0.0, 1.0)
     M22 = ship.vessel.m + ship.vessel.A22
     Y = -fade * M22 * (params.sway_omega**2 * e_y + 2.0 * params.sway_omega * e_dot_y)
+    # braking: no sideways drift towards what the ship stopped for.  The redistributing allocation
+    # serves surge and yaw first; with the scaling one the sway demand is held to the tunnel's
+    # rated thrust, so that it never starves the astern thrust
+    Y_stop = -M22 * STOP_SWAY_RATE * nu[1]
+    if ship.allocation == "scale":
+        Y_stop = jnp.clip(Y_stop, -ship.thrusters.tun_max, ship.thrusters.tun_max)
     if g.share is None:
-        Y = jnp.where(active | stop, 0.0, Y)
+        Y = jnp.where(stop, Y_stop, jnp.where(active, 0.0, Y))
     else:  # relaxed (berthjax.relaxation): the assist fades as the VPM's share of the command grows
-        Y = jnp.where(stop, 0.0, (1.0 - g.share) * Y)
+        Y = jnp.where(stop, Y_stop, (1.0 - g.share) * Y)
     return jnp.stack([X, Y, N]) - gains.wind_ff * tau_wind, integ  # measured-wind feed-forward
 
 
@@ -198,11 +205,12 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
         handover = (following & (m.phase == APPROACH) & (g.s_rem <= params.handover_distance) & ~active) if guidance else ~m.dp_on
         c_, s_ = trig.cos(eta[2]), trig.sin(eta[2])
         v_ned = jnp.stack([c_ * nu[0] - s_ * nu[1], s_ * nu[0] + c_ * nu[1], nu[2]])
-        # a stopping ship slow enough through the water: DP holds it where it is.  Speed through the
-        # water ν_r = ν − ν_c (thesis eq. 3.2): a ship stopped in a current drifts with it at
-        # V_c over ground and would never come below the threshold if that were measured over ground
+        # a stopping ship slow enough over ground or through the water: DP holds it where it is.
+        # Through the water ν_r = ν − ν_c (thesis eq. 3.2): a ship whose sway is left free drifts
+        # with the current at V_c over ground; one whose sway is held is near rest over ground
         u_c, v_c = current_body(world.env, eta[2])
-        hold_now = following & m.stop & (jnp.sqrt((nu[0] - u_c) ** 2 + (nu[1] - v_c) ** 2 + 1e-12) < STOP_HOLD_SPEED)
+        slow = jnp.minimum(jnp.sqrt((nu[0] - u_c) ** 2 + (nu[1] - v_c) ** 2 + 1e-12), jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12))
+        hold_now = following & m.stop & (slow < STOP_HOLD_SPEED)
         handover = handover | hold_now
         hold = jnp.where(hold_now, eta, m.hold)
         ref0 = _where(handover, RefModelState(eta, v_ned, jnp.zeros_like(eta)), m.ref)

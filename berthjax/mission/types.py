@@ -52,7 +52,12 @@ STOP_REASONS = ("", "passage blocked by obstacle {k}", "no safe way past obstacl
 """Why a mission stopped (:attr:`MissionState.stop_reason`; ``{k}`` the obstacle, 1-based).
 ``STOP_PAUSE``: a stop that does not end the mission — the ship brakes and holds until the host
 resumes it (the re-planner's stop-and-go when a new route cannot be flown at speed)."""
-STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed through the water
+STOP_HOLD_SPEED = 0.3  # m/s: a stopping ship is handed to DP, to hold where it is, below this speed (over ground or through the water)
+STOP_SWAY_RATE = 0.05
+"""1/s: while a stopping ship brakes, its sway speed over ground v is damped, τ_Y = −M22 · rate · v
+(time constant 20 s): the ship is fully actuated, so it need not drift sideways with the wind and
+current towards what it stopped for while its surge speed comes down (measured before: up to
+0.9 m/s of drift in 0.3 m/s current and 10 m/s wind, the hull coming to rest 1.1 m off an obstacle)."""
 STOP_HOLD_RADIUS = 5.0  # m: the hold counts as held within this of the hold pose (and at berth_speed, berth_yaw_rate)
 
 
@@ -310,7 +315,7 @@ class MissionState:
     t_berth (s, −1 = not berthed), sailed (m), vpm_steps, max_v_near_berth: the largest sway speed
     |v| (m/s) within :data:`NEAR_BERTH_M` of the final berth pose (−1 = never that close).
     stop: a stop is asked for (set from outside the scan, between segments): the speed set-point
-    is 0, and below :data:`STOP_HOLD_SPEED` through the water DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
+    is 0, and below :data:`STOP_HOLD_SPEED` (over ground or through the water) DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
     held for ``berth_dwell`` s the mission ends ``stopped``.  stop_reason (:data:`STOP_REASONS`) and
     stop_obstacle (the obstacle's index, −1 = none) say why.  planned_c (K,), planned_p (P,): the
     circles and polygons the current path was planned round (set from outside the scan by the
@@ -319,8 +324,9 @@ class MissionState:
     the VPM steering the other way round an obstacle than the path does is worse than either).
     u_cap: a speed limit (m/s) set from outside the scan (the re-planner slows a ship that could
     not make its new route at speed; +inf = none).  A stopping ship brakes with its heading held
-    (yaw-rate set-point 0, no sway assist), so that the yaw demand does not starve the astern
-    thrust (the allocation scales all of τ when one thruster saturates).
+    (yaw-rate set-point 0, so that the yaw demand does not starve the astern thrust: the scaling
+    allocation scales all of τ when one thruster saturates) and its sway speed over ground damped
+    (:data:`STOP_SWAY_RATE`; with the scaling allocation at most the tunnel thruster's rated thrust).
     """
 
     k: jnp.ndarray
