@@ -150,7 +150,7 @@ def test_a_stop_in_a_crosswind_and_current_holds_its_sway_while_it_brakes():
     """A ship path following north at 4 m/s in a 0.3 m/s beam current and a 10 m/s beam wind (both
     setting east; it crabs at ~0.8 m/s of sway) is asked to stop: it brakes with its heading held
     and its sway speed over ground damped (M.STOP_SWAY_RATE), comes to rest, is handed to DP and
-    held.  Measured with the redistributing allocation the harbour studies fly: set 34 m east from
+    held.  Measured with the redistributing allocation the harbour studies fly: set 30 m east from
     where the stop began; left free in sway (the law before) 68 m — the ship that came to rest 1.1 m
     off its obstacle on seed 1's mirrored port in the wind."""
     import jax.numpy as jnp
