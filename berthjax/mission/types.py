@@ -315,7 +315,8 @@ class MissionState:
     t_berth (s, −1 = not berthed), sailed (m), vpm_steps, max_v_near_berth: the largest sway speed
     |v| (m/s) within :data:`NEAR_BERTH_M` of the final berth pose (−1 = never that close).
     stop: a stop is asked for (set from outside the scan, between segments): the speed set-point
-    is 0, and below :data:`STOP_HOLD_SPEED` (over ground or through the water) DP takes over to hold ``hold`` (the pose there, [N, E, ψ]);
+    is 0, and below :data:`STOP_HOLD_SPEED` (over ground or through the water) DP takes over to hold ``hold`` (the pose there, [N, E, ψ]; its surge force within
+    :func:`berthjax.dp.hold_force_limit`);
     held for ``berth_dwell`` s the mission ends ``stopped``.  stop_reason (:data:`STOP_REASONS`) and
     stop_obstacle (the obstacle's index, −1 = none) say why.  planned_c (K,), planned_p (P,): the
     circles and polygons the current path was planned round (set from outside the scan by the
