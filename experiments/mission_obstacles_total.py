@@ -21,8 +21,11 @@ def _load(path, ap):
     try:
         with open(path) as f:
             rep = json.load(f)
+        for c in rep["cases"].values():  # every field record has what the totals read
+            for r in c["per_field"]:
+                r["field_index"], r["status"], r["passable"], float(r["obstacle_clearance_m"]), r["stops"]
         return rep["seed"], rep["cases"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         ap.error(f"{path}: cannot read it as a mission_obstacles.py report ({e})")
 
 
