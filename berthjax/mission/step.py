@@ -179,6 +179,7 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
     SB-MPC — or the held set-points) → the low-level loops (3.7, 3.9) or DP with the reference model
     (7.1, 7.5) after the handover; the phase logic is the supervisor's (:func:`mission_supervisor`)."""
     ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
+    hold_lim = hold_force_limit(ship.thrusters)  # once, not per step
 
     def law(t, x, c, rep):
         m, held = c if multi else (c, None)
@@ -220,8 +221,7 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
         ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
         # holding where a stop ended: the surge force within what the azimuths give either way
         # without turning (dp.hold_force_limit: a moving hand-over can otherwise limit-cycle)
-        lim = hold_force_limit(ship.thrusters).astype(dtype)
-        lim = jnp.where(m.stop, lim, jnp.finfo(dtype).max)
+        lim = jnp.where(m.stop, hold_lim.astype(dtype), jnp.finfo(dtype).max)
         if gains.dp_law is None:  # the nonlinear PID (7.5)
             tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind, tau_max=lim)
             dp_state = m.dp_state
