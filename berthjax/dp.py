@@ -58,7 +58,10 @@ class DPGains:
         (``python experiments/tune_dp.py``: 150 Adam steps × 16 randomised sway steps of 50–150 m,
         heading steps ±10°, current ≤ 0.3 m/s and wind ≤ 10 m/s, from :meth:`pole_placement`).
         On the thesis's 100 m step: max |ψ − ψ_d| 0.03° (0° step) / 0.07° (10° step), against
-        1.0° / 6.0° with Table 8.4.  Use together with :meth:`RefModelParams.tuned`."""
+        1.0° / 6.0° with Table 8.4.  Use together with :meth:`RefModelParams.tuned`.  On held-out
+        steps it arrives within 5 m of the berth at up to 0.123 m/s (38 of 100 over 0.1 m/s); the
+        shipped gains file ``dp_quay`` (``--gains dp_quay``, tuned from this set with the loss's
+        quay-speed hinge) keeps 0.084 m/s on the same steps."""
         return cls(jnp.array([5.1409e5, 1.3011e5, 1.4606e10]), jnp.array([9.0630e6, 5.2065e6, 4.5794e11]),
                    jnp.array([1.3526e2, 9.3029e2, 2.2901e7]), jnp.asarray(0.0))
 

@@ -8,7 +8,10 @@ key (50–150 m, ±10°, current ≤ 0.3 m/s, wind ≤ 10 m/s) and as many from 
 set: the worst case and the 95th percentile of each metric against its target, and the cases that
 miss one — written to ``--out`` (JSON) and printed as a table.
 
-    python experiments/dp_heldout.py [--cases 100] [--out experiments/out/dp_heldout.json]
+    python experiments/dp_heldout.py [--cases 100] [--gains FILE|NAME] [--out experiments/out/dp_heldout.json]
+
+``--gains`` evaluates a gains file's [dp] and [ref] tables instead (a path, or the name of a shipped
+one: ``dp_quay``, tuned with the loss's quay-speed hinge, ``berthjax tune dp --quay-weight``).
 """
 
 from __future__ import annotations
@@ -40,10 +43,23 @@ TARGETS = {"max_heading_dev_deg": 0.5, "final_pos_err_m": 0.1, "final_heading_er
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=100)
+    ap.add_argument("--gains", help="a gains file (or a shipped one's name) whose [dp] and [ref] to evaluate "
+                                    "(default: the mission's, DPGains.tuned_with_ta / RefModelParams.tuned)")
     ap.add_argument("--out", default="experiments/out/dp_heldout.json")
     a = ap.parse_args(argv)
+    if a.cases < 1:
+        ap.error(f"--cases {a.cases}: at least 1")
     ship = Ship.default()
     gains, ref = DPGains.tuned_with_ta(), RefModelParams.tuned()
+    if a.gains is not None:
+        from berthjax.mission import MissionGains
+        from berthjax.scenario_file import ScenarioError, load_gains
+
+        try:
+            mg = load_gains(a.gains, MissionGains.default(ship))
+        except ScenarioError as e:
+            ap.error(str(e))
+        gains, ref = mg.dp, mg.ref
     if float(np.max(np.abs(np.asarray(gains.accel_ff)))) != 0.0:
         raise SystemExit("dp_heldout: the shipped gains have an acceleration feed-forward the tuner's θ does not carry")
     theta = theta_from(gains, ref)
@@ -57,7 +73,7 @@ def main(argv=None) -> int:
                                                                        wind=(0.0, 15.0)),
     }
     out = {"machine": f"{platform.machine()} {os.cpu_count()} cores, jax {jax.__version__} {jax.default_backend()}",
-           "targets": TARGETS, "sets": {}}
+           "gains": a.gains or "mission default (DPGains.tuned_with_ta, RefModelParams.tuned)", "targets": TARGETS, "sets": {}}
     for name, (targets, envs) in sets.items():
         m = evaluate_steps(theta, ship, targets, envs)
         rec = {}

@@ -75,3 +75,65 @@ def test_cli_tune_writes_a_gains_file_that_run_accepts(tmp_path):
     assert json.loads(res.read_text())["status"] in ("berthed", "timeout")
     assert main(["tune", "vpm", "--steps", "0", "--out", str(tmp_path / "v.toml")]) == 2
     assert not os.path.exists(tmp_path / "v.toml")
+
+
+def test_quay_speed_soft_max_reads_the_hard_maximum_within_5_m_and_has_a_finite_gradient_at_rest():
+    from berthjax.tuning.dp import quay_speed_soft_max
+
+    pos = jnp.linspace(20.0, 0.0, 2001)
+    v = 0.02 * pos  # slowing as it closes: fastest where it enters the 5 m circle, 0.1 m/s there
+    hard = float(jnp.max(jnp.where(pos <= 5.0, v, 0.0)))
+    soft = float(quay_speed_soft_max(pos, v))
+    assert hard == pytest.approx(0.1, abs=1e-4)
+    assert hard - 0.01 <= soft <= hard + 0.002 * np.log(pos.size)  # a window centred at 5 m read 0.06 here
+    g = jax.grad(lambda s: quay_speed_soft_max(pos, s * jnp.zeros_like(pos)))(1.0)
+    assert np.isfinite(float(g))
+
+
+def test_cli_tune_dp_options_are_checked_before_any_work(tmp_path, capsys):
+    from berthjax.cli import main
+
+    for args in (["--lr", "0"], ["--lr", "nan"], ["--duration", "10"], ["--quay-weight", "-1"]):
+        out = tmp_path / "g.toml"
+        assert main(["tune", "dp", *args, "--out", str(out)]) == 2
+        assert not out.exists()
+    assert main(["tune", "vpm", "--start", "tuned", "--out", str(tmp_path / "v.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "--lr" in err and "--duration" in err and "tune dp' only" in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_quay_hinge_gradient_matches_finite_differences_and_weight_zero_is_the_shipped_loss():
+    theta = theta_from(DPGains.tuned_with_ta(), RefModelParams.tuned())
+    targets, envs = sample_batch(jax.random.PRNGKey(4), 2)  # both arrive within 5 m at 0.104–0.109 m/s
+    n = 5000  # 500 s: both steps reach the 5 m circle
+    f0 = jax.jit(lambda th: dp_loss(th, SHIP, targets, envs, n)[0])
+    f0w = jax.jit(lambda th: dp_loss(th, SHIP, targets, envs, n, quay_weight=0.0)[0])
+    assert float(f0(theta)) == float(f0w(theta))
+    f = jax.jit(lambda th: dp_loss(th, SHIP, targets, envs, n, quay_weight=100.0)[0])
+    vq = float(jax.jit(lambda th: dp_loss(th, SHIP, targets, envs, n)[1]["quay_speed_m_s"])(theta))
+    assert vq > 0.09  # the hinge is active at the shipped set on these two steps
+    g = jax.jit(jax.grad(f))(theta)
+    for leaf in jax.tree_util.tree_leaves(g):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    h = 0.02
+    up = theta.replace(logit_omega=theta.logit_omega.at[1].add(h))
+    dn = theta.replace(logit_omega=theta.logit_omega.at[1].add(-h))
+    fd = (float(f(up)) - float(f(dn))) / (2 * h)
+    assert float(g.logit_omega[1]) == pytest.approx(fd, rel=0.15, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_shipped_dp_quay_gains_keep_the_sway_speed_near_the_quay_where_the_mission_default_does_not():
+    from berthjax.mission import MissionGains
+    from berthjax.scenario_file import load_gains
+    from berthjax.tuning.dp import evaluate_steps
+
+    mg = load_gains("dp_quay", MissionGains.default(SHIP))
+    targets, envs = sample_batch(jax.random.PRNGKey(12345), 24)  # experiments/dp_heldout.py's held-out key, first 24
+    quay = evaluate_steps(theta_from(mg.dp, mg.ref), SHIP, targets, envs)
+    default = evaluate_steps(theta_from(DPGains.tuned_with_ta(), RefModelParams.tuned()), SHIP, targets, envs)
+    assert np.max(quay["max_sway_speed_near_m_s"]) <= 0.1
+    assert np.max(default["max_sway_speed_near_m_s"]) > 0.1
+    assert np.max(quay["settling_s"]) <= 600.0 and np.max(quay["max_heading_dev_deg"]) <= 0.5
+    assert np.max(quay["final_pos_err_m"]) <= 0.1 and np.max(quay["final_heading_err_deg"]) <= 0.1

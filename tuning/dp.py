@@ -11,7 +11,13 @@ Loss per rollout (all terms dimensionless, averaged over the batch):
 * heading deviation from the reference, mean of (ψ − ψ_d)² and a soft maximum (log-sum-exp
   at 1/20°) — the thesis's failure: the bow tunnel's yaw moment while swaying,
 * position and heading error at the end, and their mean over the last third of the run
-  (settling), and the sway speed near the final pose (weighted by a smooth 5 m window).
+  (settling), and the sway speed near the final pose (weighted by a smooth 5 m window);
+* optionally (``quay_weight`` > 0) a hinge on the *largest* sway speed within 5 m of the final pose:
+  ``quay_weight · (max(0, v̂ − 0.09 m/s) / 0.01 m/s)²`` with v̂ a soft maximum (log-sum-exp at
+  2 mm/s) of |v| under a sigmoid window that is 0.95 at 5 m (centre 5.75 m, scale 0.25 m) — issue 6's fender-contact target is
+  |v| ≤ 0.1 m/s there, a worst case over the approach, which the time-mean term above weighs
+  only weakly (the shipped :meth:`berthjax.dp.DPGains.tuned_with_ta` was tuned without it and
+  misses 0.1 m/s on 38 of 100 held-out steps; ``scenarios/gains/dp_quay.toml`` was tuned with it).
 
 Each rollout step is wrapped in :func:`jax.checkpoint`, so reverse mode stores only the scan carry
 per step (a 6000-step gradient of a batch of 8 fits in well under 1 GB).
@@ -41,7 +47,7 @@ from berthjax.simulate import PlantState, Ship
 
 from .checkpoint import load_checkpoint, run_identity, save_checkpoint
 
-__all__ = ["DPTheta", "theta_from", "to_gains", "sample_batch", "dp_rollout", "dp_loss", "DPTuneConfig", "tune_dp",
+__all__ = ["DPTheta", "theta_from", "to_gains", "sample_batch", "dp_rollout", "dp_loss", "quay_speed_soft_max", "DPTuneConfig", "tune_dp",
            "evaluate_steps", "grid_search", "random_search"]
 
 
@@ -60,6 +66,10 @@ class DPTheta:
 
 
 OMEGA_MIN, OMEGA_MAX = 1.0 / 200.0, 1.0 / 50.0
+
+QUAY_SPEED_AIM = 0.09
+"""m/s: where the optional quay hinge of :func:`dp_loss` starts (issue 6's limit is 0.1 m/s within
+5 m of the berth; 10 mm/s of margin for steps the batch did not draw)."""
 
 
 def theta_from(gains: DPGains, ref: RefModelParams) -> DPTheta:
@@ -107,8 +117,20 @@ def _metrics(eta, nu, eta_d, target, dt):
     return dev, pos, head, near
 
 
-def dp_loss(theta: DPTheta, ship: Ship, targets, envs: Environment, n_steps: int, dt: float = 0.1):
-    """Batch-mean loss and a dict of batch metrics (see the module docstring)."""
+def quay_speed_soft_max(pos, v):
+    """Soft maximum (m/s) of the sway speed |v| (m/s) over the steps where the distance ``pos`` (m)
+    to the final pose is within 5 m: a sigmoid window that weighs 5 m by 0.95 (centre 5.75 m, scale
+    0.25 m — the speed is highest where the ship enters the 5 m circle, so a window centred at 5 m
+    would halve the very sample the target is about), and log-sum-exp at 2 mm/s, which over-reads
+    the hard maximum by at most 2 mm/s · ln(steps).  Smooth in both, finite at v = 0."""
+    w = jax.nn.sigmoid((5.75 - pos) / 0.25)
+    return 0.002 * jax.nn.logsumexp(w * jnp.abs(v) / 0.002)
+
+
+def dp_loss(theta: DPTheta, ship: Ship, targets, envs: Environment, n_steps: int, dt: float = 0.1,
+            quay_weight: float = 0.0):
+    """Batch-mean loss and a dict of batch metrics (see the module docstring); ``quay_weight`` > 0
+    adds the hinge on the largest sway speed within 5 m of the berth."""
     gains, refp = to_gains(theta)
 
     def one(target, env):
@@ -121,11 +143,14 @@ def dp_loss(theta: DPTheta, ship: Ship, targets, envs: Environment, n_steps: int
              + (pos[-1] / 0.1) ** 2 + (jnp.degrees(head[-1]) / 0.1) ** 2
              + jnp.mean((pos[tail] / 0.5) ** 2) + jnp.mean((jnp.degrees(head[tail]) / 0.5) ** 2)
              + jnp.mean(jax.nn.sigmoid((5.0 - pos) / 1.0) * (nu[:, 1] / 0.1) ** 2) * 10.0)
-        return l, (jnp.max(dev_deg), pos[-1], jnp.degrees(head[-1]))
+        vq = quay_speed_soft_max(pos, nu[:, 1])
+        if quay_weight:
+            l = l + quay_weight * (jax.nn.relu(vq - QUAY_SPEED_AIM) / 0.01) ** 2
+        return l, (jnp.max(dev_deg), pos[-1], jnp.degrees(head[-1]), vq)
 
-    losses, (dev_max, pos_end, head_end) = jax.vmap(one)(targets, envs)
+    losses, (dev_max, pos_end, head_end, vq) = jax.vmap(one)(targets, envs)
     return jnp.mean(jnp.log1p(losses)), {"max_heading_dev_deg": jnp.max(dev_max), "final_pos_err_m": jnp.max(pos_end),
-                                         "final_heading_err_deg": jnp.max(head_end)}
+                                         "final_heading_err_deg": jnp.max(head_end), "quay_speed_m_s": jnp.max(vq)}
 
 
 @dataclass
@@ -140,6 +165,8 @@ class DPTuneConfig:
     checkpoint_path: str | None = None
     checkpoint_every: int = 5
     ship_id: str = "seed ship"  # which plant is tuned (a resumed run must tune the same one)
+    quay_weight: float = 0.0  # weight of dp_loss's hinge on the sway speed within 5 m (0: the shipped set's loss)
+    start: str = "pole"  # where theta0 came from ("pole": pole placement; "tuned": DPGains.tuned_with_ta), for resume
 
 
 def _optimizer(lr: float, steps: int, clip: float):
@@ -147,11 +174,12 @@ def _optimizer(lr: float, steps: int, clip: float):
     return optax.chain(optax.clip_by_global_norm(clip), optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=0.1)))
 
 
-@partial(jax.jit, static_argnames=("n", "batch", "dt", "lr", "steps", "clip"))
-def _update(theta, opt_state, key, ship, n: int, batch: int, dt: float, lr: float, steps: int, clip: float):
+@partial(jax.jit, static_argnames=("n", "batch", "dt", "lr", "steps", "clip", "quay_weight"))
+def _update(theta, opt_state, key, ship, n: int, batch: int, dt: float, lr: float, steps: int, clip: float,
+            quay_weight: float = 0.0):
     """One optimiser step on a fresh randomised batch (compiled once per configuration)."""
     targets, envs = sample_batch(key, batch)
-    (l, met), g = jax.value_and_grad(dp_loss, has_aux=True)(theta, ship, targets, envs, n, dt)
+    (l, met), g = jax.value_and_grad(dp_loss, has_aux=True)(theta, ship, targets, envs, n, dt, quay_weight)
     g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
     upd, opt_state = _optimizer(lr, steps, clip).update(g, opt_state, theta)
     return optax.apply_updates(theta, upd), opt_state, l, met
@@ -171,7 +199,7 @@ def tune_dp(ship: Ship, theta0: DPTheta, cfg: DPTuneConfig, resume: bool = False
         k0, theta, opt_state, history = load_checkpoint(cfg.checkpoint_path, theta, opt_state, run_identity("dp", cfg))
 
     def update(theta, opt_state, key):
-        return _update(theta, opt_state, key, ship, n, cfg.batch, cfg.dt, cfg.lr, cfg.steps, cfg.clip)
+        return _update(theta, opt_state, key, ship, n, cfg.batch, cfg.dt, cfg.lr, cfg.steps, cfg.clip, float(cfg.quay_weight))
 
     base = jax.random.PRNGKey(cfg.seed)
     t0 = time.perf_counter()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -43,6 +44,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
                                or args.temperature is not None):
         raise UserError(f"--estimator, --sigma, --pairs and --temperature apply to 'tune vpm' only (tune {args.what} uses the exact "
                         "gradient)")
+    if args.what != "dp" and any(v is not None for v in (args.quay_weight, args.start, args.duration, args.lr)):
+        raise UserError(f"--quay-weight, --start, --duration and --lr apply to 'tune dp' only (not tune {args.what})")
+    if args.quay_weight is not None and not (math.isfinite(args.quay_weight) and args.quay_weight >= 0.0):
+        raise UserError(f"--quay-weight {args.quay_weight}: must be a finite number ≥ 0")
+    if args.duration is not None and not (math.isfinite(args.duration) and 60.0 <= args.duration <= 3600.0):
+        raise UserError(f"--duration {args.duration}: the rollout's length must be 60–3600 s")
+    if args.lr is not None and not (math.isfinite(args.lr) and 0.0 < args.lr <= 1.0):
+        raise UserError(f"--lr {args.lr}: the learning rate must be in (0, 1]")
     if args.what == "pathfollow":
         return _tune_pathfollow(args)
     if args.what == "vpm":
@@ -83,8 +92,17 @@ def cmd_tune(args: argparse.Namespace) -> int:
     _check_output(ckpt, "checkpoint")  # a checkpoint in a missing folder fails now, not after the first steps
     if args.resume and not os.path.isfile(ckpt):
         raise UserError(f"--resume: no checkpoint at {ckpt}")
-    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt, ship_id=ship_id)
-    theta0 = theta_from(DPGains.pole_placement(ship.vessel, 0.05), RefModelParams.thesis())
+    start = args.start or "pole"
+    cfg = DPTuneConfig(steps=args.steps, batch=args.batch, seed=args.seed, checkpoint_path=ckpt, ship_id=ship_id,
+                       quay_weight=float(args.quay_weight or 0.0), start=start)
+    if args.duration is not None:
+        cfg.duration = float(args.duration)
+    if args.lr is not None:
+        cfg.lr = float(args.lr)
+    if start == "tuned":
+        theta0 = theta_from(DPGains.tuned_with_ta(), RefModelParams.tuned())
+    else:
+        theta0 = theta_from(DPGains.pole_placement(ship.vessel, 0.05), RefModelParams.thesis())
     t0 = time.perf_counter()
     tty = sys.stderr.isatty()
 
@@ -101,7 +119,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     m = evaluate_steps(theta, ship, targets, calm)
     dp, ref = to_gains(theta)
     g = MissionGains.default(ship).replace(dp=dp, ref=ref)
-    comment = (f"berthjax tune dp --steps {args.steps} --batch {args.batch} --seed {args.seed}: "
+    extra = ((f" --start {start}" if start != "pole" else "") + (f" --quay-weight {cfg.quay_weight:g}" if cfg.quay_weight else "")
+             + (f" --duration {cfg.duration:g}" if args.duration is not None else "") + (f" --lr {cfg.lr:g}" if args.lr is not None else ""))
+    comment = (f"berthjax tune dp --steps {args.steps} --batch {args.batch} --seed {args.seed}{extra}: "
                f"{time.perf_counter() - t0:.0f} s, final loss {history[-1]['loss']:.4f}\n"
                f"dp-step-100m-0deg / 10deg with TA: max |psi - psi_d| {m['max_heading_dev_deg'][0]:.3f} / "
                f"{m['max_heading_dev_deg'][1]:.3f} deg, settled {m['settling_s'][0]:.0f} / {m['settling_s'][1]:.0f} s")
@@ -299,6 +319,13 @@ def register(sub) -> None:
     t.add_argument("--sigma", type=float, help="vpm, smoothed/blend: smoothing scale in logit units (default 0.1, annealed to 0.03)")
     t.add_argument("--pairs", type=int, help="vpm, smoothed/blend: antithetic perturbation pairs per field (default 2)")
     t.add_argument("--temperature", type=float, help="vpm, relaxed: the switches' temperature τ (default 1, annealed to 0.1)")
+    t.add_argument("--quay-weight", type=float, help="dp: weight of the loss's hinge on the largest sway speed within 5 m of "
+                                                   "the berth (default 0, the shipped set's loss; berthjax.tuning.dp.dp_loss)")
+    t.add_argument("--start", choices=("pole", "tuned"), help="dp: start from pole placement (default) or from the "
+                                                             "mission's tuned set (DPGains.tuned_with_ta)")
+    t.add_argument("--duration", type=float, help="dp: seconds per training rollout (default 600; the loss's settling "
+                                                 "terms cover its last third)")
+    t.add_argument("--lr", type=float, help="dp: Adam's initial learning rate (default 0.08, cosine-decayed)")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--checkpoint", help="checkpoint file (JSON; default OUT.ckpt.json)")
     t.add_argument("--out", help="gains TOML to write (for 'berthjax run ... --gains'; default ./tune-WHAT.toml)")
