@@ -16,8 +16,9 @@ Loss per rollout (all terms dimensionless, averaged over the batch):
   ``quay_weight · (max(0, v̂ − 0.09 m/s) / 0.01 m/s)²`` with v̂ a soft maximum (log-sum-exp at
   2 mm/s) of |v| under a sigmoid window that is 0.95 at 5 m (centre 5.75 m, scale 0.25 m;
   :func:`quay_speed_soft_max`) — issue 6's fender-contact target is |v| ≤ 0.1 m/s there, a worst
-  case over the approach, which the time-mean term above weighs only weakly (the shipped :meth:`berthjax.dp.DPGains.tuned_with_ta` was tuned without it and
-  misses 0.1 m/s on 38 of 100 held-out steps; ``scenarios/gains/dp_quay.toml`` was tuned with it).
+  case over the approach, which the time-mean term above weighs only weakly (the shipped
+  :meth:`berthjax.dp.DPGains.tuned_with_ta` was tuned without it and misses 0.1 m/s on 38 of 100
+  held-out steps; ``scenarios/gains/dp_quay.toml`` was tuned with it).
 
 Each rollout step is wrapped in :func:`jax.checkpoint`, so reverse mode stores only the scan carry
 per step (a 6000-step gradient of a batch of 8 fits in well under 1 GB).
