@@ -87,3 +87,17 @@ def test_model_based_los_reduces_the_circle_offset():
     model = path_following(pts, (0.0, 0.0, 0.0), 3000.0, True, steady_from=1500.0, law="model")
     assert model["cross_track_steady_m"] < 0.5 * thesis["cross_track_steady_m"]
     assert thesis["cross_track_steady_m"] > 30.0
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (issue 20, dense fields): β = atan2(v, u) at sternway puts the course over "
+                                       "ground astern, so the LOS demand flips with the sign of v — the rest deadlock after a "
+                                       "stop; remove the mark when the law is fixed and the study re-flown")
+def test_los_yaw_rate_at_slight_sternway_does_not_flip_with_the_sign_of_the_sway_speed():
+    from berthjax.simulate import Ship
+
+    p = LOSParams.thesis(Ship.default())
+    # on the path, heading along it, drifting 2 cm/s astern: a 1 mm/s sway either way should not
+    # turn the demand from one full turn to the other
+    r_port, _, _ = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.02, 0.001, 0.0]))
+    r_stbd, _, _ = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.02, -0.001, 0.0]))
+    assert abs(float(r_port) - float(r_stbd)) < 1e-3
