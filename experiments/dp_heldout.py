@@ -61,7 +61,8 @@ def main(argv=None) -> int:
             ap.error(str(e))
         gains, ref = mg.dp, mg.ref
     if float(np.max(np.abs(np.asarray(gains.accel_ff)))) != 0.0:
-        raise SystemExit("dp_heldout: the shipped gains have an acceleration feed-forward the tuner's θ does not carry")
+        ap.error(f"{a.gains or 'the mission default'}: the gains have an acceleration feed-forward (dp.accel_ff) that the "
+                 "tuner's θ does not carry")
     theta = theta_from(gains, ref)
     t0 = time.perf_counter()
     calm2 = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]).astype(jnp.float32), Environment.calm())
