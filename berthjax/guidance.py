@@ -10,8 +10,15 @@ states are the cross-track error e and the SF course error χ̃ = χ_SF − χ_d
 
 with χ̇_d = −Δ ė / (Δ² + e²), ė = U sin χ_SF (the SF kinematics at s = 0),
 U_d = U cos χ_SF (5.3, K2 = 0) and β = atan2(v, u).  The sideslip/current term
-fades out below ``u_low`` (the thesis disables it at low speed).  ``k_kappa``
-scales the curvature feed-forward κU_d (1 in the thesis; the thesis suspected
+fades out below ``u_low`` (the thesis disables it at low speed).
+
+Without headway (u ≤ 0) the course over ground is no guide for a law that steers the bow: at
+u = −2 cm/s, β = atan2(v, u) puts χ about 180° from the heading, so χ̃ ≈ ±π and the sign of r_d
+follows the sign of a 1 mm/s sway speed — a ship at rest after a stop never turns its azimuths
+ahead again.  There the heading stands in for the course (β = 0; the sideslip term is faded out
+there already).  For u > 0 the law is eq. 5.2 unchanged, bit for bit.
+
+``k_kappa`` scales the curvature feed-forward κU_d (1 in the thesis; the thesis suspected
 a gain here would remove its steady offset on circles).
 """
 
@@ -50,7 +57,7 @@ def _sf_errors(p: LOSParams, e, chi_p, kappa, psi, nu):
     """U, β, χ_d (5.1), χ̃, the desired course rate χ̇_d + k_κ κ U_d − K1 χ̃, and the low-speed fade."""
     u, v = nu[0], nu[1]
     U = safe_norm2(u, v)
-    beta = safe_atan2(v, u)
+    beta = jnp.where(u > 0.0, safe_atan2(v, u), 0.0)  # no headway: the heading stands in for the course
     chi_sf = wrap_angle(psi + beta - chi_p)
     chi_d = trig.atan(-e / p.delta)
     chi_tilde = wrap_angle(chi_sf - chi_d)

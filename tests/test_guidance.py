@@ -89,9 +89,6 @@ def test_model_based_los_reduces_the_circle_offset():
     assert thesis["cross_track_steady_m"] > 30.0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 20, dense fields): β = atan2(v, u) at sternway puts the course over "
-                                       "ground astern, so the LOS demand flips with the sign of v — the rest deadlock after a "
-                                       "stop; remove the mark when the law is fixed and the study re-flown")
 def test_los_yaw_rate_at_slight_sternway_does_not_flip_with_the_sign_of_the_sway_speed():
     from berthjax.simulate import Ship
 
@@ -101,3 +98,21 @@ def test_los_yaw_rate_at_slight_sternway_does_not_flip_with_the_sign_of_the_sway
     r_port, _, _ = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.02, 0.001, 0.0]))
     r_stbd, _, _ = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.02, -0.001, 0.0]))
     assert abs(float(r_port) - float(r_stbd)) < 1e-3
+
+
+def test_los_yaw_rate_with_headway_is_eq_5_2_with_the_course_over_ground():
+    """The sternway guard is confined to u ≤ 0: with headway χ_SF = ψ + atan2(v, u) − χ_p as before."""
+    import numpy as np
+
+    from berthjax.simulate import Ship
+
+    p = LOSParams.thesis(Ship.default())
+    rng = np.random.default_rng(3)
+    for u, v, psi, e in zip(rng.uniform(1e-3, 4.0, 20), rng.uniform(-0.5, 0.5, 20), rng.uniform(-np.pi, np.pi, 20),
+                            rng.uniform(-200, 200, 20)):
+        _, chi_d, chi_tilde = los_yaw_rate(p, e, 0.3, 0.0, psi, jnp.array([u, v, 0.0]))
+        want = np.angle(np.exp(1j * (psi + np.arctan2(v, u) - 0.3 - np.arctan(-e / 600.0))))
+        assert abs(float(chi_tilde) - want) < 1e-5
+    # at sternway the heading is the course: on the path and heading along it, no turn is asked
+    r, _, chi_tilde = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.5, 0.2, 0.0]))
+    assert abs(float(chi_tilde)) < 1e-6 and abs(float(r)) < 1e-6
