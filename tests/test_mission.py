@@ -340,3 +340,26 @@ def test_thesis_avoidance_mode_flies_the_thesis_vpm_law():
     assert float(g_t.r_d) != float(g_h.r_d)
     with pytest.raises(ValueError, match="avoidance"):
         _guidance(prep.ship, prep.world, prep.gains.replace(avoidance="greedy"), prep.params, x, prep.m0, 0.0, 0.1, 32)
+
+
+@pytest.mark.slow
+def test_a_ship_at_rest_in_transit_drifting_astern_gets_under_way_again():
+    """Dense field 12's deadlock (issue 20), as the state a stop-and-go leaves: at rest on the path,
+    drifting 2 cm/s astern with 1 mm/s of sway, both azimuths pointing astern (where the braking
+    left them).  Eq. 5.2 with β = atan2(v, u) there asked for a full turn whose sign followed the
+    sway speed, and the azimuths chased it for the rest of the mission; with the heading standing in
+    for the course the ship gets under way along its path."""
+    import dataclasses
+
+    from berthjax.simulate import PlantState
+    from berthjax.thrusters import ThrusterState
+
+    prep = prepare(open_water_transit(duration=600.0))
+    x0 = PlantState(prep.x0.eta, jnp.asarray([-0.02, 0.001, 0.0], prep.x0.nu.dtype),
+                    ThrusterState(jnp.radians(jnp.asarray([170.0, 172.0], prep.x0.nu.dtype)), jnp.zeros(3, prep.x0.nu.dtype)))
+    r = run_mission(dataclasses.replace(prep, x0=x0))
+    tr = r["trajectory"]
+    u = np.asarray(tr.x.nu[:, 0])
+    k = int(round(120.0 / float(np.asarray(tr.t)[1] - np.asarray(tr.t)[0])))
+    assert u[:k].max() > 1.0, f"not under way 120 s after the start: u ≤ {u[:k].max():.3f} m/s"  # the old law: −0.02 m/s throughout
+    assert u.min() > -0.05
