@@ -116,3 +116,20 @@ def test_los_yaw_rate_with_headway_is_eq_5_2_with_the_course_over_ground():
     # at sternway the heading is the course: on the path and heading along it, no turn is asked
     r, _, chi_tilde = los_yaw_rate(p, 0.0, 0.0, 0.0, 0.0, jnp.array([-0.5, 0.2, 0.0]))
     assert abs(float(chi_tilde)) < 1e-6 and abs(float(r)) < 1e-6
+
+
+def test_los_yaw_rate_value_and_gradient_stay_finite_at_rest_sternway_and_psi_at_pi():
+    import jax
+
+    from berthjax.simulate import Ship
+
+    p = LOSParams.thesis(Ship.default())
+
+    def f(nu, psi):
+        return los_yaw_rate(p, 10.0, 0.0, 0.0, psi, nu)[0]
+
+    for nu in ([0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [-0.02, 0.001, 0.0], [1e-9, 0.0, 0.0], [2.0, 0.3, 0.01]):
+        for psi in (0.0, float(jnp.pi), -float(jnp.pi)):
+            val = f(jnp.asarray(nu), psi)
+            g_nu, g_psi = jax.grad(f, argnums=(0, 1))(jnp.asarray(nu), psi)
+            assert bool(jnp.isfinite(val)) and bool(jnp.all(jnp.isfinite(g_nu))) and bool(jnp.isfinite(g_psi)), (nu, psi)
