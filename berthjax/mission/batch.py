@@ -30,7 +30,6 @@ WORLD_AXES = MissionWorld(path=None, circles=0, polygons=0, land=None, berth_ini
 path, the land field and the hull samples shared (one plan, one harbour)."""
 
 
-@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh", "guidance"))
 def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0: PlantState, m0: MissionState,
                    rep0: StepReport | None = None, n_steps: int = 1000, dt=0.1, ideal: bool = False, record: bool = False,
                    window: int = 32, axes=(None, WORLD_AXES, None, None), block: int = BLOCK, mesh=None, guidance: bool = True):
@@ -40,7 +39,27 @@ def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params:
 
     Returns ((x, m, rep) final, records or None), each with the leading axis N.  Mission i's
     result does not depend on N, on its position in the batch, on its companions, nor on the
-    number of devices."""
+    number of devices.
+
+    ``rep0`` None (a mission's first segment) is the idle report (:meth:`StepReport.idle`), made
+    here, outside the compiled program: the first segment and every later one then run the *same*
+    program (one compilation per batch shape, not two).  Across several processes it is made
+    inside, where each process holds only its shards."""
+    if rep0 is None and jax.process_count() == 1:
+        n = jax.tree_util.tree_leaves(x0)[0].shape[0]
+        rep0 = idle_reports(n, jnp.dtype(x0.eta.dtype))
+    return _simulate_batch(ship, world, gains, params, x0, m0, rep0, n_steps=n_steps, dt=dt, ideal=ideal, record=record, window=window,
+                           axes=axes, block=block, mesh=mesh, guidance=guidance)
+
+
+def idle_reports(n: int, dtype) -> StepReport:
+    """N idle step reports (:meth:`StepReport.idle`, leading axis N): a batch's report before its first step."""
+    one = StepReport.idle(dtype)
+    return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + jnp.shape(a)), one)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "ideal", "record", "window", "axes", "block", "mesh", "guidance"))
+def _simulate_batch(ship, world, gains, params, x0, m0, rep0, n_steps, dt, ideal, record, window, axes, block, mesh, guidance):
     n = jax.tree_util.tree_leaves(x0)[0].shape[0]
     rep0 = jax.vmap(lambda _: StepReport.idle(x0.eta.dtype))(jnp.arange(n)) if rep0 is None else rep0
 
