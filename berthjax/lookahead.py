@@ -17,14 +17,15 @@ __all__ = ["rollout", "check_rows", "host"]
 
 
 def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
-            mesh, new_path: bool = True) -> dict:
+            mesh, new_path: bool = True, hold_heading: dict | None = None) -> dict:
     """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
     ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
     (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
     their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
     stop ("stop"); a paused ship resuming its new route from the DP hold slowed ("resume") or at
     speed ("resume-speed"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
-    lifted ("lift"): the missions run the mission's own step (the same compiled program) on the
+    lifted ("lift"); or a ship held by DP turning on the spot ("turn"; its DP heading set-point moved
+    to ``hold_heading[i]`` rad, the position held): the missions run the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
     sensed so far.  Only the missions ``ids`` are flown (:func:`check_rows`): a mission's rollout
     is bit-identical alone or in any batch (:mod:`berthjax.batching`), so the margins are those the
@@ -33,17 +34,24 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
     n_seg = max(1, int(round(options.horizon_s / (seg * dt))))
     sel = np.zeros(n, bool)
     sel[ids] = True
-    paths = [None] * n
-    base = jax.tree_util.tree_map(np.asarray, world.path)
-    for i in range(n):
-        paths[i] = decided[i][0] if (sel[i] and mode != "stop" and new_path) else jax.tree_util.tree_map(lambda a, i=i: a[i], base)
-    w = world.replace(path=stack_paths(paths), model=jax.tree_util.tree_map(jnp.ones_like, world.model),
-                      gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
-                      circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
+    w = world
+    if new_path and mode not in ("stop", "turn"):  # the missions checked fly their new routes, the others their own
+        base = jax.tree_util.tree_map(np.asarray, world.path)
+        paths = [decided[i][0] if sel[i] else jax.tree_util.tree_map(lambda a, i=i: a[i], base) for i in range(n)]
+        w = w.replace(path=stack_paths(paths))
+    w = w.replace(model=jax.tree_util.tree_map(jnp.ones_like, world.model),
+                  gusts=world.gusts.replace(std=jnp.zeros_like(world.gusts.std)),
+                  circles=world.circles.replace(mask=jnp.asarray(known_c) & world.circles.mask))
     if has_p:
         w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
     mh = jax.tree_util.tree_map(np.asarray, m)
     sl = jnp.asarray(sel)
+    if mode == "turn":  # held where it stopped; the heading set-point moves, the ship turns about the hold point
+        hold = np.array(mh.hold)
+        for i, psi in (hold_heading or {}).items():
+            hold[i, 2] = psi
+        m = m.replace(hold=jnp.asarray(hold, m.hold.dtype))
+        new_path = False
     new_route = sl & (mode != "stop") & new_path
     if mode in ("resume", "resume-speed"):  # from the DP hold back to path following, slowed (or not)
         resume = sl
@@ -56,7 +64,7 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
                    idx=jnp.where(new_route, 0, m.idx), e_int=jnp.where(new_route, 0.0, m.e_int),
                    planned_c=jnp.where(new_route[:, None], jnp.asarray(known_c), m.planned_c),
                    planned_p=jnp.where(new_route[:, None], jnp.asarray(known_p), m.planned_p) if has_p else m.planned_p,
-                   stop=jnp.where(sl, mode == "stop", m.stop),
+                   stop=jnp.where(sl, mode in ("stop", "turn"), m.stop),
                    u_cap=jnp.where(sl & (mode == "slow"), options.slow_speed,
                                    jnp.where(sl & (mode == "lift"), jnp.inf, m.u_cap)).astype(m.u_cap.dtype),
                    k_stop=jnp.asarray(mh.k + n_seg * seg, jnp.int32))

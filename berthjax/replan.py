@@ -34,6 +34,13 @@ Each check flies only the missions it checks (:func:`berthjax.lookahead.check_ro
 rollout is bit-identical alone or in a batch), so its cost grows with the missions decided on,
 not with the batch.
 
+A paused ship turns on the spot before it goes where ``turn_on_spot_deg`` asks for it (off by
+default): held by DP and with no safe way on from its heading, it turns onto its new route's
+course about the hold point — the DP's heading set-point moved there, the turn itself checked
+ahead like the rest ("turn", the hull swept round the hold point against everything sensed) — and
+plans and is checked again from there.  A master of a fully actuated ship does this in a tight
+spot; a ship that only ever leaves from its heading at the stop must get round a bend under way.
+
 When no inflation leaves a route at all, the mission is asked to stop
 (:attr:`MissionState.stop`): it brakes, DP takes over below 0.3 m/s to hold it where it is, and
 it ends ``stopped`` with the reason "passage blocked by obstacle k" (k 1-based: the newly sensed
@@ -88,7 +95,15 @@ class ReplanOptions:
     re-planned route has it checked again this often as it goes on (the check looks only horizon_s
     ahead), and is decided on again where the check now predicts contact; resume_land_margin_m: a
     paused ship whose new route is not safe to fly slowed from the hold tries one planned this much
-    farther off the land (slowed, then at speed), then its first route at speed."""
+    farther off the land (slowed, then at speed), then its first route at speed;
+    turn_on_spot_deg (deg, None = off, the default): a paused ship held by DP whose new route is not
+    yet safe to fly from the hold, and whose route leaves more than this many degrees off its
+    heading, first turns on the spot onto the route's course — the DP's heading set-point moves
+    there (the reference model takes it round smoothly), where the check predicts that the turn
+    itself, the hull swept round the hold point, keeps clear — then plans and is checked again from
+    its new heading (once per pause; its wait_s starts again when the turn ends, or after wait_s
+    when it does not end); turn_tolerance_deg: the turn has ended within this many degrees of its
+    set-point, with the yaw rate below 0.002 rad/s."""
 
     inflations: tuple = (50.0, 30.0, 0.0)
     lead_time_s: float = 40.0
@@ -107,6 +122,8 @@ class ReplanOptions:
     resume_land_margin_m: float = 60.0
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
+    turn_on_spot_deg: float | None = None
+    turn_tolerance_deg: float = 5.0
 
     def __post_init__(self):
         for name in ("segment_s", "horizon_s", "drift_every_s", "lift_every_s", "recheck_every_s", "traffic_every_s"):
@@ -116,6 +133,12 @@ class ReplanOptions:
         v = self.resume_land_margin_m
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise ValueError(f"ReplanOptions.resume_land_margin_m must be a finite number of metres ≥ 0, got {v!r}")
+        for name, lo, hi in (("turn_on_spot_deg", 0.0, 180.0), ("turn_tolerance_deg", 0.0, 90.0)):
+            v = getattr(self, name)
+            if v is None and name == "turn_on_spot_deg":
+                continue
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo < v <= hi):
+                raise ValueError(f"ReplanOptions.{name} must be a number of degrees in ({lo:g}, {hi:g}], got {v!r}")
 
 
 @dataclass
@@ -192,6 +215,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     was_stopping = np.zeros(n, bool)
     slowed: dict = {}  # mission → the obstacle it was slowed for
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
+    turning: dict = {}  # paused mission turning on the spot → (its heading set-point (rad), steps done when the turn began)
+    turned: set = set()  # paused missions that have turned (or found the turn unsafe) in this pause
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
     last_tlook = np.full(n, -10**9)  # … and at its last traffic decision
     last_check = np.full(n, -10**9)  # … and when its route was last checked again (receding horizon)
@@ -248,10 +273,19 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
             mh = mh.replace(u_cap=cap)
         speed = np.hypot(host(x.nu)[:, 0], host(x.nu)[:, 1])
-        held = [i for i in paused if running[i] and mh.dp_on[i] and speed[i] < options.resume_speed]
+        r_now = host(x.nu)[:, 2]
+        for i in [i for i in turning if i not in paused or not running[i]]:
+            del turning[i]
+        for i, (psi_t, t0) in list(turning.items()):  # a turn on the spot has ended: aligned and steady, or out of time
+            err = abs(_wrap(float(eta[i, 2]) - psi_t))
+            if (err <= math.radians(options.turn_tolerance_deg) and abs(float(r_now[i])) < 0.002) or (done - t0) * dt >= options.wait_s:
+                del turning[i]
+                paused[i] = (paused[i][0], done)  # the wait for a safe route starts again from the new heading
+        held = [i for i in paused if running[i] and mh.dp_on[i] and speed[i] < options.resume_speed and i not in turning]
         if held:
             m = _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p,
-                        c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done)
+                        c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done,
+                        turning, turned)
             world = world.replace(path=stack_paths(paths))
             mh = jax.tree_util.tree_map(host, m)
         if world.traffic is not None:
@@ -418,15 +452,37 @@ def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, las
                      stop_obstacle=jnp.asarray(obst, jnp.int32))
 
 
+def _wrap(a: float) -> float:
+    """An angle (rad) wrapped to [−π, π)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def route_course(points: np.ndarray, ahead_m: float) -> float:
+    """The course (rad, from north) from a route's first point (points (M, 2) [north, east] m) to
+    its first point at least ``ahead_m`` away (else its last): where the route leaves, past the
+    smoothing of its first bend."""
+    pts = np.asarray(points, float)
+    d = np.hypot(pts[:, 0] - pts[0, 0], pts[:, 1] - pts[0, 1])
+    far = np.flatnonzero(d >= ahead_m)
+    j = int(far[0]) if len(far) else len(pts) - 1
+    return math.atan2(pts[j, 1] - pts[0, 1], pts[j, 0] - pts[0, 0])
+
+
 def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
-            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done):
+            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done, turning=None,
+            turned=None):
     """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
     on — slowed — if the new route flies clear in the predictive check (else one planned
     ``options.resume_land_margin_m`` farther off the land, slowed, then at speed; else the first at
-    speed); a mission with no route left, or still without a safe one after ``options.wait_s``,
-    stops for good."""
+    speed); with ``options.turn_on_spot_deg``, one whose route is not safe yet and leaves more than
+    that off its heading turns on the spot onto it first, where the check predicts the turn safe
+    (``turning`` and ``turned`` are the host's records of that, updated here); a mission with no
+    route left, or still without a safe one after ``options.wait_s``, stops for good."""
+    turning = {} if turning is None else turning
+    turned = set() if turned is None else turned
     mh = jax.tree_util.tree_map(np.asarray, m)
     stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
+    hold = np.array(mh.hold)
     dp_on, idx, e_int, integ, dwell = np.array(mh.dp_on), np.array(mh.idx), np.array(mh.e_int), np.array(mh.integ), np.array(mh.dwell)
     planned_c, planned_p, u_cap = np.array(mh.planned_c), np.array(mh.planned_p), np.array(mh.u_cap)
     decided, flds = {}, {}
@@ -473,8 +529,30 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
                     decided[i] = cand[i]
                     if mode == "resume-speed":
                         fast.add(i)
+        turn: dict = {}  # not safe to go from here: turn on the spot onto the route first, once per pause
+        if options.turn_on_spot_deg is not None:
+            for i, (pth, k) in decided.items():
+                if i in ok or i in turned:
+                    continue
+                psi_r = route_course(np.asarray(pth.points)[: int(pth.n_valid)], 0.5 * float(ship.vessel.L))
+                d_psi = _wrap(psi_r - float(eta[i, 2]))
+                if abs(d_psi) > math.radians(options.turn_on_spot_deg):
+                    turn[i] = float(hold[i, 2]) + d_psi
+            if turn:
+                sc = rollout(ship, world, gains, params, x, m, rep, list(turn), {i: (None, decided[i][1]) for i in turn}, "turn", known_c,
+                             known_p, has_p, options, seg, dt, ideal, axes, block, mesh, new_path=False, hold_heading=turn)
+                for i in list(turn):
+                    turned.add(i)
+                    if sc[i] >= need[i]:
+                        hold[i, 2] = turn[i]
+                        turning[i] = (turn[i], done)
+                    else:  # the turn itself would sweep the hull too close: wait where it is
+                        del turn[i]
         for i, (pth, k) in decided.items():
+            if i in turn:
+                continue
             if i in ok:
+                turned.discard(i)
                 paths[i] = pth
                 routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
                 stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False
@@ -494,7 +572,8 @@ def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, 
                 reasons[i] = stop_reason_text(reason[i], k, K)
                 del paused[i]
     return m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
-                     dp_on=jnp.asarray(dp_on), idx=jnp.asarray(idx, jnp.int32), e_int=jnp.asarray(e_int, m.e_int.dtype),
+                     dp_on=jnp.asarray(dp_on), hold=jnp.asarray(hold, m.hold.dtype), idx=jnp.asarray(idx, jnp.int32),
+                     e_int=jnp.asarray(e_int, m.e_int.dtype),
                      integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype), planned_c=jnp.asarray(planned_c),
                      planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
 

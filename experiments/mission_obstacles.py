@@ -26,6 +26,7 @@ clearance to the unforeseen obstacles, and every failure's field (replayable).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -137,6 +138,9 @@ def main(argv=None) -> int:
                          "berthjax.capability) — the variant measured and not chosen")
     ap.add_argument("--check-clearance", type=float, default=None, metavar="M",
                     help="the re-planner's predictive check asks for this hull clearance (m; default ReplanOptions.safe_clearance)")
+    ap.add_argument("--turn-on-spot", type=float, default=None, metavar="DEG",
+                    help="a paused ship whose route is not yet safe turns on the spot onto it first, where it leaves more than DEG off "
+                         "its heading (ReplanOptions.turn_on_spot_deg; default off)")
     ap.add_argument("--only", default="", metavar="I,J,…",
                     help="fly only these fields (0-based indices of the --fields drawn; the draw is the same) — to look again at a few")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
@@ -146,11 +150,13 @@ def main(argv=None) -> int:
         ap.error(f"--method: a comma-separated list of replan, vpm, thesis, got {a.method!r}")
     if a.check_clearance is not None and not (math.isfinite(a.check_clearance) and a.check_clearance >= 0):
         ap.error(f"--check-clearance: a finite number of metres >= 0, got {a.check_clearance!r}")
+    if a.turn_on_spot is not None and not (math.isfinite(a.turn_on_spot) and 0 < a.turn_on_spot <= 180):
+        ap.error(f"--turn-on-spot: a number of degrees in (0, 180], got {a.turn_on_spot!r}")
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
               "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons},
               "check_clearance_m": ReplanOptions().safe_clearance if a.check_clearance is None else a.check_clearance,
-              "only": a.only or None, "cases": {}}
+              "only": a.only or None, "turn_on_spot_deg": a.turn_on_spot, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -193,7 +199,9 @@ def main(argv=None) -> int:
             for method in methods:
                 t0 = time.perf_counter()
                 if method == "replan":
-                    ropts = ReplanOptions() if a.check_clearance is None else ReplanOptions(safe_clearance=a.check_clearance)
+                    ropts = ReplanOptions(turn_on_spot_deg=a.turn_on_spot)
+                    if a.check_clearance is not None:
+                        ropts = dataclasses.replace(ropts, safe_clearance=a.check_clearance)
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
                                                      options=ropts, record=True)
                     replans, reasons, stops = log.replans.tolist(), log.reasons, log.stops.tolist()

@@ -115,6 +115,35 @@ def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(rea
     eta = np.asarray(x.eta)[0]
     assert np.hypot(*(eta[:2] - hold[:2])) < 5.0 and 50.0 < hold[0] < 600.0  # it stopped within a few hundred metres
     assert abs(eta[2]) < np.radians(2.0)  # heading held while braking
+    if reason != M.STOP_PAUSE:
+        return
+    # a paused ship turns on the spot when the host moves its DP heading set-point (ReplanOptions.turn_on_spot_deg):
+    # the check of that turn ("turn") and the turn itself, 90° to starboard about the hold point
+    from berthjax import lookahead
+    from berthjax.replan import ReplanOptions
+
+    K = int(world1.circles.mask.shape[-1])
+    axes = (None, M.WORLD_AXES, None, None)
+    sc = lookahead.rollout(prep.ship, world1, prep.gains, prep.params, x, m, rep, [0], {0: (None, -1)}, "turn", np.zeros((1, K), bool),
+                           np.zeros((1, 0), bool), False, ReplanOptions(horizon_s=500.0), 1000, 0.1, False, axes, M.BLOCK, None,
+                           new_path=False, hold_heading={0: float(hold[2]) + np.pi / 2})
+    assert np.isfinite(sc[0]) and sc[0] > 100.0  # open water: the swept hull keeps well clear of everything
+    m = m.replace(hold=m.hold.at[0, 2].add(np.pi / 2), k_stop=m.k_stop + 5000)
+    for _ in range(5):
+        (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
+    eta = np.asarray(x.eta)[0]
+    assert int(m.status[0]) == M.RUNNING and bool(m.dp_on[0])
+    assert abs(eta[2] - (hold[2] + np.pi / 2)) < np.radians(5.0)  # turned …
+    assert np.hypot(*(eta[:2] - hold[:2])) < 20.0  # … on the spot
+
+
+def test_route_course_looks_past_the_first_bend():
+    from berthjax.replan import route_course
+
+    pts = np.array([[0.0, 0.0], [10.0, 10.0], [100.0, 10.0], [200.0, 10.0], [300.0, 10.0]])  # [north, east]
+    assert route_course(pts, 150.0) == pytest.approx(np.arctan2(10.0, 200.0))
+    assert route_course(pts, 1e6) == pytest.approx(np.arctan2(10.0, 300.0))  # shorter than that: the last point
+    assert route_course(np.array([[0.0, 0.0], [0.0, -500.0]]), 100.0) == pytest.approx(-np.pi / 2)  # due west
 
 
 
@@ -187,6 +216,12 @@ def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds
         with pytest.raises(ValueError, match="resume_land_margin_m"):
             ReplanOptions(resume_land_margin_m=bad)
     assert ReplanOptions(resume_land_margin_m=0.0).resume_land_margin_m == 0.0
+    for bad in (float("nan"), 0.0, -10.0, 200.0, "30"):
+        with pytest.raises(ValueError, match="turn_on_spot_deg"):
+            ReplanOptions(turn_on_spot_deg=bad)
+    with pytest.raises(ValueError, match="turn_tolerance_deg"):
+        ReplanOptions(turn_tolerance_deg=0.0)
+    assert ReplanOptions().turn_on_spot_deg is None and ReplanOptions(turn_on_spot_deg=30).turn_on_spot_deg == 30
 
 
 @pytest.mark.slow
