@@ -56,7 +56,6 @@ segmented scan.  The parts: :mod:`berthjax.reroute` (routes round what was sense
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -71,10 +70,11 @@ from .lookahead import host, rollout
 from .maps import HarbourMap
 from .planner import PlannerOptions
 from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
+from .stop_and_go import resume as _resume, route_course, wrap_angle_host as _wrap
 from .geometry import Circles, Polygons
 from .vpm import VPMParams, local_space
 
-__all__ = ["ReplanOptions", "ReplanLog", "run_batch", "sense", "replan_route", "stop_reason_text"]
+__all__ = ["ReplanOptions", "ReplanLog", "run_batch", "sense", "replan_route", "route_course", "stop_reason_text"]
 
 
 @dataclass(frozen=True)
@@ -285,7 +285,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         if held:
             m = _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p,
                         c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done,
-                        turning, turned)
+                        turning, turned, stop_reason_text)
             world = world.replace(path=stack_paths(paths))
             mh = jax.tree_util.tree_map(host, m)
         if world.traffic is not None:
@@ -450,132 +450,6 @@ def _traffic_check(ship, world, gains, params, x, m, rep, mh, running, done, las
                     slowed_t.discard(i)
     return m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32),
                      stop_obstacle=jnp.asarray(obst, jnp.int32))
-
-
-def _wrap(a: float) -> float:
-    """An angle (rad) wrapped to [−π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def route_course(points: np.ndarray, ahead_m: float) -> float:
-    """The course (rad, from north) from a route's first point (points (M, 2) [north, east] m) to
-    its first point at least ``ahead_m`` away (else its last): where the route leaves, past the
-    smoothing of its first bend."""
-    pts = np.asarray(points, float)
-    d = np.hypot(pts[:, 0] - pts[0, 0], pts[:, 1] - pts[0, 1])
-    far = np.flatnonzero(d >= ahead_m)
-    j = int(far[0]) if len(far) else len(pts) - 1
-    return math.atan2(pts[j, 1] - pts[0, 1], pts[j, 0] - pts[0, 0])
-
-
-def _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
-            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done, turning=None,
-            turned=None):
-    """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
-    on — slowed — if the new route flies clear in the predictive check (else one planned
-    ``options.resume_land_margin_m`` farther off the land, slowed, then at speed; else the first at
-    speed); with ``options.turn_on_spot_deg``, one whose route is not safe yet and leaves more than
-    that off its heading turns on the spot onto it first, where the check predicts the turn safe
-    (``turning`` and ``turned`` are the host's records of that, updated here); a mission with no
-    route left, or still without a safe one after ``options.wait_s``, stops for good."""
-    turning = {} if turning is None else turning
-    turned = set() if turned is None else turned
-    mh = jax.tree_util.tree_map(np.asarray, m)
-    stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
-    hold = np.array(mh.hold)
-    dp_on, idx, e_int, integ, dwell = np.array(mh.dp_on), np.array(mh.idx), np.array(mh.e_int), np.array(mh.integ), np.array(mh.dwell)
-    planned_c, planned_p, u_cap = np.array(mh.planned_c), np.array(mh.planned_p), np.array(mh.u_cap)
-    decided, flds = {}, {}
-    for i in held:
-        fld = flds[i] = sensed_field(c.centres[i], c.radii[i], known_c[i] & c.mask[i],
-                     p.vertices[i] if has_p else [], p.vmask[i] if has_p else [], known_p[i] & p.mask[i] if has_p else [])
-        route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, options)
-        k = paused[i][0]
-        if route is None:
-            reason[i] = M.STOP_BLOCKED if k >= 0 else M.STOP_TRAFFIC
-            reasons[i] = stop_reason_text(reason[i], k, K)
-            del paused[i]
-        else:
-            decided[i] = (route_path(route, n_pts, sigma, spacing), k)
-    if decided:
-        # a ship held closer than safe_clearance to something may leave it as long as it gets no closer (less 5 m)
-        d_c = np.where(c.mask, np.asarray(mh.hull_d_c), np.inf)
-        now = np.minimum(np.asarray(mh.land_d), np.min(d_c, axis=-1))
-        if has_p:
-            now = np.minimum(now, np.min(np.where(p.mask, np.asarray(mh.hull_d_p), np.inf), axis=-1))
-        need = {i: min(0.0, float(now[i]) - options.safe_clearance - 5.0) for i in decided}
-        clr = rollout(ship, world, gains, params, x, m, rep, list(decided), decided, "resume", known_c, known_p, has_p, options, seg, dt,
-                       ideal, axes, block, mesh)
-        ok = {i for i in decided if clr[i] >= need[i]}
-        fast: set = set()
-        # not safe slowed: a route with more room off the land (A* keeps the ship's centre only half
-        # the beam + 10 m off it; a 294 m hull turning round a pier's end in a crosswind sweeps wider),
-        # slowed; then that route or the first at speed (more steerage against the wind and current)
-        wide_opts = dataclasses.replace(planner, safety_margin=planner.safety_margin + options.resume_land_margin_m)
-        wide = {}
-        for i in [i for i in decided if i not in ok]:
-            route = replan_route(harbour, wide_opts, flds[i], eta[i], 0.0, goal, options)
-            if route is not None:
-                wide[i] = (route_path(route, n_pts, sigma, spacing), decided[i][1])
-        for cand, mode in ((wide, "resume"), (wide, "resume-speed"), (decided, "resume-speed")):
-            ids = [i for i in cand if i not in ok]
-            if not ids:
-                continue
-            sc = rollout(ship, world, gains, params, x, m, rep, ids, cand, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes,
-                         block, mesh)
-            for i in ids:
-                if sc[i] >= need[i]:
-                    ok.add(i)
-                    decided[i] = cand[i]
-                    if mode == "resume-speed":
-                        fast.add(i)
-        turn: dict = {}  # not safe to go from here: turn on the spot onto the route first, once per pause
-        if options.turn_on_spot_deg is not None:
-            for i, (pth, k) in decided.items():
-                if i in ok or i in turned:
-                    continue
-                psi_r = route_course(np.asarray(pth.points)[: int(pth.n_valid)], 0.5 * float(ship.vessel.L))
-                d_psi = _wrap(psi_r - float(eta[i, 2]))
-                if abs(d_psi) > math.radians(options.turn_on_spot_deg):
-                    turn[i] = float(hold[i, 2]) + d_psi
-            if turn:
-                sc = rollout(ship, world, gains, params, x, m, rep, list(turn), {i: (None, decided[i][1]) for i in turn}, "turn", known_c,
-                             known_p, has_p, options, seg, dt, ideal, axes, block, mesh, new_path=False, hold_heading=turn)
-                for i in list(turn):
-                    turned.add(i)
-                    if sc[i] >= need[i]:
-                        hold[i, 2] = turn[i]
-                        turning[i] = (turn[i], done)
-                    else:  # the turn itself would sweep the hull too close: wait where it is
-                        del turn[i]
-        for i, (pth, k) in decided.items():
-            if i in turn:
-                continue
-            if i in ok:
-                turned.discard(i)
-                paths[i] = pth
-                routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
-                stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False
-                idx[i], e_int[i], integ[i], dwell[i] = 0, 0.0, 0.0, 0.0
-                planned_c[i] = known_c[i] & c.mask[i]
-                if has_p:
-                    planned_p[i] = known_p[i] & p.mask[i]
-                if i in fast:
-                    u_cap[i] = np.inf
-                else:
-                    u_cap[i] = options.slow_speed
-                    slowed[i] = k
-                replans[i] += 1
-                del paused[i]
-            elif (done - paused[i][1]) * dt >= options.wait_s:
-                reason[i] = M.STOP_UNSAFE if k >= 0 else M.STOP_TRAFFIC
-                reasons[i] = stop_reason_text(reason[i], k, K)
-                del paused[i]
-    return m.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason, jnp.int32), stop_obstacle=jnp.asarray(obst, jnp.int32),
-                     dp_on=jnp.asarray(dp_on), hold=jnp.asarray(hold, m.hold.dtype), idx=jnp.asarray(idx, jnp.int32),
-                     e_int=jnp.asarray(e_int, m.e_int.dtype),
-                     integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype), planned_c=jnp.asarray(planned_c),
-                     planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
 
 
 def stop_reason_text(reason: int, obstacle: int, n_circles: int) -> str:
