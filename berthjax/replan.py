@@ -70,7 +70,8 @@ from .lookahead import host, rollout
 from .maps import HarbourMap
 from .planner import PlannerOptions
 from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
-from .stop_and_go import resume as _resume, route_course, wrap_angle_host as _wrap
+from ._xp import wrap_angle
+from .stop_and_go import resume as _resume, route_course
 from .geometry import Circles, Polygons
 from .vpm import VPMParams, local_space
 
@@ -252,7 +253,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         if done >= n_total or not running.any():
             break
         eta = host(x.eta)
-        u = host(x.nu)[:, 0]
+        nu = host(x.nu)
+        u = nu[:, 0]
         vc, vp = sense(gains.vpm, eta, world.circles, world.polygons if has_p else None)
         new_c, new_p = vc & ~known_c, (vp & ~known_p) if has_p else known_p
         known_c |= vc
@@ -272,12 +274,12 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
                 del slowed[i]
             m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
             mh = mh.replace(u_cap=cap)
-        speed = np.hypot(host(x.nu)[:, 0], host(x.nu)[:, 1])
-        r_now = host(x.nu)[:, 2]
+        speed = np.hypot(nu[:, 0], nu[:, 1])
+        r_now = nu[:, 2]
         for i in [i for i in turning if i not in paused or not running[i]]:
             del turning[i]
         for i, (psi_t, t0) in list(turning.items()):  # a turn on the spot has ended: aligned and steady, or out of time
-            err = abs(_wrap(float(eta[i, 2]) - psi_t))
+            err = abs(float(wrap_angle(float(eta[i, 2]) - psi_t)))
             if (err <= math.radians(options.turn_tolerance_deg) and abs(float(r_now[i])) < 0.002) or (done - t0) * dt >= options.wait_s:
                 del turning[i]
                 paused[i] = (paused[i][0], done)  # the wait for a safe route starts again from the new heading

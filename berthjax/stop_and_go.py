@@ -14,15 +14,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import mission as M
+from ._xp import wrap_angle
 from .lookahead import rollout
 from .reroute import replan_route, route_path, sensed_field
 
 __all__ = ["resume", "route_course"]
-
-
-def wrap_angle_host(a: float) -> float:
-    """An angle (rad) wrapped to [−π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def route_course(points: np.ndarray, ahead_m: float) -> float:
@@ -104,7 +100,7 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
                 if i in ok or i in turned:
                     continue
                 psi_r = route_course(np.asarray(pth.points)[: int(pth.n_valid)], 0.5 * float(ship.vessel.L))
-                d_psi = wrap_angle_host(psi_r - float(eta[i, 2]))
+                d_psi = float(wrap_angle(psi_r - float(eta[i, 2])))
                 if abs(d_psi) > math.radians(options.turn_on_spot_deg):
                     turn[i] = float(hold[i, 2]) + d_psi
             if turn:
