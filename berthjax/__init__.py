@@ -13,7 +13,14 @@ is :mod:`berthjax.identify` (logs: :mod:`berthjax.shiplog`; sea trials that reco
 
 import importlib
 
+from . import xla_cpu as _xla_cpu
+
 __version__ = "0.1.0"
+
+# XLA:CPU's loop emitters for every program of this process (compiles ~30 % faster and runs a
+# single mission 2.6x faster than the MLIR fusion emitters; berthjax.xla_cpu says when it cannot,
+# and how to keep XLA's default).  Only sets XLA_FLAGS: JAX is not imported here.
+_xla_cpu.use_loop_emitters()
 
 # Names are imported on first use (PEP 562): `import berthjax` — and so every `berthjax` command —
 # does not import JAX until something needs it; `berthjax plan` (numpy, OpenCV, numba) never does.

@@ -50,9 +50,12 @@ def machine() -> dict:
                     break
     except OSError:
         pass
+    from .xla_cpu import in_effect
+
     d = jax.devices()
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
-            "platform": d[0].platform, "devices": len(d), "device_kind": d[0].device_kind}
+            "platform": d[0].platform, "devices": len(d), "device_kind": d[0].device_kind,
+            "xla_cpu_emitters": "loop" if in_effect() else "fusion (XLA's default)"}
 
 
 def _time(fn: Callable, repeats: int) -> float:
