@@ -17,9 +17,9 @@ from . import xla_cpu as _xla_cpu
 
 __version__ = "0.1.0"
 
-# XLA:CPU's loop emitters for every program of this process (compiles ~30 % faster and runs a
-# single mission 2.6x faster than the MLIR fusion emitters; berthjax.xla_cpu says when it cannot,
-# and how to keep XLA's default).  Only sets XLA_FLAGS: JAX is not imported here.
+# XLA:CPU's loop emitters for every program of this process (they compile a mission 20-45 % faster
+# than the MLIR fusion emitters and run it about as fast; berthjax.xla_cpu has the measurements,
+# says when it cannot apply, and how to keep XLA's default).  Only sets XLA_FLAGS: JAX is not imported here.
 _xla_cpu.use_loop_emitters()
 
 # Names are imported on first use (PEP 562): `import berthjax` — and so every `berthjax` command —

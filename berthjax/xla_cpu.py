@@ -3,17 +3,21 @@
 Recent jaxlib releases compile each fused kernel on the CPU through MLIR (the "fusion
 emitters").  berthjax's programs are hundreds of small fused element-wise kernels over blocks of 8
 to 256 missions (a mission step is ~700 fusions), and for them the older loop emitters, still
-selectable with XLA's ``--xla_cpu_use_fusion_emitters=false``, both compile faster and run faster.
-Measured side by side on this project's 2-core x86_64 machine, jax/jaxlib 0.10.2, float32,
-persistent cache off, each configuration in its own fresh process (``experiments/bench_codegen.py``):
+selectable with XLA's ``--xla_cpu_use_fusion_emitters=false``, compile markedly faster and run
+about as fast.  Measured on this project's 2-core x86_64 machine, jax/jaxlib 0.10.2, float32,
+both code generators in one process, alternating (``experiments/bench_codegen.py``; four runs):
 
-* compiling one mission segment (the demo with 16 obstacles): 22 s → 17 s; the gradients of
-  ``berthjax bench``: 39 → 25 s, 93 → 60 s and 111 → 67 s;
-* running it: one mission (a block of 8) 1.9 k → 4.9 k vessel-steps/s; 1,024 missions in
-  blocks of 32 ×1.15; 4,096 in blocks of 256 ×1.29; with the guidance at 1 Hz the same.
+* compiling a mission segment (the demo with 16 obstacles, XLA's part after lowering): ×0.55–0.82
+  of the fusion emitters' time, in every case and run;
+* running it: one mission (a block of 8) ×1.00–1.10 as fast; 1,024 missions in blocks of 32
+  ×1.01–1.05; 4,096 in blocks of 256 ×0.91–1.01, with the guidance at 1 Hz ×0.89–1.00 — a large
+  Monte-Carlo study runs up to ~10 % slower, and ``BERTHJAX_XLA_CPU=fusion`` gives that back.
 
-The two emitters order some floating-point operations differently, so trajectories agree to
-float32 rounding, not bit for bit (``experiments/fingerprint.py --compare`` shows what moved).
+The test suite, compile-bound, is where it shows most (README, *Set-up*).  The two emitters order
+some floating-point operations differently, so trajectories agree to float32 rounding, not bit
+for bit: of the 960 numbers of ``experiments/fingerprint.py`` 892 are equal, 59 equal to float32
+rounding and 9 differ by more (the most: pf-planned's largest cross-track error 346.2 → 348.3 m,
+a path following that rounding moves), with every status the same.
 
 :func:`use_loop_emitters` adds the flag to ``XLA_FLAGS`` for this process.  ``import berthjax``
 calls it, so the library, the CLI and the tests fly the same code; it leaves ``XLA_FLAGS`` alone
