@@ -41,7 +41,8 @@ __all__ = ["FLAG", "use_loop_emitters", "in_effect", "jaxlib_knows"]
 FLAG = "--xla_cpu_use_fusion_emitters=false"
 _NAME = FLAG[2:].split("=")[0]
 OPT_OUT = "BERTHJAX_XLA_CPU"
-"""Environment variable: ``fusion`` keeps XLA's default (the MLIR fusion emitters)."""
+"""Environment variable: ``fusion`` keeps XLA's default (the MLIR fusion emitters); ``loop`` or
+unset, the loop emitters.  Any other value is warned about (one line) and read as ``loop``."""
 
 
 def jaxlib_knows(name: str = _NAME) -> bool:
@@ -81,7 +82,11 @@ def use_loop_emitters(environ=None) -> bool:
     flags = environ.get("XLA_FLAGS", "")
     if _NAME in flags:
         return FLAG in flags.split()
-    if environ.get(OPT_OUT, "").strip().lower() == "fusion" or _backends_started() or not jaxlib_knows():
+    choice = environ.get(OPT_OUT, "").strip().lower()
+    if choice not in ("", "loop", "fusion"):
+        print(f"berthjax: warning: {OPT_OUT}={environ[OPT_OUT]!r} is neither 'loop' nor 'fusion'; using the loop emitters",
+              file=sys.stderr)
+    if choice == "fusion" or _backends_started() or not jaxlib_knows():
         return False
     environ["XLA_FLAGS"] = (flags + " " + FLAG).strip()
     return True

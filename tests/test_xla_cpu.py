@@ -16,11 +16,13 @@ pytestmark = pytest.mark.skipif(not xla_cpu.jaxlib_knows(), reason="this jaxlib 
 _PROBE = "import os, berthjax; print(os.environ.get('XLA_FLAGS', ''))"
 
 
-def _python(code, **env_changes):
+def _python(code, stderr=None, **env_changes):
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", xla_cpu.OPT_OUT)}
     env.update(env_changes)
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False)
     assert p.returncode == 0, p.stderr[-2000:]
+    if stderr is not None:
+        stderr.append(p.stderr)
     return p.stdout.strip().splitlines()[-1] if p.stdout.strip() else ""
 
 
@@ -34,6 +36,9 @@ def test_import_adds_the_flag_and_respects_the_users_choice():
         "--xla_force_host_platform_device_count=2", xla_cpu.FLAG]
     assert _python(_PROBE, XLA_FLAGS="--xla_cpu_use_fusion_emitters=true") == "--xla_cpu_use_fusion_emitters=true"
     assert _python(_PROBE, **{xla_cpu.OPT_OUT: "fusion"}) == ""
+    err = []
+    assert _python(_PROBE, stderr=err, **{xla_cpu.OPT_OUT: "fast"}).split() == [xla_cpu.FLAG]  # a typo: warned, the default kept
+    assert "BERTHJAX_XLA_CPU='fast' is neither 'loop' nor 'fusion'" in err[0]
     # JAX already computing: XLA has read its flags, so berthjax leaves them as they are
     assert _python("import jax.numpy as jnp; jnp.ones(2).block_until_ready(); " + _PROBE) == ""
 
