@@ -36,6 +36,7 @@ import numpy as np
 from .mission import parts as mission_parts
 
 from . import trig
+from .xla_cpu import in_effect as _loop_emitters_in_effect
 
 __all__ = ["run_benchmarks", "machine"]
 
@@ -50,12 +51,10 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    from .xla_cpu import in_effect
-
     d = jax.devices()
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
             "platform": d[0].platform, "devices": len(d), "device_kind": d[0].device_kind,
-            "xla_cpu_emitters": "loop" if in_effect() else "fusion (XLA's default)"}
+            "xla_cpu_emitters": "loop" if _loop_emitters_in_effect() else "fusion (XLA's default)"}
 
 
 def _time(fn: Callable, repeats: int) -> float:
