@@ -24,8 +24,8 @@ obstacles sensed so far, with the targets' constant-velocity tracks — in this 
 speed; flown with the speed capped at ``slow_speed`` (the cap goes once the obstacle is astern
 and the check flies the rest at speed safely);
 or a stop-and-go: brake with the heading held and the sway speed damped, hold with DP, plan again from standstill and go on
-slowed (where that route is not safe slowed: one planned ``resume_land_margin_m`` farther off the
-land, slowed, then at speed; then the first at speed).  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
+slowed (where that route is not safe slowed: one planned farther off the land by the first of
+``resume_land_margin_m``'s margins that leaves a route, slowed, then at speed; then the first at speed).  The first that keeps the hull ``safe_clearance`` off land, obstacles and traffic is
 taken (none: the one that keeps it farthest).  A ship that drifts more than ``drift_m`` off its
 re-planned route near a known obstacle is decided on again, and so is one whose route, checked
 again every ``recheck_every_s`` as it goes on (a receding horizon: the first check saw only
@@ -94,9 +94,11 @@ class ReplanOptions:
     check flies the route from there at speed safely (the route was checked slowed; another
     obstacle may lie ahead), tried at most once per lift_every_s; recheck_every_s: a ship on a
     re-planned route has it checked again this often as it goes on (the check looks only horizon_s
-    ahead), and is decided on again where the check now predicts contact; resume_land_margin_m: a
-    paused ship whose new route is not safe to fly slowed from the hold tries one planned this much
-    farther off the land (slowed, then at speed), then its first route at speed;
+    ahead), and is decided on again where the check now predicts contact; resume_land_margin_m (m,
+    a number or a tuple tried in turn, like ``inflations``): a paused ship whose new route is not
+    safe to fly slowed from the hold tries one planned this much farther off the land — the first
+    of these margins that leaves a route (a ship paused in a narrow passage may leave room for
+    40 m more and not 60) — slowed, then at speed, then its first route at speed;
     turn_on_spot_deg (deg, None = off, the default): a paused ship held by DP whose new route is not
     yet safe to fly from the hold, and whose route leaves more than this many degrees off its
     heading, first turns on the spot onto the route's course — the DP's heading set-point moves
@@ -120,7 +122,7 @@ class ReplanOptions:
     drift_every_s: float = 60.0
     lift_every_s: float = 60.0
     recheck_every_s: float = 240.0
-    resume_land_margin_m: float = 60.0
+    resume_land_margin_m: float | tuple = (60.0, 40.0, 20.0)
     traffic_cpa: float | None = None
     traffic_every_s: float = 120.0
     turn_on_spot_deg: float | None = None
@@ -132,8 +134,11 @@ class ReplanOptions:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ReplanOptions.{name} must be a finite number of seconds > 0, got {v!r}")
         v = self.resume_land_margin_m
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-            raise ValueError(f"ReplanOptions.resume_land_margin_m must be a finite number of metres ≥ 0, got {v!r}")
+        vs = tuple(v) if isinstance(v, (tuple, list)) else (v,)
+        if not vs or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0 for x in vs):
+            raise ValueError(f"ReplanOptions.resume_land_margin_m must be a finite number of metres ≥ 0 or a non-empty tuple of them, "
+                             f"got {v!r}")
+        object.__setattr__(self, "resume_land_margin_m", tuple(float(x) for x in vs))
         for name, lo, hi in (("turn_on_spot_deg", 0.0, 180.0), ("turn_tolerance_deg", 0.0, 90.0)):
             v = getattr(self, name)
             if v is None and name == "turn_on_spot_deg":

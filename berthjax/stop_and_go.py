@@ -36,9 +36,9 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done, turning=None,
            turned=None, stop_reason_text=None):
     """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
-    on — slowed — if the new route flies clear in the predictive check (else one planned
-    ``options.resume_land_margin_m`` farther off the land, slowed, then at speed; else the first at
-    speed); with ``options.turn_on_spot_deg``, one whose route is not safe yet and leaves more than
+    on — slowed — if the new route flies clear in the predictive check (else one planned farther
+    off the land by the first of ``options.resume_land_margin_m`` that leaves a route, slowed, then
+    at speed; else the first at speed); with ``options.turn_on_spot_deg``, one whose route is not safe yet and leaves more than
     that off its heading turns on the spot onto it first, where the check predicts the turn safe
     (``turning`` and ``turned`` are the host's records of that, updated here); a mission with no
     route left, or still without a safe one after ``options.wait_s``, stops for good, with
@@ -73,15 +73,19 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
                        ideal, axes, block, mesh)
         ok = {i for i in decided if clr[i] >= need[i]}
         fast: set = set()
-        # not safe slowed: a route with more room off the land (A* keeps the ship's centre only half
-        # the beam + 10 m off it; a 294 m hull turning round a pier's end in a crosswind sweeps wider),
-        # slowed; then that route or the first at speed (more steerage against the wind and current)
-        wide_opts = dataclasses.replace(planner, safety_margin=planner.safety_margin + options.resume_land_margin_m)
+        # not safe slowed: a route with more room off the land (A* keeps only the ship's centre the
+        # planner's margin off it; a 294 m hull turning alongside a pier swings its stern towards it,
+        # and sweeps wider still in a crosswind), slowed; then that route or the first at speed (more
+        # steerage against the wind and current).  The first of the margins that leaves a route: a
+        # ship paused in a narrow passage may have room for 40 m more and not for 60
         wide = {}
         for i in [i for i in decided if i not in ok]:
-            route = replan_route(harbour, wide_opts, flds[i], eta[i], 0.0, goal, options)
-            if route is not None:
-                wide[i] = (route_path(route, n_pts, sigma, spacing), decided[i][1])
+            for extra in options.resume_land_margin_m:
+                wide_opts = dataclasses.replace(planner, safety_margin=planner.safety_margin + extra)
+                route = replan_route(harbour, wide_opts, flds[i], eta[i], 0.0, goal, options)
+                if route is not None:
+                    wide[i] = (route_path(route, n_pts, sigma, spacing), decided[i][1])
+                    break
         for cand, mode in ((wide, "resume"), (wide, "resume-speed"), (decided, "resume-speed")):
             ids = [i for i in cand if i not in ok]
             if not ids:

@@ -212,10 +212,13 @@ def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds
         with pytest.raises(ValueError, match="recheck_every_s"):
             ReplanOptions(recheck_every_s=bad)
     assert ReplanOptions(lift_every_s=30.0).lift_every_s == 30.0
-    for bad in (float("nan"), -1.0, float("inf")):
+    for bad in (float("nan"), -1.0, float("inf"), (), (60.0, float("nan")), (40.0, -1.0), "60", (True,)):
         with pytest.raises(ValueError, match="resume_land_margin_m"):
             ReplanOptions(resume_land_margin_m=bad)
-    assert ReplanOptions(resume_land_margin_m=0.0).resume_land_margin_m == 0.0
+    # a number is one margin; a tuple (or list) the margins tried in turn, widest first by default
+    assert ReplanOptions(resume_land_margin_m=0.0).resume_land_margin_m == (0.0,)
+    assert ReplanOptions(resume_land_margin_m=[60, 30]).resume_land_margin_m == (60.0, 30.0)
+    assert ReplanOptions().resume_land_margin_m == (60.0, 40.0, 20.0)
     for bad in (float("nan"), 0.0, -10.0, 200.0, "30"):
         with pytest.raises(ValueError, match="turn_on_spot_deg"):
             ReplanOptions(turn_on_spot_deg=bad)
