@@ -18,7 +18,7 @@ from ._xp import wrap_angle
 from .lookahead import rollout
 from .reroute import replan_route, route_path, sensed_field
 
-__all__ = ["resume", "route_course"]
+__all__ = ["resume", "route_course", "route_off_land"]
 
 
 def route_course(points: np.ndarray, ahead_m: float) -> float:
@@ -30,6 +30,18 @@ def route_course(points: np.ndarray, ahead_m: float) -> float:
     far = np.flatnonzero(d >= ahead_m)
     j = int(far[0]) if len(far) else len(pts) - 1
     return math.atan2(pts[j, 1] - pts[0, 1], pts[j, 0] - pts[0, 0])
+
+
+def route_off_land(harbour, planner, fld, eta, goal, options) -> tuple[np.ndarray, float] | None:
+    """A paused ship's route from pose η (at rest) round the sensed field ``fld`` to ``goal``, planned
+    with the planner's land margin widened by the first of ``options.resume_land_margin_m`` that
+    leaves one: (route (M, 2) [north, east] m, the margin added, m), or None."""
+    for extra in options.resume_land_margin_m:
+        wide = dataclasses.replace(planner, safety_margin=planner.safety_margin + extra)
+        route = replan_route(harbour, wide, fld, eta, 0.0, goal, options)
+        if route is not None:
+            return route, extra
+    return None
 
 
 def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
@@ -80,12 +92,9 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
         # ship paused in a narrow passage may have room for 40 m more and not for 60
         wide = {}
         for i in [i for i in decided if i not in ok]:
-            for extra in options.resume_land_margin_m:
-                wide_opts = dataclasses.replace(planner, safety_margin=planner.safety_margin + extra)
-                route = replan_route(harbour, wide_opts, flds[i], eta[i], 0.0, goal, options)
-                if route is not None:
-                    wide[i] = (route_path(route, n_pts, sigma, spacing), decided[i][1])
-                    break
+            found = route_off_land(harbour, planner, flds[i], eta[i], goal, options)
+            if found is not None:
+                wide[i] = (route_path(found[0], n_pts, sigma, spacing), decided[i][1])
         for cand, mode in ((wide, "resume"), (wide, "resume-speed"), (decided, "resume-speed")):
             ids = [i for i in cand if i not in ok]
             if not ids:

@@ -147,6 +147,25 @@ def test_route_course_looks_past_the_first_bend():
 
 
 
+def test_a_paused_ship_takes_the_widest_land_margin_that_leaves_a_route():
+    # a passage 160 m wide between an obstacle on the west bank and the east bank: the planner's
+    # margin + 60 m leaves no route through it, + 40 m does (seed 1's port field 29, between a pier
+    # and an obstacle, in miniature)
+    from berthjax.replan import ReplanOptions
+    from berthjax.stop_and_go import route_off_land
+
+    hm = channel()
+    opts = PlannerOptions.for_map(hm)
+    start, goal = np.array([300.0, 500.0, 0.0]), (3000.0, 680.0)
+    narrow = ObstacleField(circles=((1500.0, 200.0, 600.0 - 160.0),))
+    route, extra = route_off_land(hm, opts, narrow, start, goal, ReplanOptions())
+    assert extra == 40.0
+    abreast = route[np.abs(route[:, 0] - 1500.0) < 30.0]
+    assert len(abreast) and np.all(800.0 - abreast[:, 1] >= opts.safety_margin + 40.0 - RES)  # that far off the east bank
+    assert route_off_land(hm, opts, narrow, start, goal, ReplanOptions(resume_land_margin_m=60.0)) is None
+    wide = ObstacleField(circles=((1500.0, 200.0, 600.0 - 200.0),))
+    assert route_off_land(hm, opts, wide, start, goal, ReplanOptions())[1] == 60.0  # the widest first
+
 def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
     """A ship at rest in the water of a 0.35 m/s beam current drifts with it over ground: asked to
     stop, it is handed to DP at once (below STOP_HOLD_SPEED = 0.3 m/s through the water,
