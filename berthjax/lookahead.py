@@ -17,15 +17,15 @@ __all__ = ["rollout", "check_rows", "host"]
 
 
 def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, known_p, has_p, options, seg, dt, ideal, axes, block,
-            mesh, new_path: bool = True, hold_heading: dict | None = None) -> dict:
+            mesh, new_path: bool = True, hold_at: dict | None = None) -> dict:
     """Predicted safety margin (m) over ``options.horizon_s`` — the smallest hull clearance less
     ``safe_clearance``, and with traffic the smallest hull-to-hull CPA less one ship length
     (``traffic_cpa``), whichever is less; ≥ 0 is safe — for missions ``ids`` flying
     their new route (``mode`` "route"), the new route slowed to ``options.slow_speed`` ("slow"), or a
     stop ("stop"); a paused ship resuming its new route from the DP hold slowed ("resume") or at
     speed ("resume-speed"); with ``new_path=False`` the present route as it is ("keep") or with its speed cap
-    lifted ("lift"); or a ship held by DP turning on the spot ("turn"; its DP heading set-point moved
-    to ``hold_heading[i]`` rad, the position held): the missions run the mission's own step (the same compiled program) on the
+    lifted ("lift"); or a ship held by DP whose set-point moves ("turn": to ``hold_at[i]``, a pose
+    (north m, east m, ψ rad) — a turn on the spot where only ψ moves, a step off where the position does): the missions run the mission's own step (the same compiled program) on the
     controllers' nominal model (no model error, no gusts) in a world that holds only the obstacles
     sensed so far.  Only the missions ``ids`` are flown (:func:`check_rows`): a mission's rollout
     is bit-identical alone or in any batch (:mod:`berthjax.batching`), so the margins are those the
@@ -46,10 +46,10 @@ def rollout(ship, world, gains, params, x, m, rep, ids, decided, mode, known_c, 
         w = w.replace(polygons=world.polygons.replace(mask=jnp.asarray(known_p) & world.polygons.mask))
     mh = jax.tree_util.tree_map(np.asarray, m)
     sl = jnp.asarray(sel)
-    if mode == "turn":  # held where it stopped; the heading set-point moves, the ship turns about the hold point
+    if mode == "turn":  # held by DP; its set-point moves (the heading: it turns about the hold point)
         hold = np.array(mh.hold)
-        for i, psi in (hold_heading or {}).items():
-            hold[i, 2] = psi
+        for i, pose in (hold_at or {}).items():
+            hold[i] = pose
         m = m.replace(hold=jnp.asarray(hold, m.hold.dtype))
         new_path = False
     new_route = sl & (mode != "stop") & new_path

@@ -68,6 +68,7 @@ import numpy as np
 from . import mission as M
 from .lookahead import host, rollout
 from .maps import HarbourMap
+from .mission.types import STOP_HOLD_RADIUS
 from .planner import PlannerOptions
 from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
 from ._xp import wrap_angle
@@ -106,7 +107,12 @@ class ReplanOptions:
     itself, the hull swept round the hold point, keeps clear — then plans and is checked again from
     its new heading (once per pause; its wait_s starts again when the turn ends, or after wait_s
     when it does not end); turn_tolerance_deg: the turn has ended within this many degrees of its
-    set-point, with the yaw rate below 0.002 rad/s."""
+    set-point, with the yaw rate below 0.002 rad/s; step_off_m (m, None = off): a paused ship held by
+    DP closer than ``safe_clearance`` to something, with no safe way on, first steps off from the
+    nearest thing this far — its DP position set-point moved straight away from it, the heading
+    kept (a fully actuated ship sways or backs clear), where the check predicts the move itself
+    safe — then plans and is checked again from there (once per pause; the move has ended within
+    ``berthjax.mission.types.STOP_HOLD_RADIUS`` of its set-point and below ``resume_speed``, or after wait_s)."""
 
     inflations: tuple = (50.0, 30.0, 0.0)
     lead_time_s: float = 40.0
@@ -127,6 +133,7 @@ class ReplanOptions:
     traffic_every_s: float = 120.0
     turn_on_spot_deg: float | None = None
     turn_tolerance_deg: float = 5.0
+    step_off_m: float | None = 60.0
 
     def __post_init__(self):
         for name in ("segment_s", "horizon_s", "drift_every_s", "lift_every_s", "recheck_every_s", "traffic_every_s"):
@@ -139,6 +146,9 @@ class ReplanOptions:
             raise ValueError(f"ReplanOptions.resume_land_margin_m must be a finite number of metres ≥ 0 or a non-empty tuple of them, "
                              f"got {v!r}")
         object.__setattr__(self, "resume_land_margin_m", tuple(float(x) for x in vs))
+        v = self.step_off_m
+        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+            raise ValueError(f"ReplanOptions.step_off_m must be None or a finite number of metres > 0, got {v!r}")
         for name, lo, hi in (("turn_on_spot_deg", 0.0, 180.0), ("turn_tolerance_deg", 0.0, 90.0)):
             v = getattr(self, name)
             if v is None and name == "turn_on_spot_deg":
@@ -221,8 +231,9 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     was_stopping = np.zeros(n, bool)
     slowed: dict = {}  # mission → the obstacle it was slowed for
     paused: dict = {}  # mission → (the obstacle it stopped for, steps done when it stopped)
-    turning: dict = {}  # paused mission turning on the spot → (its heading set-point (rad), steps done when the turn began)
+    turning: dict = {}  # paused mission turning on the spot or stepping off → (its DP set-point (3,), steps done when it began, moved)
     turned: set = set()  # paused missions that have turned (or found the turn unsafe) in this pause
+    stepped: set = set()  # … and that have stepped off (or found the move unsafe)
     last_look = np.full(n, -10**9)  # steps done at each mission's last decision
     last_tlook = np.full(n, -10**9)  # … and at its last traffic decision
     last_check = np.full(n, -10**9)  # … and when its route was last checked again (receding horizon)
@@ -283,16 +294,19 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         r_now = nu[:, 2]
         for i in [i for i in turning if i not in paused or not running[i]]:
             del turning[i]
-        for i, (psi_t, t0) in list(turning.items()):  # a turn on the spot has ended: aligned and steady, or out of time
-            err = abs(float(wrap_angle(float(eta[i, 2]) - psi_t)))
-            if (err <= math.radians(options.turn_tolerance_deg) and abs(float(r_now[i])) < 0.002) or (done - t0) * dt >= options.wait_s:
+        for i, (target, t0, moved) in list(turning.items()):  # a turn on the spot (a step off) has ended: there and steady, or out of time
+            err = abs(float(wrap_angle(float(eta[i, 2]) - target[2])))
+            there = err <= math.radians(options.turn_tolerance_deg) and abs(float(r_now[i])) < 0.002
+            if moved:
+                there = there and math.hypot(*(eta[i, :2] - target[:2])) <= STOP_HOLD_RADIUS and speed[i] < options.resume_speed
+            if there or (done - t0) * dt >= options.wait_s:
                 del turning[i]
-                paused[i] = (paused[i][0], done)  # the wait for a safe route starts again from the new heading
+                paused[i] = (paused[i][0], done)  # the wait for a safe route starts again from the new pose
         held = [i for i in paused if running[i] and mh.dp_on[i] and speed[i] < options.resume_speed and i not in turning]
         if held:
             m = _resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p,
                         c, p, has_p, K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done,
-                        turning, turned, stop_reason_text)
+                        turning, turned, stop_reason_text, stepped, p_cen if has_p else None)
             world = world.replace(path=stack_paths(paths))
             mh = jax.tree_util.tree_map(host, m)
         if world.traffic is not None:

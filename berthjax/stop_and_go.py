@@ -44,9 +44,28 @@ def route_off_land(harbour, planner, fld, eta, goal, options) -> tuple[np.ndarra
     return None
 
 
+def away_from_nearest(eta, L: float, land_d: float, land_n, d_c, c_cen, d_p=(), p_cen=()) -> np.ndarray:
+    """The unit direction (north, east) straight away from whatever the hull at pose η (hull length
+    ``L`` m) is nearest to: land (clearance ``land_d`` m, outward normal ``land_n``), a circle k
+    (clearance ``d_c[k]``, centre ``c_cen[k]``) or a polygon j (``d_p[j]``, centre ``p_cen[j]``) —
+    from the obstacle's centre to the nearest point of the hull's centre line (inf clearances:
+    ignored)."""
+    d = [float(land_d)] + [float(v) for v in d_c] + [float(v) for v in d_p]
+    k = int(np.argmin(d))
+    if k == 0:
+        u = np.asarray(land_n, float)
+    else:
+        q = np.asarray((list(c_cen) + list(p_cen))[k - 1], float)
+        h = np.array([math.cos(float(eta[2])), math.sin(float(eta[2]))])
+        p = np.asarray(eta[:2], float)
+        u = p + np.clip(np.dot(q - p, h), -0.5 * L, 0.5 * L) * h - q
+    n = float(np.hypot(*u))
+    return u / n if n > 0 else np.array([math.cos(float(eta[2]) + math.pi), math.sin(float(eta[2]) + math.pi)])
+
+
 def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, routes, replans, reasons, known_c, known_p, c, p, has_p,
            K, harbour, planner, goal, eta, options, seg, dt, ideal, axes, block, mesh, n_pts, sigma, spacing, done, turning=None,
-           turned=None, stop_reason_text=None):
+           turned=None, stop_reason_text=None, stepped=None, p_cen=None):
     """Stop-and-go: missions paused and now held by DP plan again from where they stand, and go
     on — slowed — if the new route flies clear in the predictive check (else one planned farther
     off the land by the first of ``options.resume_land_margin_m`` that leaves a route, slowed, then
@@ -57,6 +76,7 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
     ``stop_reason_text(reason, obstacle, n_circles)``'s reason (:func:`berthjax.replan.stop_reason_text`)."""
     turning = {} if turning is None else turning
     turned = set() if turned is None else turned
+    stepped = set() if stepped is None else stepped
     mh = jax.tree_util.tree_map(np.asarray, m)
     stop, reason, obst = np.array(mh.stop), np.array(mh.stop_reason), np.array(mh.stop_obstacle)
     hold = np.array(mh.hold)
@@ -115,22 +135,45 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
                 psi_r = route_course(np.asarray(pth.points)[: int(pth.n_valid)], 0.5 * float(ship.vessel.L))
                 d_psi = float(wrap_angle(psi_r - float(eta[i, 2])))
                 if abs(d_psi) > math.radians(options.turn_on_spot_deg):
-                    turn[i] = float(hold[i, 2]) + d_psi
+                    turn[i] = np.array([hold[i, 0], hold[i, 1], float(hold[i, 2]) + d_psi])
             if turn:
                 sc = rollout(ship, world, gains, params, x, m, rep, list(turn), {i: (None, decided[i][1]) for i in turn}, "turn", known_c,
-                             known_p, has_p, options, seg, dt, ideal, axes, block, mesh, new_path=False, hold_heading=turn)
+                             known_p, has_p, options, seg, dt, ideal, axes, block, mesh, new_path=False, hold_at=turn)
                 for i in list(turn):
                     turned.add(i)
                     if sc[i] >= need[i]:
-                        hold[i, 2] = turn[i]
-                        turning[i] = (turn[i], done)
+                        hold[i] = turn[i]
+                        turning[i] = (turn[i], done, False)
                     else:  # the turn itself would sweep the hull too close: wait where it is
+                        del turn[i]
+        if options.step_off_m is not None:  # held too close to something, and no safe way on: step off from it first, once per pause
+            L = float(ship.vessel.L)
+            lands, land_n = np.asarray(mh.land_d), np.asarray(mh.land_n)
+            for i in decided:
+                if i in ok or i in turn or i in stepped or not now[i] < options.safe_clearance:
+                    continue
+                kc = known_c[i] & c.mask[i]
+                kp = (known_p[i] & p.mask[i]) if has_p else np.zeros(0, bool)
+                u = away_from_nearest(eta[i], L, lands[i], land_n[i], np.where(kc, d_c[i], np.inf), c.centres[i],
+                                      np.where(kp, np.asarray(mh.hull_d_p)[i], np.inf) if has_p else (), p_cen[i] if has_p else ())
+                turn[i] = np.array([hold[i, 0] + options.step_off_m * u[0], hold[i, 1] + options.step_off_m * u[1], hold[i, 2]])
+            steps = [i for i in turn if i not in turning]
+            if steps:
+                sc = rollout(ship, world, gains, params, x, m, rep, steps, {i: (None, decided[i][1]) for i in steps}, "turn", known_c,
+                             known_p, has_p, options, seg, dt, ideal, axes, block, mesh, new_path=False, hold_at={i: turn[i] for i in steps})
+                for i in steps:
+                    stepped.add(i)
+                    if sc[i] >= need[i]:
+                        hold[i] = turn[i]
+                        turning[i] = (turn[i], done, True)
+                    else:  # the move itself would come closer still: wait where it is
                         del turn[i]
         for i, (pth, k) in decided.items():
             if i in turn:
                 continue
             if i in ok:
                 turned.discard(i)
+                stepped.discard(i)
                 paths[i] = pth
                 routes[i] = np.asarray(pth.points)[: int(pth.n_valid)]
                 stop[i], reason[i], obst[i], dp_on[i] = False, M.STOP_NONE, -1, False

@@ -126,7 +126,7 @@ def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(rea
     axes = (None, M.WORLD_AXES, None, None)
     sc = lookahead.rollout(prep.ship, world1, prep.gains, prep.params, x, m, rep, [0], {0: (None, -1)}, "turn", np.zeros((1, K), bool),
                            np.zeros((1, 0), bool), False, ReplanOptions(horizon_s=500.0), 1000, 0.1, False, axes, M.BLOCK, None,
-                           new_path=False, hold_heading={0: float(hold[2]) + np.pi / 2})
+                           new_path=False, hold_at={0: (hold[0], hold[1], float(hold[2]) + np.pi / 2)})
     assert np.isfinite(sc[0]) and sc[0] > 100.0  # open water: the swept hull keeps well clear of everything
     m = m.replace(hold=m.hold.at[0, 2].add(np.pi / 2), k_stop=m.k_stop + 5000)
     for _ in range(5):
@@ -165,6 +165,25 @@ def test_a_paused_ship_takes_the_widest_land_margin_that_leaves_a_route():
     assert route_off_land(hm, opts, narrow, start, goal, ReplanOptions(resume_land_margin_m=60.0)) is None
     wide = ObstacleField(circles=((1500.0, 200.0, 600.0 - 200.0),))
     assert route_off_land(hm, opts, wide, start, goal, ReplanOptions())[1] == 60.0  # the widest first
+
+def test_a_ship_held_too_close_steps_off_straight_away_from_the_nearest_thing():
+    from berthjax.stop_and_go import away_from_nearest
+
+    L, north = 294.0, np.array([0.0, 0.0, 0.0])  # at the origin, heading north
+    inf = np.inf
+    # a circle abeam to port (west): sway to starboard (east)
+    u = away_from_nearest(north, L, 500.0, (1.0, 0.0), [40.0, inf], [(0.0, -150.0), (0.0, 0.0)])
+    assert u == pytest.approx([0.0, 1.0])
+    # one ahead of the bow: back astern (from the bow, the hull's point nearest to it)
+    u = away_from_nearest(north, L, 500.0, (1.0, 0.0), [30.0], [(300.0, 10.0)])
+    assert u[0] < -0.99 and np.hypot(*u) == pytest.approx(1.0)
+    # abaft the stern on the starboard quarter, heading west (ψ = −90°: the stern lies to the east): away to the south-west
+    u = away_from_nearest(np.array([0.0, 0.0, -np.pi / 2]), L, 500.0, (1.0, 0.0), [15.0], [(100.0, 250.0)])
+    assert u[0] < 0 and u[1] < 0
+    # land nearest: its outward normal; a polygon nearest: away from its centre
+    assert away_from_nearest(north, L, 10.0, (0.6, 0.8), [40.0], [(0.0, -150.0)]) == pytest.approx([0.6, 0.8])
+    u = away_from_nearest(north, L, 500.0, (1.0, 0.0), [inf], [(0.0, 0.0)], d_p=[12.0], p_cen=[(-400.0, 0.0)])
+    assert u == pytest.approx([1.0, 0.0])  # a polygon astern of the stern: ahead
 
 def test_a_stop_in_a_current_is_handed_to_dp_by_its_speed_through_the_water():
     """A ship at rest in the water of a 0.35 m/s beam current drifts with it over ground: asked to
@@ -238,6 +257,10 @@ def test_replan_options_refuse_a_period_that_is_not_a_positive_number_of_seconds
     assert ReplanOptions(resume_land_margin_m=0.0).resume_land_margin_m == (0.0,)
     assert ReplanOptions(resume_land_margin_m=[60, 30]).resume_land_margin_m == (60.0, 30.0)
     assert ReplanOptions().resume_land_margin_m == (60.0, 40.0, 20.0)
+    for bad in (float("nan"), 0.0, -60.0, float("inf"), True, "60"):
+        with pytest.raises(ValueError, match="step_off_m"):
+            ReplanOptions(step_off_m=bad)
+    assert ReplanOptions().step_off_m == 60.0 and ReplanOptions(step_off_m=None).step_off_m is None
     for bad in (float("nan"), 0.0, -10.0, 200.0, "30"):
         with pytest.raises(ValueError, match="turn_on_spot_deg"):
             ReplanOptions(turn_on_spot_deg=bad)
