@@ -135,6 +135,23 @@ def test_a_stop_asked_for_brakes_holds_and_ends_stopped_unless_it_is_a_pause(rea
     assert int(m.status[0]) == M.RUNNING and bool(m.dp_on[0])
     assert abs(eta[2] - (hold[2] + np.pi / 2)) < np.radians(5.0)  # turned …
     assert np.hypot(*(eta[:2] - hold[:2])) < 20.0  # … on the spot
+    # a step off (ReplanOptions.step_off_m): the position set-point moved 60 m abeam, the heading
+    # kept; checked ahead the same way, and flown: the ship sways there and holds
+    from berthjax.mission.types import STOP_HOLD_RADIUS
+
+    h = np.asarray(m.hold)[0]
+    to = h + 60.0 * np.array([np.cos(h[2] + np.pi / 2), np.sin(h[2] + np.pi / 2), 0.0])
+    sc = lookahead.rollout(prep.ship, world1, prep.gains, prep.params, x, m, rep, [0], {0: (None, -1)}, "turn", np.zeros((1, K), bool),
+                           np.zeros((1, 0), bool), False, ReplanOptions(horizon_s=500.0), 1000, 0.1, False, axes, M.BLOCK, None,
+                           new_path=False, hold_at={0: to})
+    assert np.isfinite(sc[0]) and sc[0] > 100.0
+    m = m.replace(hold=jnp.asarray(to[None], m.hold.dtype), k_stop=m.k_stop + 6000)
+    for _ in range(6):
+        (x, m, rep), _ = M.simulate_batch(prep.ship, world1, prep.gains, prep.params, x, m, rep, n_steps=1000, dt=jnp.float32(0.1))
+    eta, nu = np.asarray(x.eta)[0], np.asarray(x.nu)[0]
+    assert int(m.status[0]) == M.RUNNING and bool(m.dp_on[0])
+    assert np.hypot(*(eta[:2] - to[:2])) < STOP_HOLD_RADIUS and np.hypot(*nu[:2]) < 0.1  # there, and at rest (replan's end test)
+    assert abs(eta[2] - to[2]) < np.radians(2.0)  # heading kept while it swayed
 
 
 def test_route_course_looks_past_the_first_bend():
