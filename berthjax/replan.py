@@ -40,6 +40,12 @@ course about the hold point — the DP's heading set-point moved there, the turn
 ahead like the rest ("turn", the hull swept round the hold point against everything sensed) — and
 plans and is checked again from there.  A master of a fully actuated ship does this in a tight
 spot; a ship that only ever leaves from its heading at the stop must get round a bend under way.
+A paused ship held closer than ``safe_clearance`` to something (it braked short of an obstacle it
+saw late, or the wind set it on) and with no safe way on first steps off from it (``step_off_m``,
+on by default): the DP's position set-point moves that far straight away from the nearest thing,
+the heading kept, the move checked ahead the same way; then it plans and is checked again from
+there — every route from a hold 19 m off an obstacle, with the current setting the ship on it,
+touches it as the ship gathers way.
 
 When no inflation leaves a route at all, the mission is asked to stop
 (:attr:`MissionState.stop`): it brakes, DP takes over below 0.3 m/s to hold it where it is, and
