@@ -4,6 +4,7 @@ avoidance methods on the same fields.
 
     python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis]
         [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance] [--only 6,15]
+        [--resume-margins 60,40,20] [--step-off 60|off]
 
 Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
 of the route; ``--polygons`` the fraction that are polygons), each classified *passable* or not by
@@ -141,6 +142,12 @@ def main(argv=None) -> int:
     ap.add_argument("--turn-on-spot", type=float, default=None, metavar="DEG",
                     help="a paused ship whose route is not yet safe turns on the spot onto it first, where it leaves more than DEG off "
                          "its heading (ReplanOptions.turn_on_spot_deg; default off)")
+    ap.add_argument("--resume-margins", default=None, metavar="M,M,…",
+                    help="a paused ship's route farther off the land: the first of these extra margins (m) that leaves one "
+                         "(ReplanOptions.resume_land_margin_m; default 60,40,20; 60 alone is the law before 9a7802c)")
+    ap.add_argument("--step-off", default=None, metavar="M|off",
+                    help="a paused ship held closer than the check's clearance steps off this far first (ReplanOptions.step_off_m; "
+                         "default 60; off is the law before 9a7802c)")
     ap.add_argument("--only", default="", metavar="I,J,…",
                     help="fly only these fields (0-based indices of the --fields drawn; the draw is the same) — to look again at a few")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
@@ -152,11 +159,25 @@ def main(argv=None) -> int:
         ap.error(f"--check-clearance: a finite number of metres >= 0, got {a.check_clearance!r}")
     if a.turn_on_spot is not None and not (math.isfinite(a.turn_on_spot) and 0 < a.turn_on_spot <= 180):
         ap.error(f"--turn-on-spot: a number of degrees in (0, 180], got {a.turn_on_spot!r}")
+    resume_opts = {}
+    if a.resume_margins is not None:
+        try:
+            resume_opts["resume_land_margin_m"] = ReplanOptions(resume_land_margin_m=tuple(float(v) for v in a.resume_margins.split(","))
+                                                                ).resume_land_margin_m
+        except ValueError:
+            ap.error(f"--resume-margins: a comma-separated list of finite metres >= 0, got {a.resume_margins!r}")
+    if a.step_off is not None:
+        try:
+            resume_opts["step_off_m"] = None if a.step_off == "off" else ReplanOptions(step_off_m=float(a.step_off)).step_off_m
+        except ValueError:
+            ap.error(f"--step-off: a finite number of metres > 0, or off, got {a.step_off!r}")
     names = [s for s in a.scenarios.split(",") if s] or [n for n in shipped_scenarios() if n != "rijeka-x10"]
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "seed": a.seed,
               "fields": {"obstacles": a.obstacles, "radii_m": a.radii, "polygon_fraction": a.polygons},
               "check_clearance_m": ReplanOptions().safe_clearance if a.check_clearance is None else a.check_clearance,
-              "only": a.only or None, "turn_on_spot_deg": a.turn_on_spot, "cases": {}}
+              "only": a.only or None, "turn_on_spot_deg": a.turn_on_spot,
+              "resume_land_margin_m": list(resume_opts.get("resume_land_margin_m", ReplanOptions().resume_land_margin_m)),
+              "step_off_m": resume_opts.get("step_off_m", ReplanOptions().step_off_m), "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -199,7 +220,7 @@ def main(argv=None) -> int:
             for method in methods:
                 t0 = time.perf_counter()
                 if method == "replan":
-                    ropts = ReplanOptions(turn_on_spot_deg=a.turn_on_spot)
+                    ropts = ReplanOptions(turn_on_spot_deg=a.turn_on_spot, **resume_opts)
                     if a.check_clearance is not None:
                         ropts = dataclasses.replace(ropts, safe_clearance=a.check_clearance)
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
