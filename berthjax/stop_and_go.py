@@ -1,8 +1,9 @@
 """Stop-and-go, the host's side (:mod:`berthjax.replan`): a ship paused and held by DP plans again
 from where it stands and goes on where the predictive check (:mod:`berthjax.lookahead`) flies its
 new route clear — slowed, on a route with more room off the land, or at speed — or first turns on
-the spot onto that route (``ReplanOptions.turn_on_spot_deg``); else it waits, and stops for good
-after ``ReplanOptions.wait_s``."""
+the spot onto that route (``ReplanOptions.turn_on_spot_deg``), or first steps off from what it is
+held too close to (``ReplanOptions.step_off_m``); else it waits, and stops for good after
+``ReplanOptions.wait_s``."""
 
 from __future__ import annotations
 
@@ -71,7 +72,10 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
     off the land by the first of ``options.resume_land_margin_m`` that leaves a route, slowed, then
     at speed; else the first at speed); with ``options.turn_on_spot_deg``, one whose route is not safe yet and leaves more than
     that off its heading turns on the spot onto it first, where the check predicts the turn safe
-    (``turning`` and ``turned`` are the host's records of that, updated here); a mission with no
+    (``turning`` and ``turned`` are the host's records of that, updated here); with
+    ``options.step_off_m``, one held closer than ``options.safe_clearance`` to something and with no
+    safe way on steps off from it first (:func:`away_from_nearest`; ``stepped`` is the host's record,
+    ``p_cen`` the polygons' centres (N, P, 2)); a mission with no
     route left, or still without a safe one after ``options.wait_s``, stops for good, with
     ``stop_reason_text(reason, obstacle, n_circles)``'s reason (:func:`berthjax.replan.stop_reason_text`)."""
     turning = {} if turning is None else turning
