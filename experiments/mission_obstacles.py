@@ -2,7 +2,7 @@
 mission, calm and in 0.3 m/s current + 10 m/s wind, thrust allocation on, side by side for the
 avoidance methods on the same fields.
 
-    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis]
+    python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis,gmpc,gmpc-sample]
         [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance] [--only 6,15]
         [--resume-margins 60,40,20] [--step-off 60|off]
 
@@ -13,7 +13,10 @@ Methods: ``replan`` — the mission default: re-plan round sensed obstacles betw
 stop where no passage is left (:mod:`berthjax.replan`), the mission's VPM underneath; ``vpm`` — the
 mission's harbour VPM alone (the method before re-planning); ``thesis`` — the thesis's VPM as it
 stands (``MissionGains.avoidance = "thesis"``: point distances, heading, the waypoint one sensor
-range ahead, no harbour add-ons, no clustering) over the same path following, speed profile and DP.  With ``--mirror`` every harbour is
+range ahead, no harbour add-ons, no clustering) over the same path following, speed profile and DP;
+``gmpc`` — the gradient MPC in place of the VPM (:mod:`berthjax.gradient_mpc`, a decision every
+30 s, :mod:`berthjax.mission.mpc`), ``gmpc-sample`` — its sampling version on the same prediction and
+cost (the constant course-offset × speed-factor grid).  With ``--mirror`` every harbour is
 mirrored east–west (an unseen layout: nothing was tuned on it).  ``--allocation`` sets the ship's
 thrust allocation (the scenario key ``allocation``: the shipped harbour scenarios redistribute);
 ``--tight-guidance`` plans with that allocation's own, tighter turning capability (the variant
@@ -43,6 +46,7 @@ from berthjax import mission as M
 from berthjax.costmap import distance_to_obstacles
 from berthjax.environment import Environment
 from berthjax.maps import load_map
+from berthjax.mission.mpc import MPCOptions, run_batch as run_mpc
 from berthjax.obstacle_fields import draw_field, passable
 from berthjax.replan import ReplanOptions, run_batch
 from berthjax.runner import batch_world, expand, prepare
@@ -153,8 +157,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
     methods = [s for s in a.method.split(",") if s]
-    if not methods or set(methods) - {"replan", "vpm", "thesis"}:
-        ap.error(f"--method: a comma-separated list of replan, vpm, thesis, got {a.method!r}")
+    if not methods or set(methods) - {"replan", "vpm", "thesis", "gmpc", "gmpc-sample"}:
+        ap.error(f"--method: a comma-separated list of replan, vpm, thesis, gmpc, gmpc-sample, got {a.method!r}")
     if a.check_clearance is not None and not (math.isfinite(a.check_clearance) and a.check_clearance >= 0):
         ap.error(f"--check-clearance: a finite number of metres >= 0, got {a.check_clearance!r}")
     if a.turn_on_spot is not None and not (math.isfinite(a.turn_on_spot) and 0 < a.turn_on_spot <= 180):
@@ -219,6 +223,7 @@ def main(argv=None) -> int:
             x0, m0 = expand(prep.x0, len(worlds)), expand(prep.m0, len(worlds))
             for method in methods:
                 t0 = time.perf_counter()
+                mpc_info = {}
                 if method == "replan":
                     ropts = ReplanOptions(turn_on_spot_deg=a.turn_on_spot, **resume_opts)
                     if a.check_clearance is not None:
@@ -226,6 +231,14 @@ def main(argv=None) -> int:
                     (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
                                                      options=ropts, record=True)
                     replans, reasons, stops = log.replans.tolist(), log.reasons, log.stops.tolist()
+                elif method.startswith("gmpc"):  # the gradient MPC (gmpc) or its sampling version on the same cost (gmpc-sample)
+                    gains = prep.gains.replace(avoidance="gmpc")
+                    m0g = m0.replace(mpc=expand(M.MPCCommand.idle(), len(worlds)))
+                    (x, m, _), recs, mlog = run_mpc(prep.ship, wb, gains, prep.params, x0, m0g, n, float(spec.dt),
+                                                    MPCOptions(method="sample" if method == "gmpc-sample" else "gradient"), record=True)
+                    replans, reasons, stops = [0] * len(worlds), [""] * len(worlds), mlog.stops.tolist()
+                    mpc_info = {"mpc_engaged_decisions": int(mlog.engaged.sum()), "mpc_decisions": int(mlog.decisions.sum()),
+                                "mpc_solve_s": mlog.solve_s}
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")
                     recs = []
@@ -255,7 +268,7 @@ def main(argv=None) -> int:
                     "counts": counts, "fields": len(fields), "passable": int(ok.sum()), "berthed_among_passable": berthed_p,
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
-                    "replans": int(np.sum(replans)), "stops": int(np.sum(stops)),
+                    "replans": int(np.sum(replans)), "stops": int(np.sum(stops)), **mpc_info,
                     "single_obstacle_fields": len(single),
                     "detour_over_target_max_m": float(max(excess)) if excess else None,
                     "detour_target_met": int(sum(e <= 0 for e in excess)),

@@ -62,7 +62,7 @@ from __future__ import annotations
 
 from ..capability import REFERENCE_TURN_RADII as TURN_RADII  # the default ship's R(u) (berthjax.capability)
 from ..capability import TURN_SPEEDS
-from .types import OUTCOMES, outcome, APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, STOPPED, STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE, STOP_TRAFFIC, STOP_REASONS, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
+from .types import OUTCOMES, outcome, APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, STOPPED, STOP_NONE, STOP_BLOCKED, STOP_UNSAFE, STOP_PAUSE, STOP_TRAFFIC, STOP_REASONS, DONE, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, MPCCommand, PHASES, RUNNING, STATUSES, TRANSIT, TrafficState
 from .speed import curve_speed, speed_setpoint, yaw_rate_capability
 from .harbour_avoidance import blocking_obstacles, land_aware_rotor
 from .step import Command, clearance, clearance_parts, mission_init, mission_law, mission_step, mission_supervisor, mission_weather, path_following_loops, true_plant
@@ -71,5 +71,5 @@ from .traffic import traffic_clearance
 from .scan import simulate_mission
 from .batch import BLOCK, WORLD_AXES, init_batch, needs_guidance, simulate_batch
 
-__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "mission_law", "mission_supervisor", "mission_weather", "Command", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES",
+__all__ = ["OUTCOMES", "outcome", "TRANSIT", "APPROACH", "BERTH", "DONE", "PHASES", "RUNNING", "BERTHED", "COLLIDED", "DIVERGED", "STOPPED", "STOP_NONE", "STOP_BLOCKED", "STOP_UNSAFE", "STOP_PAUSE", "STOP_TRAFFIC", "STOP_REASONS", "STATUSES", "MissionParams", "MissionGains", "MissionWorld", "MissionState", "MissionRecord", "MPCCommand", "TrafficState", "speed_setpoint", "mission_init", "mission_step", "mission_law", "mission_supervisor", "mission_weather", "Command", "simulate_mission", "true_plant", "clearance", "clearance_parts", "traffic_clearance", "yaw_rate_capability", "curve_speed", "land_aware_rotor", "blocking_obstacles", "TURN_SPEEDS", "TURN_RADII", "simulate_batch", "init_batch", "needs_guidance", "Guidance", "BLOCK", "WORLD_AXES",
            "transit_guidance", "TransitState", "path_following_loops"]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .. import trig
+from .._xp import wrap_angle
 from ..avoidance import thesis_vpm_command
 from ..land import ray_to_land, sample_sdf
 from ..path import arc_interp
@@ -51,6 +52,8 @@ def _guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     s_rem = jnp.maximum(s_end - s_arc, 0.0)
     if gains.avoidance == "thesis":
         return _thesis_guidance(ship, world, gains, params, x, m, t, dt, idx, e, chi_p, kappa, s_arc, s_end, s_rem, r_los)
+    if gains.avoidance == "gmpc":
+        return _mpc_guidance(ship, world, gains, params, x, m, t, dt, idx, e, chi_p, kappa, s_arc, s_rem, r_los, delta)
     if gains.avoidance != "harbour":
         raise ValueError(f"MissionGains.avoidance must be one of {AVOIDANCE_MODES}, got {gains.avoidance!r}")
     s_w = jnp.minimum(s_arc + params.vpm_waypoint_ahead, s_end)  # the VPM's waypoint on the path (§6.6)
@@ -161,4 +164,39 @@ def _thesis_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, param
     w_max = yaw_rate_capability(params, nu[0])
     u_d, u_stop = speed_setpoint(params, path, s_arc, s_rem, nu[0])
     r_d = jnp.clip(jnp.where(active, jnp.clip(r_vpm, -vpm.omega_max, vpm.omega_max), r_los), -w_max, w_max)
+    return _finish(ship, world, params, x, m, t, dt, idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, following, w_max, None)
+
+
+MPC_COURSE_GAIN = 0.01
+"""1/s: course error → yaw-rate command while the gradient MPC steers (the SB-MPC's
+:data:`berthjax.encounter.COURSE_GAIN`: 15° of error saturates ω_max at 4 m/s)."""
+
+
+def _mpc_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x: PlantState, m: MissionState, t, dt,
+                  idx, e, chi_p, kappa, s_arc, s_rem, r_los, delta) -> Guidance:
+    """``MissionGains.avoidance = "gmpc"``: the gradient MPC's held decision (:attr:`MissionState.mpc`,
+    :mod:`berthjax.gradient_mpc`) over the mission's LOS.  While the MPC is in command the course
+    over ground is steered to the LOS course plus its offset, χ_cmd = χ_p − atan(e/Δ) + δ (the law
+    its prediction flies), by r_d = clip(k_χ·wrap(χ_cmd − χ), ±ω(u)) faded out below 1 m/s as the
+    SB-MPC's course law is, and the speed set-point is at most its factor times the cruise speed;
+    otherwise the LOS command (5.1–5.3) and the speed profile as with no obstacle.  The land speed
+    cap applies throughout; the off-track cap only while the MPC is not in command (its detours are
+    chosen with their speed)."""
+    from .traffic import COG_FULL_SPEED, COG_MIN_SPEED
+
+    eta, nu = x.eta, x.nu
+    cmd = m.mpc
+    following = ~m.dp_on
+    active = cmd.active & following
+    w_max = yaw_rate_capability(params, nu[0])
+    chi = eta[2] + trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    chi_cmd = chi_p - jnp.arctan(e / delta) + cmd.offset
+    under_way = jnp.clip((nu[0] - COG_MIN_SPEED) / (COG_FULL_SPEED - COG_MIN_SPEED), 0.0, 1.0)
+    r_c = under_way * jnp.clip(MPC_COURSE_GAIN * wrap_angle(chi_cmd - chi), -w_max, w_max)
+    r_d = jnp.clip(jnp.where(active, r_c, r_los), -w_max, w_max)
+    u_d, u_stop = speed_setpoint(params, world.path, s_arc, s_rem, nu[0])
+    off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)
+    u_d = jnp.where(active, jnp.minimum(u_d, cmd.factor * params.cruise_speed),
+                    jnp.minimum(u_d, params.cruise_speed - (params.cruise_speed - params.brake_speed) * off))
+    u_d = jnp.minimum(u_d, jnp.sqrt(params.brake_speed**2 + 2 * params.decel * jnp.maximum(m.land_d - params.land_margin, 0.0)))
     return _finish(ship, world, params, x, m, t, dt, idx, e, chi_p, kappa, s_rem, u_stop, u_d, r_d, active, following, w_max, None)

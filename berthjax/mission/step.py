@@ -19,7 +19,7 @@ from ..low_level import low_level_tau
 from ..reference_model import RefModelState, ref_model_matrices, ref_model_step
 from ..simulate import PlantState, Ship, StepReport, loop_step
 from ..vessel import damping_force, wind_force
-from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_SWAY_RATE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, RUNNING, TRANSIT, TrafficState, _has_polygons
+from .types import APPROACH, BERTH, BERTHED, COLLIDED, DIVERGED, DONE, STOP_HOLD_RADIUS, STOP_HOLD_SPEED, STOP_NONE, STOP_SWAY_RATE, STOP_PAUSE, STOPPED, NEAR_BERTH_M, Guidance, MissionGains, MissionParams, MissionRecord, MissionState, MissionWorld, MPCCommand, RUNNING, TRANSIT, TrafficState, _has_polygons
 from .traffic import traffic_clearance
 from .guidance import _guidance, _no_guidance
 from .parts import named
@@ -86,7 +86,8 @@ def mission_init(ship: Ship, world: MissionWorld, gains: MissionGains, x0: Plant
         planned_c=jnp.zeros(d_c.shape, bool), planned_p=jnp.zeros(d_p.shape, bool), u_cap=jnp.asarray(jnp.inf, dt),
         traffic=None if world.traffic is None else TrafficState(z, jnp.ones((), dt), jnp.zeros(world.traffic.mask.shape, bool),
                                                                 jnp.asarray(jnp.inf, dt)),
-        dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0))
+        dp_state=None if gains.dp_law is None else gains.dp_law.init(gains.dp_params, x0),
+        mpc=MPCCommand.idle(dt) if gains.avoidance == "gmpc" else None)
 
 
 def true_plant(ship: Ship, world: MissionWorld) -> Ship:
@@ -293,7 +294,7 @@ def mission_supervisor(ship: Ship, world: MissionWorld, params: MissionParams, d
             sailed=m.sailed + speed1 * dt, vpm_steps=m.vpm_steps + active.astype(jnp.int32),
             max_v_near_berth=jnp.where(d_f <= NEAR_BERTH_M, jnp.maximum(m.max_v_near_berth, jnp.abs(nu1[1])), m.max_v_near_berth),
             stop=m.stop, hold=hold, stop_reason=m.stop_reason, stop_obstacle=m.stop_obstacle, planned_c=m.planned_c, planned_p=m.planned_p,
-            u_cap=m.u_cap, traffic=ts, dp_state=cmd.dp_state)
+            u_cap=m.u_cap, traffic=ts, dp_state=cmd.dp_state, mpc=m.mpc)
         # a terminated mission is frozen (only the step counter moves)
         m_out = _where(running, new, m.replace(k=m.k + 1))
         x_out = _where(running & finite, x1, x)

@@ -37,7 +37,7 @@ RUNNING, BERTHED, COLLIDED, DIVERGED, STOPPED = 0, 1, 2, 3, 4
 
 
 STATUSES = ("running", "berthed", "collided", "diverged", "stopped")
-AVOIDANCE_MODES = ("harbour", "thesis")
+AVOIDANCE_MODES = ("harbour", "thesis", "gmpc")
 """What :attr:`MissionGains.avoidance` may be."""
 
 OUTCOMES = ("timeout", "berthed", "collided", "diverged", "stopped")
@@ -231,7 +231,9 @@ class MissionGains:
     ``relax`` (default None = the hard laws) a :class:`berthjax.relaxation.Relaxation`: the VPM's
     switches smoothed for gradient tuning (:mod:`berthjax.relaxation`; never in a flown mission).
 
-    ``avoidance`` (static, :data:`AVOIDANCE_MODES`): ``"harbour"`` (default) the mission's VPM — on
+    ``avoidance`` (static, :data:`AVOIDANCE_MODES`): ``"gmpc"`` the gradient MPC
+    (:mod:`berthjax.gradient_mpc`; its decisions between segments, :func:`berthjax.mission.mpc.run_batch`,
+    held in :attr:`MissionState.mpc`) in place of the VPM; ``"harbour"`` (default) the mission's VPM — on
     the hull-outline distances, steering the course over ground, with land repulsion, the bow ray to
     land, the land-aware rotor, the blocking and course tests and the obstacle brake
     (:mod:`berthjax.mission.guidance`); ``"thesis"`` the thesis's VPM as it stands (§6,
@@ -323,6 +325,8 @@ class MissionState:
     re-planner, :mod:`berthjax.replan`); they engage the VPM only once the hull comes within
     ``MissionParams.vpm_planned_clearance`` of them (the path already keeps the ship off them, and
     the VPM steering the other way round an obstacle than the path does is worse than either).
+    mpc: with ``MissionGains.avoidance = "gmpc"`` the gradient MPC's held decision
+    (:class:`MPCCommand`, set from outside the scan; None otherwise).
     u_cap: a speed limit (m/s) set from outside the scan (the re-planner slows a ship that could
     not make its new route at speed; +inf = none).  A stopping ship brakes with its heading held
     (yaw-rate set-point 0, so that the yaw demand does not starve the astern thrust: the scaling
@@ -366,6 +370,7 @@ class MissionState:
     u_cap: jnp.ndarray = None
     traffic: "TrafficState | None" = None
     dp_state: Any = None
+    mpc: "MPCCommand | None" = None
 
 
 @pytree_dataclass
@@ -378,6 +383,22 @@ class TrafficState:
     factor: jnp.ndarray
     engaged: jnp.ndarray
     min_cpa: jnp.ndarray
+
+
+@pytree_dataclass
+class MPCCommand:
+    """The gradient MPC's decision held by the scan (``MissionGains.avoidance = "gmpc"``; set from
+    outside between segments by :func:`berthjax.mission.mpc.run_batch`): course offset (rad) added
+    to the LOS course, propulsion factor (the speed set-point is at most factor × cruise speed), and
+    whether the MPC is in command (else the mission's LOS and speed profile, as with no obstacle)."""
+
+    offset: jnp.ndarray
+    factor: jnp.ndarray
+    active: jnp.ndarray
+
+    @classmethod
+    def idle(cls, dtype=jnp.float32) -> "MPCCommand":
+        return cls(jnp.zeros((), dtype), jnp.ones((), dtype), jnp.zeros((), bool))
 
 
 @pytree_dataclass

@@ -1,0 +1,199 @@
+"""The gradient MPC in the mission (``MissionGains.avoidance = "gmpc"``): a decision every segment
+for every mission of a batch — one jitted, vmapped program (:func:`decide`) — held by the scan in
+:attr:`MissionState.mpc` (:func:`berthjax.mission.guidance._mpc_guidance` flies it).
+
+Per decision and mission: the ship's pose and speed, the path segment, the speed set-point of the
+mission's profile, the unforeseen obstacles sensed so far (the VPM's local space — range, field of
+view, shadowing — remembered once seen, :func:`berthjax.replan.sense`), land and the traffic now
+make a :class:`berthjax.gradient_mpc.Problem`; :func:`berthjax.gradient_mpc.plan` (or the sampling
+version, :func:`~berthjax.gradient_mpc.sample_plan`) gives the schedule, whose first piece is held
+until the next decision.
+
+**Engagement.** The MPC is in command while the nominal schedule (no offset, full speed) is
+predicted to bring the hull within reach of a sensed obstacle — its obstacle barrier above
+``ENGAGE`` (≈ one sample inside d_safe) — and stays in command until that barrier falls below
+``RELEASE`` (a hysteresis: ≈ 60 m clear at every sample); otherwise the mission's LOS and speed
+profile fly, exactly as with no obstacle.  Land alone does not engage it (the planned path keeps off
+land already); land is in the cost whenever it is engaged.
+
+**Stop.** A mission whose MPC, in command, chooses a propulsion factor below ``STOP_FACTOR`` and is
+slower than :data:`~berthjax.mission.types.STOP_HOLD_SPEED` is handed the mission's stop (DP holds
+it where it is; it ends ``stopped``, reason "passage blocked by obstacle k", k the nearest sensed
+obstacle): the static obstacles will not move, and no schedule that moves was predicted better.
+
+Not differentiable across decisions (each decision is a solve; the scan between them is), and the
+whole mission is not tuned through it here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import gradient_mpc as G
+from ..path import project
+from ..simulate import PlantState, Ship
+from .batch import WORLD_AXES, simulate_batch
+from .speed import speed_setpoint, _path_end
+from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
+                    STOP_HOLD_SPEED, _has_polygons)
+
+__all__ = ["MPCOptions", "MPCLog", "problem", "decide", "run_batch", "ENGAGE", "RELEASE", "STOP_FACTOR"]
+
+ENGAGE = 0.5  # obstacle barrier of the nominal schedule that puts the MPC in command (b(d_safe) ≈ 0.48)
+RELEASE = 0.01  # … below which it hands back (b ≈ 0.01 at d_safe + 20 m)
+STOP_FACTOR = 0.1
+
+
+@dataclass(frozen=True)
+class MPCOptions:
+    """segment_s: the decision period (s; the scan runs a segment between decisions); method
+    "gradient" (:func:`berthjax.gradient_mpc.plan`) or "sample" (:func:`~berthjax.gradient_mpc.sample_plan`);
+    params: the MPC's :class:`~berthjax.gradient_mpc.GMPCParams` (None: the default, with the
+    mission's LOS lookahead)."""
+
+    segment_s: float = 30.0
+    method: str = "gradient"
+    params: G.GMPCParams | None = None
+
+    def __post_init__(self):
+        if self.method not in ("gradient", "sample"):
+            raise ValueError(f"MPCOptions.method must be 'gradient' or 'sample', got {self.method!r}")
+        if not (np.isfinite(self.segment_s) and self.segment_s > 0):
+            raise ValueError(f"MPCOptions.segment_s must be a finite number of seconds > 0, got {self.segment_s!r}")
+
+
+@dataclass
+class MPCLog:
+    """Per mission: decisions taken, decisions with the MPC in command, stops handed to DP; and the
+    solver's wall time over all decisions (s)."""
+
+    decisions: np.ndarray
+    engaged: np.ndarray
+    stops: np.ndarray
+    solve_s: float = 0.0
+
+
+def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantState, m: MissionState, known_c, known_p, t,
+            delta) -> G.Problem:
+    """The decision of one mission (module docstring); ``known_c`` (K,), ``known_p`` (P,) the obstacles sensed so far."""
+    from .traffic import _traffic_positions
+
+    eta, nu = x.eta, x.nu
+    path = world.path
+    idx, _e, _chi_p, _k, s_arc = project(path, eta[0], eta[1], m.idx, 32, back=4)
+    s_rem = jnp.maximum(_path_end(path) - s_arc, 0.0)
+    u_d, _ = speed_setpoint(params, path, s_arc, s_rem, nu[0])
+    chi = eta[2] + jnp.arctan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    U = jnp.sqrt(nu[0] ** 2 + nu[1] ** 2 + 1e-12)
+    if world.traffic is not None:
+        tg = _traffic_positions(world.traffic, t)
+        tg_pos, tg_vel, tg_mask = tg.position, tg.velocity(), tg.mask
+    else:
+        tg_pos, tg_vel, tg_mask = jnp.zeros((0, 2), eta.dtype), jnp.zeros((0, 2), eta.dtype), jnp.zeros((0,), bool)
+    speeds = jnp.asarray(params.turn_speeds[1:], eta.dtype)
+    rates = speeds / jnp.asarray(params.turn_radii[1:], eta.dtype) / params.turn_margin
+    polys = world.polygons.replace(mask=world.polygons.mask & known_p) if _has_polygons(world) else None
+    return G.Problem(p0=eta[:2], chi0=chi, U0=U, U_d=u_d, path=path, idx=idx, land=world.land,
+                     circles=world.circles.replace(mask=world.circles.mask & known_c), polygons=polys, tg_pos=tg_pos, tg_vel=tg_vel,
+                     tg_mask=tg_mask, turn_speeds=speeds, turn_rates=rates, L=ship.vessel.L, B=ship.vessel.B,
+                     last_offset=m.mpc.offset)
+
+
+@partial(jax.jit, static_argnames=("method",))
+def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCParams, x: PlantState, m: MissionState, warm, known_c,
+           known_p, t, method: str = "gradient"):
+    """One decision for a batch (leading axis N on x, m, warm (N, n_knots, 2), known masks and the
+    world's per-mission leaves of :data:`~berthjax.mission.batch.WORLD_AXES`): (MPCCommand (N,),
+    next warm starts, the chosen schedules' J (N,), the nominal schedule's obstacle barrier (N,))."""
+
+    def one(w, xx, mm, th0, kc, kp):
+        pr = problem(ship, w, params, xx, mm, kc, kp, t, p.delta)
+        nominal = G.nominal_theta(p)
+        b_nom = G.cost_parts(p, pr, nominal)["obstacles"]
+        th, J, _ = G.plan(p, pr, th0) if method == "gradient" else G.sample_plan(p, pr)
+        engaged = mm.status == RUNNING
+        engaged = engaged & ((b_nom > ENGAGE) | (mm.mpc.active & (b_nom > RELEASE)))
+        delta, P = G.schedule(p, th)
+        cmd = MPCCommand(jnp.where(engaged, delta[0], 0.0), jnp.where(engaged, P[0], 1.0), engaged)
+        return cmd, jnp.where(engaged, G.shift(th), nominal), J, b_nom
+
+    axes = WORLD_AXES if world.traffic is None else WORLD_AXES.replace(traffic=None)
+    return jax.vmap(one, in_axes=(axes, 0, 0, 0, 0, 0))(world, x, m, warm, known_c, known_p)
+
+
+def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0, m0, n_total: int, dt: float,
+              options: MPCOptions | None = None, record: bool = False, progress: Callable[[float, float], None] | None = None):
+    """Run a batch of missions (world from :func:`berthjax.runner.batch_world`) with the gradient MPC
+    (module docstring) to termination or ``n_total`` steps: a decision before every segment, then
+    the segment's scan.  ``gains.avoidance`` must be "gmpc" and ``m0`` made with those gains.
+
+    Returns ((x, m, rep) final, records (list per segment, or None), MPCLog)."""
+    import time
+
+    from ..replan import sense
+
+    options = options or MPCOptions()
+    if gains.avoidance != "gmpc":
+        raise ValueError(f"run_batch: gains.avoidance must be 'gmpc', got {gains.avoidance!r}")
+    if m0.mpc is None:
+        raise ValueError("run_batch: the initial mission state has no MPC command (make it with gains.avoidance = 'gmpc')")
+    p = options.params or G.GMPCParams.default(float(ship.vessel.L), float(gains.los.delta))
+    n = int(jax.tree_util.tree_leaves(x0)[0].shape[0])
+    G_ = params.guidance_every
+    seg = max(1, int(round(options.segment_s / dt)))
+    seg = -(-seg // G_) * G_
+    has_p = _has_polygons(world)
+    K = world.circles.mask.shape[-1]
+    P = world.polygons.mask.shape[-1] if has_p else 0
+    known_c, known_p = np.zeros((n, K), bool), np.zeros((n, P), bool)
+    warm = jnp.broadcast_to(G.nominal_theta(p), (n, p.n_knots, 2))
+    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int))
+    x, m, rep = x0, m0, None
+    recs = [] if record else None
+    done = 0
+    while True:
+        mh = jax.device_get(m)
+        running = (np.asarray(mh.status) == RUNNING) & (np.asarray(mh.k) < np.asarray(mh.k_stop))
+        if done >= n_total or not running.any():
+            break
+        eta = np.asarray(jax.device_get(x.eta))
+        vc, vp = sense(gains.vpm, eta, world.circles, world.polygons if has_p else None)
+        known_c |= vc
+        if has_p:
+            known_p |= vp
+        t0 = time.perf_counter()
+        cmd, warm, _J, _b = decide(ship, world, params, p, x, m, warm, jnp.asarray(known_c), jnp.asarray(known_p),
+                                   jnp.float32(done * dt), method=options.method)
+        cmd = jax.device_get(cmd)
+        log.solve_s += time.perf_counter() - t0
+        act = np.asarray(cmd.active) & running
+        log.decisions += running
+        log.engaged += act
+        # a stop: in command, choosing (almost) no way, and slow already — DP holds it there
+        speed = np.hypot(*np.asarray(jax.device_get(x.nu))[:, :2].T)
+        halt = act & (np.asarray(cmd.factor) < STOP_FACTOR) & (speed < STOP_HOLD_SPEED) & ~np.asarray(mh.stop, bool)
+        stop, reason, obst, hold = (np.asarray(mh.stop, bool).copy(), np.asarray(mh.stop_reason).copy(),
+                                    np.asarray(mh.stop_obstacle).copy(), np.asarray(mh.hold).copy())
+        for i in np.flatnonzero(halt):
+            c = jax.device_get(world.circles)
+            d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
+                         np.inf)
+            stop[i], reason[i], obst[i], hold[i] = True, STOP_BLOCKED, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
+            log.stops[i] += 1
+        m = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
+                      stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype))
+        steps = min(seg, n_total - done)
+        steps = -(-steps // G_) * G_
+        (x, m, rep), rec = simulate_batch(ship, world, gains, params, x, m, rep, n_steps=steps, dt=jnp.float32(dt), record=record)
+        done += steps
+        if record:
+            recs.append(jax.device_get(rec))
+        if progress is not None:
+            progress(min(done, n_total) * dt, n_total * dt)
+    return (x, m, rep), recs, log

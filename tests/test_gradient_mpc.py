@@ -1,0 +1,134 @@
+"""The gradient MPC (berthjax.gradient_mpc): its cost's gradient against finite differences, no NaN
+at the edge cases, the solver against the sampling version on one cost, and the mission flying it
+(berthjax.mission.mpc)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from berthjax import gradient_mpc as G
+from berthjax.geometry import Circles, Polygons
+from berthjax.land import open_water
+from berthjax.path import make_path, straight_path
+
+SPEEDS = jnp.asarray([0.5, 1.0, 2.0, 3.0, 4.0, 5.0])
+RADII = jnp.asarray([150.0, 180.0, 300.0, 800.0, 1515.0, 2200.0])
+
+
+def problem(p0=(0.0, 0.0), chi0=0.0, U0=4.0, U_d=4.0, circles=((1000.0, 0.0, 60.0),), polygons=None, targets=None):
+    path = make_path(straight_path((0.0, 0.0), 0.0, 4000.0))
+    c = np.asarray(circles, np.float32).reshape(-1, 3)
+    tg_pos, tg_vel = (np.zeros((0, 2), np.float32),) * 2 if targets is None else (np.asarray(targets[0], np.float32),
+                                                                                   np.asarray(targets[1], np.float32))
+    return G.Problem(p0=jnp.asarray(p0, jnp.float32), chi0=jnp.float32(chi0), U0=jnp.float32(U0), U_d=jnp.float32(U_d), path=path,
+                     idx=jnp.int32(0), land=open_water(), circles=Circles(jnp.asarray(c[:, :2]), jnp.asarray(c[:, 2]), jnp.ones(len(c), bool)),
+                     polygons=polygons, tg_pos=jnp.asarray(tg_pos), tg_vel=jnp.asarray(tg_vel), tg_mask=jnp.ones(len(tg_pos), bool),
+                     turn_speeds=SPEEDS, turn_rates=SPEEDS / RADII, L=jnp.float32(294.0), B=jnp.float32(37.9), last_offset=jnp.float32(0.0))
+
+
+def test_the_cost_gradient_matches_central_differences_in_random_directions():
+    p = G.GMPCParams.default()
+    pr = problem(circles=((900.0, 60.0, 60.0),))
+    rng = np.random.default_rng(0)
+    th = jnp.asarray(G.nominal_theta(p, math.radians(10.0), 0.8) + 0.2 * rng.standard_normal((p.n_knots, 2)), jnp.float32)
+    f = jax.jit(lambda t: G.cost(p, pr, t))
+    g = jax.grad(lambda t: G.cost(p, pr, t))(th)
+    for _ in range(3):
+        v = jnp.asarray(rng.standard_normal(th.shape), jnp.float32)
+        v = v / jnp.linalg.norm(v)
+        h = 1e-2
+        fd = (float(f(th + h * v)) - float(f(th - h * v))) / (2 * h)
+        ad = float(jnp.sum(g * v))
+        assert abs(fd - ad) <= 0.05 * abs(fd) + 1e-2, (fd, ad)
+
+
+@pytest.mark.parametrize("case", ["at rest", "no set-point", "course at pi", "at the obstacle", "inside the obstacle", "target on top"])
+def test_no_nan_in_cost_or_gradient_at_the_edge_cases(case):
+    p = G.GMPCParams.default()
+    kw = {"at rest": dict(U0=0.0), "no set-point": dict(U0=0.0, U_d=0.0), "course at pi": dict(chi0=math.pi),
+          "at the obstacle": dict(circles=((0.0, 60.0 + 18.95, 60.0),)), "inside the obstacle": dict(circles=((0.0, 0.0, 60.0),)),
+          "target on top": dict(targets=([[0.0, 0.0]], [[0.0, 0.0]]))}[case]
+    pr = problem(**kw)
+    th = G.nominal_theta(p)
+    J, g = jax.value_and_grad(lambda t: G.cost(p, pr, t))(th)
+    assert np.isfinite(float(J)) and bool(jnp.all(jnp.isfinite(g)))
+    th2, J2, _ = jax.jit(G.plan)(p, pr, th)
+    assert np.isfinite(float(J2)) and bool(jnp.all(jnp.isfinite(th2)))
+
+
+def test_the_plan_passes_an_obstacle_dead_ahead_at_less_cost_than_the_sampling_grid():
+    """A 60 m circle 1 km dead ahead at 4 m/s: the nominal schedule runs into it; the gradient
+    MPC's schedule keeps the predicted hull clearance above 20 m, and its J is below the best of the
+    SB-MPC-style grid of constant schedules on the same cost (it refines that grid's best)."""
+    p = G.GMPCParams.default()
+    pr = problem()
+    assert float(G.cost_parts(p, pr, G.nominal_theta(p))["min_clearance"]) < 0.0
+    th, J, Js = jax.jit(G.plan)(p, pr, G.nominal_theta(p))
+    _, J_s, _ = jax.jit(G.sample_plan)(p, pr)
+    parts = G.cost_parts(p, pr, th)
+    assert float(parts["min_clearance"]) > 20.0
+    assert float(J) < float(J_s)
+    assert Js.shape == (5,)
+    # without the grid's start it still passes it, from the warm start and the fixed ones alone
+    q = p.replace(grid_start=False, iterations=100)
+    th_q, _, _ = jax.jit(G.plan)(q, pr, G.nominal_theta(q))
+    assert float(G.cost_parts(q, pr, th_q)["min_clearance"]) > 20.0
+
+
+def test_the_plan_vmaps_over_problems_as_it_solves_each_alone():
+    p = G.GMPCParams.default().replace(iterations=10)
+    prs = [problem(circles=((1000.0, e, 60.0),)) for e in (-80.0, 0.0, 90.0)]
+    batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *prs)
+    warm = jnp.broadcast_to(G.nominal_theta(p), (3, p.n_knots, 2))
+    th_b, J_b, _ = jax.jit(jax.vmap(lambda pr, w: G.plan(p, pr, w)))(batch, warm)
+    for i, pr in enumerate(prs):
+        th, J, _ = jax.jit(G.plan)(p, pr, warm[i])
+        np.testing.assert_allclose(np.asarray(J_b[i]), np.asarray(J), rtol=1e-4)
+
+
+def test_a_polygon_and_traffic_enter_the_cost():
+    p = G.GMPCParams.default()
+    sq = np.array([[[950.0, -50.0], [950.0, 50.0], [1050.0, 50.0], [1050.0, -50.0]]], np.float32)
+    polys = Polygons(jnp.asarray(sq), jnp.ones((1, 4), bool), jnp.ones(1, bool))
+    far = ((5000.0, 5000.0, 10.0),)
+    th = G.nominal_theta(p)
+    assert float(G.cost_parts(p, problem(circles=far, polygons=polys), th)["obstacles"]) > 100.0
+    assert float(G.cost_parts(p, problem(circles=far), th)["obstacles"]) < 1e-6
+    head_on = ([[1500.0, 0.0]], [[-4.0, 0.0]])
+    assert float(G.cost_parts(p, problem(circles=far, targets=head_on), th)["traffic"]) > 10.0
+
+
+@pytest.mark.slow
+def test_the_mission_flies_round_an_obstacle_in_the_channel_with_the_gradient_mpc():
+    """The re-planning test's 600 m channel and its 100 m obstacle on the route, flown with
+    ``avoidance = "gmpc"`` and no re-planning: berthed, the unforeseen obstacle passed ≥ 20 m clear,
+    the MPC in command for part of the way and never NaN."""
+    from berthjax import mission as M
+    from berthjax.mission.mpc import MPCOptions, run_batch
+    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.scenario_file import MissionSpec
+    from test_replan import channel
+
+    hm = channel()
+    spec = MissionSpec(name="channel", duration=2600.0, circles=[(1800.0, 500.0, 100.0)])
+    prep = prepare(spec, harbour=hm)
+    gains = prep.gains.replace(avoidance="gmpc")
+    x0 = expand(prep.x0, 1)
+    m0 = expand(prep.m0, 1).replace(mpc=expand(M.MPCCommand.idle(), 1))
+    wb = batch_world([prep.world])
+    n = int(round(spec.duration / spec.dt))
+    (x, m, _), recs, log = run_batch(prep.ship, wb, gains, prep.params, x0, m0, n, 0.1, MPCOptions(), record=True)
+    assert [M.outcome(s) for s in np.asarray(m.status)] == ["berthed"]
+    eta = np.concatenate([np.asarray(r.x.eta[0]) for r in recs])
+    assert np.all(np.isfinite(eta))
+    from berthjax.geometry import hull_circle_clearance
+    d = jax.vmap(lambda e: hull_circle_clearance(e, 294.0, 37.9, jnp.asarray([[1800.0, 500.0]]), jnp.asarray([100.0]))[0])(jnp.asarray(eta))
+    assert float(jnp.min(d)) >= 20.0
+    assert 0 < int(log.engaged[0]) < int(log.decisions[0])
+    with pytest.raises(ValueError, match="avoidance must be 'gmpc'"):
+        run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, 0.1)
+    with pytest.raises(ValueError, match="method"):
+        MPCOptions(method="newton")
