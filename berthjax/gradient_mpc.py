@@ -44,8 +44,9 @@ optimisation is unconstrained.
   it in full over the horizon), and the schedule's smoothness (hysteresis against the last choice).
 
 **Solver.** Adam (optax) for ``iterations`` steps from each of ``S`` starts — the warm start (last
-decision's schedule moved on by one piece), constant offsets ±``start_offset`` and a stop — vmapped,
-and the start of least J(θ) after its iterations is returned.  The fixed starts matter: passing an
+decision's schedule moved on by one piece), constant offsets ±``start_offset``, a stop and the
+best schedule of the sampling grid (below) — vmapped — and the candidate of least J(θ) after its
+iterations is returned, the grid's best unrefined among them (Adam's steps are not descent steps).  The fixed starts matter: passing an
 obstacle to port or to starboard are two basins of J, and gradient steps from one never reach the
 other.  Fixed iteration counts and starts keep the solver a fixed program (jit, vmap, no host loop).
 
@@ -89,7 +90,7 @@ class GMPCParams:
     cross-track and smoothness terms; w_path, w_speed, w_smooth their weights; lr the Adam step;
     start_offset (rad) the fixed starts' offset; n_knots, knot_steps, n_hull, iterations (static);
     grid_start (static): add the best constant schedule of :func:`sample_plan`'s grid as a fifth start
-    (sample, then refine by gradient)."""
+    and, unrefined, as a candidate (sample, then refine by gradient; never worse than the grid on J)."""
 
     dt_pred: jnp.ndarray
     T_u: jnp.ndarray
@@ -122,7 +123,7 @@ class GMPCParams:
         in 30 s at a set-point of 0 — the PI (3.9) drives the thrusters to saturation both ways); the barrier from d_safe = 40 m (twice the
         harbour-avoidance issue's 20 m) with 10 m softness; traffic from 2L centre to centre; 40 Adam
         steps of 0.05 (≈ 4.5° of offset a step near δ = 0: larger steps overshoot into tanh's flat
-        tails and stall there) from 5 starts (warm, ±40°, stop, the grid's best)."""
+        tails and stall there) from 5 starts (warm, ±40°, stop, the grid's best), the grid's best unrefined a sixth candidate."""
         a = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
         return cls(dt_pred=a(10.0), T_u=a(30.0), a_max=a(0.075), k_chi=a(0.01), delta=a(delta), offset_max=a(math.pi / 2),
                    d_safe=a(40.0), soft=a(10.0), d_traffic=a(2.0 * ship_length), soft_traffic=a(50.0), e_ref=a(100.0),
@@ -267,18 +268,21 @@ def optimise(p: GMPCParams, pr: Problem, theta0):
     return th, cost(p, pr, th)
 
 
-def starts(p: GMPCParams, pr: Problem, warm):
-    """(S, n_knots, 2) starts: the warm start, constant offsets ±start_offset, a stop, and with
-    ``p.grid_start`` the best constant schedule of :func:`sample_plan`."""
+def starts(p: GMPCParams, warm, grid=None):
+    """(S, n_knots, 2) starts: the warm start, constant offsets ±start_offset, a stop, and the
+    grid's best constant schedule ``grid`` (:func:`sample_plan`) where given."""
     s = [warm, nominal_theta(p, p.start_offset), nominal_theta(p, -p.start_offset), nominal_theta(p, 0.0, 0.02)]
-    if p.grid_start:
-        s.append(sample_plan(p, pr)[0])
-    return jnp.stack(s)
+    return jnp.stack(s if grid is None else s + [grid])
 
 
 def plan(p: GMPCParams, pr: Problem, warm):
-    """The gradient MPC's decision: (θ* (n_knots, 2), J(θ*), J of each start after its iterations (S,))."""
-    th, J = jax.vmap(lambda t0: optimise(p, pr, t0))(starts(p, pr, warm))
+    """The gradient MPC's decision: (θ* (n_knots, 2), J(θ*), J of each candidate (S,)) — the starts
+    after their iterations and, with ``p.grid_start``, the grid's best as it is (so the choice is
+    never worse on J than :func:`sample_plan`'s, Adam's steps not being descent steps)."""
+    grid = sample_plan(p, pr) if p.grid_start else None
+    th, J = jax.vmap(lambda t0: optimise(p, pr, t0))(starts(p, warm, None if grid is None else grid[0]))
+    if grid is not None:
+        th, J = jnp.concatenate([th, grid[0][None]]), jnp.concatenate([J, grid[1][None]])
     J = jnp.where(jnp.isfinite(J), J, jnp.inf)
     k = jnp.argmin(J)
     return th[k], J[k], J

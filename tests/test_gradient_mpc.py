@@ -71,7 +71,7 @@ def test_the_plan_passes_an_obstacle_dead_ahead_at_less_cost_than_the_sampling_g
     parts = G.cost_parts(p, pr, th)
     assert float(parts["min_clearance"]) > 20.0
     assert float(J) < float(J_s)
-    assert Js.shape == (5,)
+    assert Js.shape == (6,) and float(J) <= float(Js[-1])  # never worse than the grid's best it holds
     # without the grid's start it still passes it, from the warm start and the fixed ones alone
     q = p.replace(grid_start=False, iterations=100)
     th_q, _, _ = jax.jit(G.plan)(q, pr, G.nominal_theta(q))
