@@ -22,13 +22,16 @@ optimisation is unconstrained.
   course); the yaw dynamics under the command (the yaw-rate loop's lag) are left out;
 * the speed lag towards P_k·U_d: U̇ = −a_max·tanh((U − P_k·U_d)/(a_max·T_u)) — first order with
   time constant T_u near the set-point, at most a_max (m/s²) when far from it;
-* position p_{j+1} = p_j + Δt·U_{j+1}·[cos χ_{j+1}, sin χ_{j+1}] (heading ≈ course; the crab angle
-  of current and wind is the mission's to correct, not the prediction's).
+* position p_{j+1} = p_j + Δt·U_{j+1}·[cos χ_{j+1}, sin χ_{j+1}] (U, χ over ground: the mission's
+  course law steers the course over ground, so current and wind set the ship on only through the
+  law's errors); the hull lies at the heading ψ_j = χ_j − β_0, the crab angle now held over the
+  horizon — in a 10 m/s beam wind with 0.3 m/s current it is ~10° at 4 m/s, which puts the bow or
+  stern ~25 m nearer an obstacle than a hull along the course (measured on Kiel, field 1 of seed 0).
 
 **Cost** (dimensionless; every term smooth in θ):
 
     J(θ) = Σ_j Σ_o b(c_o,j)  +  w_e Σ_j (e_j/e_ref)²  +  w_u Σ_j (1 − U_j/U_d)²
-           +  w_δ [ (δ_0 − δ_last)² + Σ_k (δ_k − δ_{k−1})² ] / δ_ref²  +  Σ_j Σ_i b_T(d_i,j)
+           +  w_δ [ (δ_0 − δ_last)² + Σ_k (δ_k − δ_{k−1})² ] / δ_ref²  +  Σ_j Σ_i b_T(d_i,j)  +  COLREGS
 
 * b(c) = softplus((d_safe − c)/s)², the barrier on the hull's clearance c (m) to each unforeseen
   circle and polygon and to land.  The hull is the capsule of radius B/2 round the centre line of
@@ -38,8 +41,11 @@ optimisation is unconstrained.
   at ``n_hull`` points of the centre line.  Inside a polygon the distance is constant (−1), so its
   gradient there is zero: the fixed starts and the barrier's reach beyond d_safe carry the solver;
 * b_T(d) = softplus((d_T − d)/s_T)² on the centre distance to each target of the traffic
-  (constant-velocity predictions), d_T = 2L by default — proximity only: the COLREGS rules stay with
-  the SB-MPC, which takes the traffic whenever the obstacle MPC is not engaged (as with the VPM);
+  (constant-velocity predictions), d_T = 2L + 412 m by default (the SB-MPC's d_safe);
+* w_port·(1/n_knots)·Σ_k softplus(−δ_k/δ_ref)² while the own ship must give way (the SB-MPC's μ:
+  a give-way ship alters to starboard, Rules 14–17) — a soft preference, so that where land rules
+  out starboard the ship slows or stops instead (Rule 8(e)); the classification itself (who gives
+  way) is the caller's;
 * cross-track error e_j (m) to the path (the detour), the speed deficit (the time lost; a stop pays
   it in full over the horizon), and the schedule's smoothness (hysteresis against the last choice).
 
@@ -87,7 +93,8 @@ class GMPCParams:
     law's gain; delta (m) the LOS lookahead Δ of the prediction; offset_max (rad) the
     largest course offset δ_max; d_safe, soft (m) the clearance barrier; d_traffic, soft_traffic (m)
     the traffic barrier on centre distance; e_ref (m), offset_ref (rad) the scales of the
-    cross-track and smoothness terms; w_path, w_speed, w_smooth their weights; lr the Adam step;
+    cross-track and smoothness terms; w_path, w_speed, w_smooth their weights; w_port the
+    COLREGS term's; lr the Adam step;
     start_offset (rad) the fixed starts' offset; n_knots, knot_steps, n_hull, iterations (static);
     grid_start (static): add the best constant schedule of :func:`sample_plan`'s grid as a fifth start
     and, unrefined, as a candidate (sample, then refine by gradient; never worse than the grid on J)."""
@@ -107,6 +114,7 @@ class GMPCParams:
     w_path: jnp.ndarray
     w_speed: jnp.ndarray
     w_smooth: jnp.ndarray
+    w_port: jnp.ndarray
     lr: jnp.ndarray
     start_offset: jnp.ndarray
     n_knots: int = static_field(12)
@@ -126,8 +134,8 @@ class GMPCParams:
         tails and stall there) from 5 starts (warm, ±40°, stop, the grid's best), the grid's best unrefined a sixth candidate."""
         a = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
         return cls(dt_pred=a(10.0), T_u=a(30.0), a_max=a(0.075), k_chi=a(0.01), delta=a(delta), offset_max=a(math.pi / 2),
-                   d_safe=a(40.0), soft=a(10.0), d_traffic=a(2.0 * ship_length), soft_traffic=a(50.0), e_ref=a(100.0),
-                   offset_ref=a(math.radians(10.0)), w_path=a(0.05), w_speed=a(0.5), w_smooth=a(0.05), lr=a(0.05),
+                   d_safe=a(40.0), soft=a(10.0), d_traffic=a(2.0 * ship_length + 412.0), soft_traffic=a(100.0), e_ref=a(100.0),
+                   offset_ref=a(math.radians(10.0)), w_path=a(0.05), w_speed=a(0.5), w_smooth=a(0.05), w_port=a(2.0), lr=a(0.05),
                    start_offset=a(math.radians(40.0)))
 
     @property
@@ -142,7 +150,9 @@ class Problem:
     land field, the unforeseen obstacles known to the ship (``circles``, ``polygons`` or None, their
     masks = what was sensed), the traffic now (``tg_pos`` (M, 2) m, ``tg_vel`` (M, 2) m/s,
     ``tg_mask`` (M,); M may be 0), the yaw-rate capability table (``turn_speeds`` m/s,
-    ``turn_rates`` rad/s), the hull's ``L``, ``B`` (m) and the last offset applied (rad)."""
+    ``turn_rates`` rad/s), the hull's ``L``, ``B`` (m), the last offset applied (rad), the crab angle β0 = χ0 − ψ0 now (rad;
+    the predicted hull lies at ψ = χ − β0), and whether the own ship must keep out of the way of a target (``give_way``: a turn to port then costs, Rules
+    14–17 as the SB-MPC's μ)."""
 
     p0: jnp.ndarray
     chi0: jnp.ndarray
@@ -161,6 +171,8 @@ class Problem:
     L: jnp.ndarray
     B: jnp.ndarray
     last_offset: jnp.ndarray
+    give_way: jnp.ndarray = False
+    beta0: jnp.ndarray = 0.0
 
 
 def schedule(p: GMPCParams, theta):
@@ -213,7 +225,8 @@ def cost_parts(p: GMPCParams, pr: Problem, theta) -> dict:
     pos, chi, U, e = predict(p, pr, theta)
     half = 0.5 * (pr.L - pr.B)
     r = 0.5 * pr.B
-    d = jnp.stack([trig.cos(chi), trig.sin(chi)], axis=1)  # (n, 2)
+    psi = chi - pr.beta0  # the hull's heading: the course less today's crab angle (wind, current)
+    d = jnp.stack([trig.cos(psi), trig.sin(psi)], axis=1)  # (n, 2)
     bow, stern = pos + half * d, pos - half * d
     cir = pr.circles
     # (n, K): centre-line segment to each centre, less radius and half beam
@@ -240,16 +253,17 @@ def cost_parts(p: GMPCParams, pr: Problem, theta) -> dict:
         b_t = jnp.sum(jnp.where(pr.tg_mask[None, :], _barrier(dt_, p.d_traffic, p.soft_traffic), 0.0))
     delta, _P = schedule(p, theta)
     smooth = ((delta[0] - pr.last_offset) ** 2 + jnp.sum(jnp.diff(delta) ** 2)) / p.offset_ref**2
+    port = jnp.where(pr.give_way, p.w_port * jnp.sum(jax.nn.softplus(-delta / p.offset_ref) ** 2) / p.n_knots, 0.0)
     U_d = jnp.maximum(pr.U_d, 0.1)
     return {"clearance": b_c + b_l + b_p, "obstacles": b_c + b_p, "traffic": b_t,
             "path": p.w_path * jnp.sum((e / p.e_ref) ** 2), "speed": p.w_speed * jnp.sum((1.0 - U / U_d) ** 2),
-            "smooth": p.w_smooth * smooth, "min_clearance": c_min}
+            "smooth": p.w_smooth * smooth, "colregs": port, "min_clearance": c_min}
 
 
 def cost(p: GMPCParams, pr: Problem, theta):
     """J(θ), the scalar the solver minimises."""
     c = cost_parts(p, pr, theta)
-    return c["clearance"] + c["traffic"] + c["path"] + c["speed"] + c["smooth"]
+    return c["clearance"] + c["traffic"] + c["path"] + c["speed"] + c["smooth"] + c["colregs"]
 
 
 def optimise(p: GMPCParams, pr: Problem, theta0):

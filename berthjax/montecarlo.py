@@ -48,6 +48,7 @@ from .montecarlo_spec import _REL_KEYS, MonteCarloSpec
 from .batching import device_mesh  # re-exported (montecarlo.device_mesh)
 from .lookahead import host as _to_host  # a (possibly multi-process sharded) result on the host
 from .metrics import BATCH_METRICS, final_metrics
+from .mission.mpc import MPCOptions
 from .replan import ReplanOptions
 from .runner import Prepared, apply_values, mission_values, replans, stack_values
 from .scenario_file import MAX_CIRCLES, MAX_POLYGONS, MissionSpec
@@ -214,7 +215,8 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
     phase0 = int(prep.m0.phase)
     guidance = M.needs_guidance(prep.m0)  # a study that starts in DP never computes path following
     fields = field_source(prep, mc)
-    replan = replans(prep) or fields is not None  # as berthjax run flies each sample (runner.run_mission)
+    mpc = prep.gains.avoidance == "gmpc"  # the gradient MPC, deciding between segments (berthjax.mission.mpc): no re-planning
+    replan = (replans(prep) or fields is not None) and not mpc  # as berthjax run flies each sample (runner.run_mission)
     judge = fields is not None
     passable_ = np.zeros(samples, bool) if judge else None
     reasons: list = [""] * samples
@@ -270,7 +272,12 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
                           "elapsed": time.perf_counter() - t0})
             return st
 
-        if replan:  # re-planning round sensed obstacles, stopping where none is left (berthjax.replan)
+        if mpc:
+            from .mission.mpc import run_batch as run_mpc
+
+            carry, _, _ = run_mpc(prep.ship, world, prep.gains, prep.params, x0, m, n_total, dt, ideal=ideal, block=block, mesh=mesh,
+                                  on_segment=seen)
+        elif replan:  # re-planning round sensed obstacles, stopping where none is left (berthjax.replan)
             carry, _, log = run_batch(prep.ship, world, prep.gains, prep.params, x0, m, n_total, dt, prep.harbour, goal, opts, ideal=ideal,
                                       block=block, mesh=mesh, on_segment=seen)
             for j, i in enumerate(ids):
@@ -308,7 +315,7 @@ def run_montecarlo(prep: Prepared, mc: MonteCarloSpec, samples: int, seed: int =
                        "reasons": reasons[sl], "tracks": kept, "n_fail_tracked": n_fail_tracked})
     return MonteCarloResult(seed=seed, samples=samples, chunk=C, devices=n_dev, block=block, status=status, metrics=met, params=params,
                             steps=steps, runtime_s=time.perf_counter() - t0, tracks=tracks,
-                            track_dt=(ReplanOptions().segment_s if replan else seg * dt), passable=passable_, stop_reasons=reasons)
+                            track_dt=(ReplanOptions().segment_s if replan else MPCOptions().segment_s if mpc else seg * dt), passable=passable_, stop_reasons=reasons)
 
 
 def _pct(a: np.ndarray) -> dict:

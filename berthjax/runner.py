@@ -307,11 +307,15 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
     """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``.
 
     ``replan`` (default :func:`replans`): re-plan round sensed obstacles between segments and stop
-    where no passage is left (:mod:`berthjax.replan`); False flies the mission's VPM alone."""
+    where no passage is left (:mod:`berthjax.replan`); False flies the mission's VPM alone.  A
+    mission whose avoidance is ``"gmpc"`` flies the gradient MPC (:mod:`berthjax.mission.mpc`,
+    a decision every 30 s) and never re-plans."""
     spec = prep.spec
     ideal = (not spec.thrust_allocation) if ideal is None else ideal
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
+    if prep.gains.avoidance == "gmpc":  # the gradient MPC decides between segments (berthjax.mission.mpc); no re-planning
+        return _run_mpc(prep, ideal, record, progress, n_total, dt)
     if replan is None:
         replan = replans(prep)
     if replan:
@@ -353,6 +357,40 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
         traj = r
     out = result_metrics(prep, m, x, n_total * dt)
     out["replans"] = 0
+    out["wall_time_s"] = wall
+    out["thrust_allocation"] = not ideal
+    out["trajectory"] = traj
+    return out
+
+
+def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, dt: float) -> dict:
+    """:func:`run_mission` through :func:`berthjax.mission.mpc.run_batch` (a batch of one)."""
+    from .mission.mpc import run_batch
+
+    spec = prep.spec
+    world1 = batch_world([prep.world])
+    x0 = expand(prep.x0)
+    m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)
+    prog = None
+    if progress is not None:
+        prog = lambda t, total: progress(t, total, "")  # noqa: E731
+    t_wall = time.perf_counter()
+    (x, m, _), recs, log = run_batch(prep.ship, world1, prep.gains, prep.params, x0, m0, n_total, dt, record=record, progress=prog,
+                                     ideal=ideal, block=spec.block)
+    wall = time.perf_counter() - t_wall
+    x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (x, m)))
+    traj = None
+    if record:
+        r = _concat([jax.tree_util.tree_map(lambda a: a[0], rec) for rec in recs])
+        keep = min(len(r.t), n_total)
+        if int(m.status) != M.RUNNING:
+            keep = min(keep, int(round(float(m.t_end) / dt)))
+        traj = jax.tree_util.tree_map(lambda a: a[:keep], r)
+    out = result_metrics(prep, m, x, n_total * dt)
+    out["replans"] = 0
+    out["mpc_decisions"] = int(log.decisions[0])
+    out["mpc_engaged_decisions"] = int(log.engaged[0])
+    out["mpc_solve_s"] = log.solve_s
     out["wall_time_s"] = wall
     out["thrust_allocation"] = not ideal
     out["trajectory"] = traj

@@ -9,8 +9,9 @@ A scenario file (every key optional except where a pose is needed)::
     thrust_allocation = true     # false = ideal actuators
     allocation = "scale"         # beyond the thrusters' capacity: "scale" the whole τ (default) or
                                  # "redistribute" what a saturated thruster cannot give (berthjax.allocation)
-    avoidance = "harbour"        # the mission's VPM (default) or "thesis": the thesis's VPM as it stands
-                                 # (berthjax.mission.MissionGains.avoidance; the baseline of the harbour method)
+    avoidance = "harbour"        # the mission's VPM (default), "thesis": the thesis's VPM as it stands
+                                 # (berthjax.mission.MissionGains.avoidance; the baseline of the harbour method),
+                                 # or "gmpc": the gradient MPC (berthjax.gradient_mpc; no re-planning)
     start_phase = "transit"      # or "berth": DP from [start] straight to [berth]
     block = 8                    # missions are computed in blocks of this many (bit-identical runs need the same block;
                                  # `berthjax montecarlo` writes the block it used into the worst cases it saves)

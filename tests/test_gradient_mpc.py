@@ -103,32 +103,31 @@ def test_a_polygon_and_traffic_enter_the_cost():
 
 @pytest.mark.slow
 def test_the_mission_flies_round_an_obstacle_in_the_channel_with_the_gradient_mpc():
-    """The re-planning test's 600 m channel and its 100 m obstacle on the route, flown with
-    ``avoidance = "gmpc"`` and no re-planning: berthed, the unforeseen obstacle passed ≥ 20 m clear,
-    the MPC in command for part of the way and never NaN."""
+    """The re-planning test's 600 m channel and its 100 m obstacle on the route, a scenario with
+    ``avoidance = "gmpc"`` flown by :func:`berthjax.runner.run_mission` (no re-planning): berthed, the
+    unforeseen obstacle passed ≥ 20 m clear, the MPC in command for part of the way, never NaN."""
     from berthjax import mission as M
+    from berthjax.geometry import hull_circle_clearance
     from berthjax.mission.mpc import MPCOptions, run_batch
-    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.runner import batch_world, expand, prepare, run_mission
     from berthjax.scenario_file import MissionSpec
     from test_replan import channel
 
     hm = channel()
-    spec = MissionSpec(name="channel", duration=2600.0, circles=[(1800.0, 500.0, 100.0)])
+    spec = MissionSpec(name="channel", duration=2600.0, circles=[(1800.0, 500.0, 100.0)], avoidance="gmpc")
     prep = prepare(spec, harbour=hm)
-    gains = prep.gains.replace(avoidance="gmpc")
-    x0 = expand(prep.x0, 1)
-    m0 = expand(prep.m0, 1).replace(mpc=expand(M.MPCCommand.idle(), 1))
-    wb = batch_world([prep.world])
-    n = int(round(spec.duration / spec.dt))
-    (x, m, _), recs, log = run_batch(prep.ship, wb, gains, prep.params, x0, m0, n, 0.1, MPCOptions(), record=True)
-    assert [M.outcome(s) for s in np.asarray(m.status)] == ["berthed"]
-    eta = np.concatenate([np.asarray(r.x.eta[0]) for r in recs])
+    assert prep.gains.avoidance == "gmpc" and prep.m0.mpc is not None
+    out = run_mission(prep)
+    assert out["status"] == "berthed" and out["replans"] == 0
+    assert 0 < out["mpc_engaged_decisions"] < out["mpc_decisions"]
+    eta = np.asarray(out["trajectory"].x.eta)
     assert np.all(np.isfinite(eta))
-    from berthjax.geometry import hull_circle_clearance
     d = jax.vmap(lambda e: hull_circle_clearance(e, 294.0, 37.9, jnp.asarray([[1800.0, 500.0]]), jnp.asarray([100.0]))[0])(jnp.asarray(eta))
     assert float(jnp.min(d)) >= 20.0
-    assert 0 < int(log.engaged[0]) < int(log.decisions[0])
+    wb = batch_world([prep.world])
+    plain = prep.gains.replace(avoidance="harbour")
     with pytest.raises(ValueError, match="avoidance must be 'gmpc'"):
-        run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, 0.1)
+        run_batch(prep.ship, wb, plain, prep.params, expand(prep.x0, 1), expand(prep.m0, 1), 10, 0.1)
     with pytest.raises(ValueError, match="method"):
         MPCOptions(method="newton")
+    assert M.outcome(M.BERTHED) == "berthed"

@@ -10,16 +10,22 @@ version, :func:`~berthjax.gradient_mpc.sample_plan`) gives the schedule, whose f
 until the next decision.
 
 **Engagement.** The MPC is in command while the nominal schedule (no offset, full speed) is
-predicted to bring the hull within reach of a sensed obstacle — its obstacle barrier above
-``ENGAGE`` (≈ one sample inside d_safe) — and stays in command until that barrier falls below
-``RELEASE`` (a hysteresis: ≈ 60 m clear at every sample); otherwise the mission's LOS and speed
-profile fly, exactly as with no obstacle.  Land alone does not engage it (the planned path keeps off
+predicted to bring the hull within reach of a sensed obstacle or a target — its obstacle and
+traffic barriers above ``ENGAGE`` (≈ one sample inside d_safe) — and stays in command until they
+fall below ``RELEASE`` (a hysteresis: ≈ 60 m clear of obstacles at every sample); otherwise the
+mission's LOS and speed profile fly, exactly as with no obstacle, and the SB-MPC takes the
+traffic as it does under the VPM.  While the nominal schedule's traffic barrier is above
+``RELEASE`` the own ship counts as giving way (a turn to port costs: Rules 14–17, soft so that
+land can overrule it, Rule 8(e)).  Land alone does not engage it (the planned path keeps off
 land already); land is in the cost whenever it is engaged.
 
-**Stop.** A mission whose MPC, in command, chooses a propulsion factor below ``STOP_FACTOR`` and is
-slower than :data:`~berthjax.mission.types.STOP_HOLD_SPEED` is handed the mission's stop (DP holds
-it where it is; it ends ``stopped``, reason "passage blocked by obstacle k", k the nearest sensed
-obstacle): the static obstacles will not move, and no schedule that moves was predicted better.
+**Stop.** A mission whose MPC, in command for a sensed obstacle and with no target near, chooses a
+propulsion factor below ``STOP_FACTOR`` and is slower than
+:data:`~berthjax.mission.types.STOP_HOLD_SPEED` is handed the mission's stop (DP holds it where it
+is; it ends ``stopped``, reason "passage blocked by obstacle k", k the nearest sensed obstacle): the
+static obstacles will not move, and no schedule that moves was predicted better.  For traffic the
+MPC's slow or stopped schedule is a wait: it lasts while the target is near and the mission goes on
+when it has passed.
 
 Not differentiable across decisions (each decision is a solve; the scan between them is), and the
 whole mission is not tuned through it here.
@@ -102,7 +108,7 @@ def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantStat
     return G.Problem(p0=eta[:2], chi0=chi, U0=U, U_d=u_d, path=path, idx=idx, land=world.land,
                      circles=world.circles.replace(mask=world.circles.mask & known_c), polygons=polys, tg_pos=tg_pos, tg_vel=tg_vel,
                      tg_mask=tg_mask, turn_speeds=speeds, turn_rates=rates, L=ship.vessel.L, B=ship.vessel.B,
-                     last_offset=m.mpc.offset)
+                     last_offset=m.mpc.offset, beta0=chi - eta[2])
 
 
 @partial(jax.jit, static_argnames=("method",))
@@ -110,28 +116,33 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
            known_p, t, method: str = "gradient"):
     """One decision for a batch (leading axis N on x, m, warm (N, n_knots, 2), known masks and the
     world's per-mission leaves of :data:`~berthjax.mission.batch.WORLD_AXES`): (MPCCommand (N,),
-    next warm starts, the chosen schedules' J (N,), the nominal schedule's obstacle barrier (N,))."""
+    next warm starts, the chosen schedules' J (N,), the nominal schedule's obstacle and traffic barriers (N,), (N,))."""
 
     def one(w, xx, mm, th0, kc, kp):
         pr = problem(ship, w, params, xx, mm, kc, kp, t, p.delta)
         nominal = G.nominal_theta(p)
-        b_nom = G.cost_parts(p, pr, nominal)["obstacles"]
+        nom = G.cost_parts(p, pr, nominal)
+        b_nom = nom["obstacles"] + nom["traffic"]
+        pr = pr.replace(give_way=nom["traffic"] > RELEASE)
         th, J, _ = G.plan(p, pr, th0) if method == "gradient" else G.sample_plan(p, pr)
         engaged = mm.status == RUNNING
         engaged = engaged & ((b_nom > ENGAGE) | (mm.mpc.active & (b_nom > RELEASE)))
         delta, P = G.schedule(p, th)
         cmd = MPCCommand(jnp.where(engaged, delta[0], 0.0), jnp.where(engaged, P[0], 1.0), engaged)
-        return cmd, jnp.where(engaged, G.shift(th), nominal), J, b_nom
+        return cmd, jnp.where(engaged, G.shift(th), nominal), J, nom["obstacles"], nom["traffic"]
 
     axes = WORLD_AXES if world.traffic is None else WORLD_AXES.replace(traffic=None)
     return jax.vmap(one, in_axes=(axes, 0, 0, 0, 0, 0))(world, x, m, warm, known_c, known_p)
 
 
 def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0, m0, n_total: int, dt: float,
-              options: MPCOptions | None = None, record: bool = False, progress: Callable[[float, float], None] | None = None):
+              options: MPCOptions | None = None, record: bool = False, progress: Callable[[float, float], None] | None = None,
+              ideal: bool = False, block: int | None = None, mesh=None, on_segment: Callable | None = None):
     """Run a batch of missions (world from :func:`berthjax.runner.batch_world`) with the gradient MPC
     (module docstring) to termination or ``n_total`` steps: a decision before every segment, then
     the segment's scan.  ``gains.avoidance`` must be "gmpc" and ``m0`` made with those gains.
+    ``ideal``, ``block``, ``mesh`` as :func:`berthjax.mission.simulate_batch`; ``on_segment(steps_done,
+    x, m)`` after every segment.
 
     Returns ((x, m, rep) final, records (list per segment, or None), MPCLog)."""
     import time
@@ -168,7 +179,7 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         if has_p:
             known_p |= vp
         t0 = time.perf_counter()
-        cmd, warm, _J, _b = decide(ship, world, params, p, x, m, warm, jnp.asarray(known_c), jnp.asarray(known_p),
+        cmd, warm, _J, b_obs, b_tr = decide(ship, world, params, p, x, m, warm, jnp.asarray(known_c), jnp.asarray(known_p),
                                    jnp.float32(done * dt), method=options.method)
         cmd = jax.device_get(cmd)
         log.solve_s += time.perf_counter() - t0
@@ -177,7 +188,8 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         log.engaged += act
         # a stop: in command, choosing (almost) no way, and slow already — DP holds it there
         speed = np.hypot(*np.asarray(jax.device_get(x.nu))[:, :2].T)
-        halt = act & (np.asarray(cmd.factor) < STOP_FACTOR) & (speed < STOP_HOLD_SPEED) & ~np.asarray(mh.stop, bool)
+        halt = (act & (np.asarray(cmd.factor) < STOP_FACTOR) & (speed < STOP_HOLD_SPEED) & ~np.asarray(mh.stop, bool)
+                & (np.asarray(b_obs) > RELEASE) & (np.asarray(b_tr) <= RELEASE))  # for a static obstacle, not for traffic
         stop, reason, obst, hold = (np.asarray(mh.stop, bool).copy(), np.asarray(mh.stop_reason).copy(),
                                     np.asarray(mh.stop_obstacle).copy(), np.asarray(mh.hold).copy())
         for i in np.flatnonzero(halt):
@@ -190,8 +202,12 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
                       stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype))
         steps = min(seg, n_total - done)
         steps = -(-steps // G_) * G_
-        (x, m, rep), rec = simulate_batch(ship, world, gains, params, x, m, rep, n_steps=steps, dt=jnp.float32(dt), record=record)
+        kw = {} if block is None else {"block": block}
+        (x, m, rep), rec = simulate_batch(ship, world, gains, params, x, m, rep, n_steps=steps, dt=jnp.float32(dt), record=record,
+                                          ideal=ideal, mesh=mesh, **kw)
         done += steps
+        if on_segment is not None:
+            on_segment(done, x, m)
         if record:
             recs.append(jax.device_get(rec))
         if progress is not None:
