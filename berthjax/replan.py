@@ -207,6 +207,8 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     ``on_segment(steps_done, x, m)``: called after every segment (tracks, progress).
 
     Returns ((x, m, rep) final, records (a list of per-segment records, or None), ReplanLog)."""
+    if gains.avoidance == "gmpc":
+        raise ValueError("replan.run_batch: avoidance 'gmpc' decides between segments itself; fly it with berthjax.mission.mpc.run_batch")
     options = options or ReplanOptions()
     n = int(jax.tree_util.tree_leaves(x0)[0].shape[0])
     G = params.guidance_every

@@ -131,3 +131,13 @@ def test_the_mission_flies_round_an_obstacle_in_the_channel_with_the_gradient_mp
     with pytest.raises(ValueError, match="method"):
         MPCOptions(method="newton")
     assert M.outcome(M.BERTHED) == "berthed"
+
+
+def test_the_re_planner_refuses_gains_that_fly_the_gradient_mpc():
+    from berthjax.mission import MissionGains
+    from berthjax.replan import run_batch
+    from berthjax.simulate import Ship
+
+    gains = MissionGains.default(Ship.default()).replace(avoidance="gmpc")
+    with pytest.raises(ValueError, match="mission.mpc.run_batch"):
+        run_batch(None, None, gains, None, None, None, 0, 0.1, None, None, None)
