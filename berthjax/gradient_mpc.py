@@ -17,14 +17,15 @@ optimisation is unconstrained.
 * the turn of the mission's course law (:func:`berthjax.mission.guidance._mpc_guidance`), a
   proportional yaw-rate command k_χ·wrap(χ_cmd − χ) limited to the ship's own sustainable yaw rate
   ω(U) = U/R(U) (the mission's turning capability, :mod:`berthjax.capability`, interpolated in U) —
-  smoothly: χ̇ = f(U)·ω(U)·tanh(k_χ·wrap(χ_cmd − χ)/ω(U)) — and faded out with f(U) =
-  clip((U − 0.3)/0.7, 0, 1) below 1 m/s as the law is (a ship nearly stopped does not steer by
-  course); the yaw dynamics under the command (the yaw-rate loop's lag) are left out;
+  smoothly: χ̇ = ω(U)·tanh(k_χ·wrap(χ_cmd − χ)/ω(U)) — at any speed (towards rest the law steers
+  the heading, and χ stands for it); the yaw dynamics under the command (the yaw-rate loop's lag)
+  are left out;
 * the speed lag towards P_k·U_d: U̇ = −a_max·tanh((U − P_k·U_d)/(a_max·T_u)) — first order with
   time constant T_u near the set-point, at most a_max (m/s²) when far from it;
-* position p_{j+1} = p_j + Δt·U_{j+1}·[cos χ_{j+1}, sin χ_{j+1}] (U, χ over ground: the mission's
-  course law steers the course over ground, so current and wind set the ship on only through the
-  law's errors); the hull lies at the heading ψ_j = χ_j − β_0, the crab angle now held over the
+* position p_{j+1} = p_j + Δt·(U_{j+1}·[cos χ_{j+1}, sin χ_{j+1}] + (1 − f(U))·V_c) with
+  f(U) = clip((U − 0.3)/0.7, 0, 1): under way U, χ are over ground (the mission's course law
+  steers the course over ground, so the current sets the ship on only through the law's errors);
+  towards rest the law steers the heading, χ stands for it, and the current V_c sets the ship on; the hull lies at the heading ψ_j = χ_j − β_0, the crab angle now held over the
   horizon — in a 10 m/s beam wind with 0.3 m/s current it is ~10° at 4 m/s, which puts the bow or
   stern ~25 m nearer an obstacle than a hull along the course (measured on Kiel, field 1 of seed 0).
 
@@ -91,7 +92,7 @@ class GMPCParams:
 
     dt_pred (s) the prediction step; T_u (s), a_max (m/s²) the speed lag; k_chi (1/s) the course
     law's gain; delta (m) the LOS lookahead Δ of the prediction; offset_max (rad) the
-    largest course offset δ_max; d_safe, soft (m) the clearance barrier; d_traffic, soft_traffic (m)
+    largest course offset δ_max; d_safe (obstacles), d_land (land), soft (m) the clearance barrier; d_traffic, soft_traffic (m)
     the traffic barrier on centre distance; e_ref (m), offset_ref (rad) the scales of the
     cross-track and smoothness terms; w_path, w_speed, w_smooth their weights; w_port the
     COLREGS term's; lr the Adam step;
@@ -106,6 +107,7 @@ class GMPCParams:
     delta: jnp.ndarray
     offset_max: jnp.ndarray
     d_safe: jnp.ndarray
+    d_land: jnp.ndarray
     soft: jnp.ndarray
     d_traffic: jnp.ndarray
     soft_traffic: jnp.ndarray
@@ -128,13 +130,17 @@ class GMPCParams:
         """360 s ahead in 10 s samples, 12 pieces of 30 s (the decision period of
         :mod:`berthjax.mission.mpc`); a_max = 0.075 m/s² and T_u = 30 s, the mission's surge loop
         as flown (demo port, calm: 0.11 → 2.30 m/s in 30 s at a set-point of 4 m/s, 3.13 → 0.77 m/s
-        in 30 s at a set-point of 0 — the PI (3.9) drives the thrusters to saturation both ways); the barrier from d_safe = 40 m (twice the
-        harbour-avoidance issue's 20 m) with 10 m softness; traffic from 2L centre to centre; 40 Adam
-        steps of 0.05 (≈ 4.5° of offset a step near δ = 0: larger steps overshoot into tanh's flat
-        tails and stall there) from 5 starts (warm, ±40°, stop, the grid's best), the grid's best unrefined a sixth candidate."""
+        in 30 s at a set-point of 0 — the PI (3.9) drives the thrusters to saturation both ways); the
+        barrier from d_safe = 60 m off unforeseen obstacles and d_land = 40 m off land, 10 m soft
+        (three and two times the harbour-avoidance issue's 20 m: the prediction's hull is 10–30 m off the flown one after a minute of turning in the
+        wind, measured on Kiel's fields, and with 40 m off obstacles 3 of 15 Kiel missions came
+        within 5 m); traffic from 2L + 412 m centre to centre, 100 m soft (the SB-MPC's d_safe); a
+        give-way ship's turn to port costs w_port = 2; 40 Adam steps of 0.05 (≈ 4.5° of offset a
+        step near δ = 0: larger steps overshoot into tanh's flat tails and stall there) from 5
+        starts (warm, ±40°, stop, the grid's best), the grid's best unrefined a sixth candidate."""
         a = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
         return cls(dt_pred=a(10.0), T_u=a(30.0), a_max=a(0.075), k_chi=a(0.01), delta=a(delta), offset_max=a(math.pi / 2),
-                   d_safe=a(40.0), soft=a(10.0), d_traffic=a(2.0 * ship_length + 412.0), soft_traffic=a(100.0), e_ref=a(100.0),
+                   d_safe=a(60.0), d_land=a(40.0), soft=a(10.0), d_traffic=a(2.0 * ship_length + 412.0), soft_traffic=a(100.0), e_ref=a(100.0),
                    offset_ref=a(math.radians(10.0)), w_path=a(0.05), w_speed=a(0.5), w_smooth=a(0.05), w_port=a(2.0), lr=a(0.05),
                    start_offset=a(math.radians(40.0)))
 
@@ -151,7 +157,8 @@ class Problem:
     masks = what was sensed), the traffic now (``tg_pos`` (M, 2) m, ``tg_vel`` (M, 2) m/s,
     ``tg_mask`` (M,); M may be 0), the yaw-rate capability table (``turn_speeds`` m/s,
     ``turn_rates`` rad/s), the hull's ``L``, ``B`` (m), the last offset applied (rad), the crab angle β0 = χ0 − ψ0 now (rad;
-    the predicted hull lies at ψ = χ − β0), and whether the own ship must keep out of the way of a target (``give_way``: a turn to port then costs, Rules
+    the predicted hull lies at ψ = χ − β0), the current (``v_current`` (2,) NED m/s, None = none; the
+    set of a ship too slow to steer its course over ground), and whether the own ship must keep out of the way of a target (``give_way``: a turn to port then costs, Rules
     14–17 as the SB-MPC's μ)."""
 
     p0: jnp.ndarray
@@ -173,6 +180,7 @@ class Problem:
     last_offset: jnp.ndarray
     give_way: jnp.ndarray = False
     beta0: jnp.ndarray = 0.0
+    v_current: jnp.ndarray = None
 
 
 def schedule(p: GMPCParams, theta):
@@ -204,10 +212,11 @@ def predict(p: GMPCParams, pr: Problem, theta):
         idx, e, chi_p, _kap, _s = project(pr.path, pos[0], pos[1], idx, window=8, back=2)
         chi_cmd = chi_p - jnp.arctan(e / p.delta) + delta[k]
         w = jnp.maximum(jnp.interp(U, pr.turn_speeds, pr.turn_rates), 1e-5)
-        fade = jnp.clip((U - 0.3) / 0.7, 0.0, 1.0)
-        chi = chi + dt * fade * w * jnp.tanh(p.k_chi * wrap_angle(chi_cmd - chi) / w)
+        chi = chi + dt * w * jnp.tanh(p.k_chi * wrap_angle(chi_cmd - chi) / w)
         U = U - dt * p.a_max * jnp.tanh((U - P[k] * pr.U_d) / (p.a_max * p.T_u))
         pos = pos + dt * U * jnp.stack([trig.cos(chi), trig.sin(chi)])
+        if pr.v_current is not None:  # towards rest the law steers the heading, and the current sets the ship on
+            pos = pos + dt * (1.0 - jnp.clip((U - 0.3) / 0.7, 0.0, 1.0)) * pr.v_current
         return (pos, chi, U, idx), (pos, chi, U, e)
 
     _, (pos, chi, U, e) = jax.lax.scan(step, (pr.p0, pr.chi0, pr.U0, pr.idx), per)
@@ -236,7 +245,7 @@ def cost_parts(p: GMPCParams, pr: Problem, theta) -> dict:
     f = jnp.linspace(-1.0, 1.0, p.n_hull)
     q = pos[:, None, :] + half * f[None, :, None] * d[:, None, :]  # (n, n_hull, 2)
     dl = jnp.min(sample_sdf(pr.land, q[..., 0], q[..., 1]), axis=1) - r  # (n,)
-    b_l = jnp.sum(_barrier(dl, p.d_safe, p.soft))
+    b_l = jnp.sum(_barrier(dl, p.d_land, p.soft))
     c_min = jnp.minimum(c_min, jnp.min(dl))
     b_p = 0.0
     if pr.polygons is not None and pr.polygons.mask.shape[-1] > 0:

@@ -236,8 +236,9 @@ def main(argv=None) -> int:
                     m0g = m0.replace(mpc=expand(M.MPCCommand.idle(), len(worlds)))
                     (x, m, _), recs, mlog = run_mpc(prep.ship, wb, gains, prep.params, x0, m0g, n, float(spec.dt),
                                                     MPCOptions(method="sample" if method == "gmpc-sample" else "gradient"), record=True)
-                    replans, reasons, stops = [0] * len(worlds), [""] * len(worlds), mlog.stops.tolist()
+                    replans, reasons, stops = [0] * len(worlds), mlog.reasons, mlog.stops.tolist()
                     mpc_info = {"mpc_engaged_decisions": int(mlog.engaged.sum()), "mpc_decisions": int(mlog.decisions.sum()),
+                                "mpc_resumes": int(mlog.resumes.sum()),
                                 "mpc_solve_s": mlog.solve_s}
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")

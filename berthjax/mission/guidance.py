@@ -177,8 +177,9 @@ def _mpc_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: 
     """``MissionGains.avoidance = "gmpc"``: the gradient MPC's held decision (:attr:`MissionState.mpc`,
     :mod:`berthjax.gradient_mpc`) over the mission's LOS.  While the MPC is in command the course
     over ground is steered to the LOS course plus its offset, χ_cmd = χ_p − atan(e/Δ) + δ (the law
-    its prediction flies), by r_d = clip(k_χ·wrap(χ_cmd − χ), ±ω(u)) faded out below 1 m/s as the
-    SB-MPC's course law is, and the speed set-point is at most its factor times the cruise speed;
+    its prediction flies), by r_d = clip(k_χ·wrap(χ_cmd − χ), ±ω(u)), χ = ψ + f·β with f fading from
+    1 at 1 m/s to 0 at 0.3 m/s (towards rest the heading stands in for the course over ground, which
+    is then the direction of a few cm/s of drift), and the speed set-point is at most its factor times the cruise speed;
     otherwise the LOS command (5.1–5.3) and the speed profile as with no obstacle.  The land speed
     cap applies throughout; the off-track cap only while the MPC is not in command (its detours are
     chosen with their speed)."""
@@ -189,10 +190,12 @@ def _mpc_guidance(ship: Ship, world: MissionWorld, gains: MissionGains, params: 
     following = ~m.dp_on
     active = cmd.active & following
     w_max = yaw_rate_capability(params, nu[0])
-    chi = eta[2] + trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
-    chi_cmd = chi_p - jnp.arctan(e / delta) + cmd.offset
+    # the course over ground under way; towards rest (where the COG is the direction of a few cm/s
+    # of drift) the heading: a ship slowed by the MPC still turns to its course command
     under_way = jnp.clip((nu[0] - COG_MIN_SPEED) / (COG_FULL_SPEED - COG_MIN_SPEED), 0.0, 1.0)
-    r_c = under_way * jnp.clip(MPC_COURSE_GAIN * wrap_angle(chi_cmd - chi), -w_max, w_max)
+    chi = eta[2] + under_way * trig.atan2(nu[1], jnp.maximum(nu[0], 0.0) + 1e-3)
+    chi_cmd = chi_p - jnp.arctan(e / delta) + cmd.offset
+    r_c = jnp.clip(MPC_COURSE_GAIN * wrap_angle(chi_cmd - chi), -w_max, w_max)
     r_d = jnp.clip(jnp.where(active, r_c, r_los), -w_max, w_max)
     u_d, u_stop = speed_setpoint(params, world.path, s_arc, s_rem, nu[0])
     off = jnp.clip(jnp.abs(e) / params.offtrack_distance, 0.0, 1.0)

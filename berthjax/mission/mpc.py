@@ -19,11 +19,16 @@ traffic as it does under the VPM.  While the nominal schedule's traffic barrier 
 land can overrule it, Rule 8(e)).  Land alone does not engage it (the planned path keeps off
 land already); land is in the cost whenever it is engaged.
 
-**Stop.** A mission whose MPC, in command for a sensed obstacle and with no target near, chooses a
-propulsion factor below ``STOP_FACTOR`` and is slower than
-:data:`~berthjax.mission.types.STOP_HOLD_SPEED` is handed the mission's stop (DP holds it where it
-is; it ends ``stopped``, reason "passage blocked by obstacle k", k the nearest sensed obstacle): the
-static obstacles will not move, and no schedule that moves was predicted better.  For traffic the
+**Pause and stop.** A mission whose MPC, in command for a sensed obstacle and with no target near,
+chooses a propulsion factor below ``STOP_FACTOR`` and is slower than
+:data:`~berthjax.mission.types.STOP_HOLD_SPEED` over ground or through the water (a ship slowed to
+the current's speed would otherwise drift on with it) pauses: DP holds it where it is (the
+mission's stop, reason :data:`~berthjax.mission.types.STOP_PAUSE`).  Asked earlier, the mission's
+stop would brake it straight on, its heading held — measured worse: the MPC brakes while it turns.  The MPC goes on deciding from the hold —
+its prediction turns a ship at rest, as its course law does (the heading standing in for the
+course) — and its first choice of way (factor ≥ ``RESUME_FACTOR``) resumes path following from
+there.  A pause of ``PAUSE_S`` without one is the mission's stop: it ends ``stopped``, reason
+"passage blocked by obstacle k" (k the nearest sensed obstacle).  For traffic the
 MPC's slow or stopped schedule is a wait: it lasts while the target is near and the mission goes on
 when it has passed.
 
@@ -47,10 +52,12 @@ from ..simulate import PlantState, Ship
 from .batch import WORLD_AXES, simulate_batch
 from .speed import speed_setpoint, _path_end
 from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
-                    STOP_HOLD_SPEED, _has_polygons)
+                    STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOP_REASONS, _has_polygons)
 
-__all__ = ["MPCOptions", "MPCLog", "problem", "decide", "run_batch", "ENGAGE", "RELEASE", "STOP_FACTOR"]
+__all__ = ["MPCOptions", "MPCLog", "problem", "decide", "run_batch", "ENGAGE", "RELEASE", "STOP_FACTOR", "PAUSE_S", "RESUME_FACTOR"]
 
+PAUSE_S = 300.0  # s: a pause without a way on this long is the mission's stop
+RESUME_FACTOR = 0.5  # the MPC's propulsion factor that ends a pause
 ENGAGE = 0.5  # obstacle barrier of the nominal schedule that puts the MPC in command (b(d_safe) ≈ 0.48)
 RELEASE = 0.01  # … below which it hands back (b ≈ 0.01 at d_safe + 20 m)
 STOP_FACTOR = 0.1
@@ -76,12 +83,14 @@ class MPCOptions:
 
 @dataclass
 class MPCLog:
-    """Per mission: decisions taken, decisions with the MPC in command, stops handed to DP; and the
-    solver's wall time over all decisions (s)."""
+    """Per mission: decisions taken, decisions with the MPC in command, pauses (held by DP), resumes,
+    the stop's reason ("" = none); and the solver's wall time over all decisions (s)."""
 
     decisions: np.ndarray
     engaged: np.ndarray
     stops: np.ndarray
+    resumes: np.ndarray
+    reasons: list
     solve_s: float = 0.0
 
 
@@ -108,7 +117,8 @@ def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantStat
     return G.Problem(p0=eta[:2], chi0=chi, U0=U, U_d=u_d, path=path, idx=idx, land=world.land,
                      circles=world.circles.replace(mask=world.circles.mask & known_c), polygons=polys, tg_pos=tg_pos, tg_vel=tg_vel,
                      tg_mask=tg_mask, turn_speeds=speeds, turn_rates=rates, L=ship.vessel.L, B=ship.vessel.B,
-                     last_offset=m.mpc.offset, beta0=chi - eta[2])
+                     last_offset=m.mpc.offset, beta0=chi - eta[2],
+                     v_current=world.env.current_speed * jnp.stack([jnp.cos(world.env.current_towards), jnp.sin(world.env.current_towards)]))
 
 
 @partial(jax.jit, static_argnames=("method",))
@@ -133,6 +143,16 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
 
     axes = WORLD_AXES if world.traffic is None else WORLD_AXES.replace(traffic=None)
     return jax.vmap(one, in_axes=(axes, 0, 0, 0, 0, 0))(world, x, m, warm, known_c, known_p)
+
+
+def _slow(world: MissionWorld, x: PlantState):
+    """(N,) the smaller of each ship's speed over ground and through the water (m/s), as the
+    mission's stop hands over to DP (:mod:`berthjax.mission.step`)."""
+    eta, nu = (np.asarray(v, float) for v in jax.device_get((x.eta, x.nu)))
+    env = jax.device_get(world.env)
+    rel = np.asarray(env.current_towards, float) - eta[:, 2]
+    u_c, v_c = np.asarray(env.current_speed, float) * np.cos(rel), np.asarray(env.current_speed, float) * np.sin(rel)
+    return np.minimum(np.hypot(nu[:, 0], nu[:, 1]), np.hypot(nu[:, 0] - u_c, nu[:, 1] - v_c))
 
 
 def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0, m0, n_total: int, dt: float,
@@ -164,7 +184,8 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     P = world.polygons.mask.shape[-1] if has_p else 0
     known_c, known_p = np.zeros((n, K), bool), np.zeros((n, P), bool)
     warm = jnp.broadcast_to(G.nominal_theta(p), (n, p.n_knots, 2))
-    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int))
+    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n)
+    paused: dict = {}  # mission → steps done when its pause began
     x, m, rep = x0, m0, None
     recs = [] if record else None
     done = 0
@@ -186,20 +207,37 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         act = np.asarray(cmd.active) & running
         log.decisions += running
         log.engaged += act
-        # a stop: in command, choosing (almost) no way, and slow already — DP holds it there
-        speed = np.hypot(*np.asarray(jax.device_get(x.nu))[:, :2].T)
-        halt = (act & (np.asarray(cmd.factor) < STOP_FACTOR) & (speed < STOP_HOLD_SPEED) & ~np.asarray(mh.stop, bool)
+        # a pause: in command for an obstacle, choosing (almost) no way, and slow already (the MPC has
+        # braked it, steering; the mission's stop would brake it straight on) — DP holds it where it
+        # is; the MPC's next choice of way (factor ≥ RESUME_FACTOR) resumes it, and a pause of
+        # PAUSE_S without one is the mission's stop (it ends ``stopped``)
+        factor = np.asarray(cmd.factor)
+        stop, reason, obst, hold, dp_on, integ, dwell = (np.asarray(mh.stop, bool).copy(), np.asarray(mh.stop_reason).copy(),
+                                                         np.asarray(mh.stop_obstacle).copy(), np.asarray(mh.hold).copy(),
+                                                         np.asarray(mh.dp_on, bool).copy(), np.asarray(mh.integ).copy(),
+                                                         np.asarray(mh.dwell).copy())
+        halt = (act & (factor < STOP_FACTOR) & (_slow(world, x) < STOP_HOLD_SPEED) & ~stop
                 & (np.asarray(b_obs) > RELEASE) & (np.asarray(b_tr) <= RELEASE))  # for a static obstacle, not for traffic
-        stop, reason, obst, hold = (np.asarray(mh.stop, bool).copy(), np.asarray(mh.stop_reason).copy(),
-                                    np.asarray(mh.stop_obstacle).copy(), np.asarray(mh.hold).copy())
+        c = None
         for i in np.flatnonzero(halt):
-            c = jax.device_get(world.circles)
+            c = jax.device_get(world.circles) if c is None else c
             d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
                          np.inf)
-            stop[i], reason[i], obst[i], hold[i] = True, STOP_BLOCKED, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
+            stop[i], reason[i], obst[i], hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
+            paused[i] = done
             log.stops[i] += 1
+        for i in [j for j in paused if running[j] and not halt[j]]:
+            if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here
+                stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
+                log.resumes[i] += 1
+                del paused[i]
+            elif (done - paused[i]) * dt >= PAUSE_S:
+                reason[i] = STOP_BLOCKED
+                log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
+                del paused[i]
         m = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
-                      stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype))
+                      stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
+                      integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
         steps = min(seg, n_total - done)
         steps = -(-steps // G_) * G_
         kw = {} if block is None else {"block": block}
