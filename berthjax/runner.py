@@ -363,6 +363,15 @@ def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 10
     return out
 
 
+def _first_mission_track(recs, m, n_total: int, dt: float):
+    """The per-segment records of a batch of one joined into the mission's track, cut where it ended."""
+    r = _concat([jax.tree_util.tree_map(lambda a: a[0], rec) for rec in recs])
+    keep = min(len(r.t), n_total)
+    if int(m.status) != M.RUNNING:
+        keep = min(keep, int(round(float(m.t_end) / dt)))
+    return jax.tree_util.tree_map(lambda a: a[:keep], r)
+
+
 def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, dt: float) -> dict:
     """:func:`run_mission` through :func:`berthjax.mission.mpc.run_batch` (a batch of one)."""
     from .mission.mpc import run_batch
@@ -379,13 +388,7 @@ def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, 
                                      ideal=ideal, block=spec.block)
     wall = time.perf_counter() - t_wall
     x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (x, m)))
-    traj = None
-    if record:
-        r = _concat([jax.tree_util.tree_map(lambda a: a[0], rec) for rec in recs])
-        keep = min(len(r.t), n_total)
-        if int(m.status) != M.RUNNING:
-            keep = min(keep, int(round(float(m.t_end) / dt)))
-        traj = jax.tree_util.tree_map(lambda a: a[:keep], r)
+    traj = _first_mission_track(recs, m, n_total, dt) if record else None
     out = result_metrics(prep, m, x, n_total * dt)
     out["replans"] = 0
     out["mpc_decisions"] = int(log.decisions[0])
@@ -417,13 +420,7 @@ def _run_replanning(prep: Prepared, ideal: bool, record: bool, progress, n_total
                                      ideal=ideal, record=record, block=spec.block, progress=prog)
     wall = time.perf_counter() - t_wall
     x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (x, m)))
-    traj = None
-    if record:
-        r = _concat([jax.tree_util.tree_map(lambda a: a[0], rec) for rec in recs])
-        keep = min(len(r.t), n_total)
-        if int(m.status) != M.RUNNING:
-            keep = min(keep, int(round(float(m.t_end) / dt)))
-        traj = jax.tree_util.tree_map(lambda a: a[:keep], r)
+    traj = _first_mission_track(recs, m, n_total, dt) if record else None
     out = result_metrics(prep, m, x, n_total * dt)
     out["replans"] = int(log.replans[0])
     out["replan_s"] = log.plan_s

@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -26,18 +25,8 @@ import numpy as np
 
 from berthjax import gradient_mpc as G
 from berthjax import mission as M
-from berthjax.bench import _mission_inputs, bench_world
+from berthjax.bench import _mission_inputs, _time as _median, bench_world
 from berthjax.mission.mpc import decide
-
-
-def _median(fn, repeats):
-    jax.block_until_ready(fn())
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
 
 
 def main(argv=None) -> int:
