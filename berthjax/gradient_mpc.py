@@ -82,7 +82,7 @@ from .land import LandField, sample_sdf
 from .path import Path, project
 from .pytree import pytree_dataclass, static_field
 
-__all__ = ["GMPCParams", "Problem", "predict", "cost", "cost_parts", "optimise", "plan", "sample_plan", "schedule",
+__all__ = ["GMPCParams", "check_params", "Problem", "predict", "cost", "cost_parts", "optimise", "plan", "sample_plan", "schedule",
            "nominal_theta", "shift"]
 
 
@@ -147,6 +147,26 @@ class GMPCParams:
     @property
     def horizon_s(self) -> float:
         return float(self.dt_pred) * self.n_knots * self.knot_steps
+
+
+_POSITIVE = ("dt_pred", "T_u", "a_max", "k_chi", "delta", "offset_max", "soft", "soft_traffic", "e_ref", "offset_ref", "lr")
+_NON_NEGATIVE = ("d_safe", "d_land", "d_traffic", "w_path", "w_speed", "w_smooth", "w_port", "start_offset")
+
+
+def check_params(p: GMPCParams) -> GMPCParams:
+    """``p`` if every number is finite, the scales and steps > 0 and the margins and weights ≥ 0,
+    and the counts whole numbers ≥ 1; else ValueError naming the first that is not (one line)."""
+    import numpy as np
+
+    for name in _POSITIVE + _NON_NEGATIVE:
+        v = np.asarray(getattr(p, name), float)
+        if v.shape != () or not np.isfinite(v) or (v <= 0 if name in _POSITIVE else v < 0):
+            raise ValueError(f"GMPCParams.{name} must be a finite number {'> 0' if name in _POSITIVE else '>= 0'}, got {v!r}")
+    for name in ("n_knots", "knot_steps", "n_hull", "iterations"):
+        v = getattr(p, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"GMPCParams.{name} must be a whole number >= 1, got {v!r}")
+    return p
 
 
 @pytree_dataclass

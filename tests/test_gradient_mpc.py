@@ -141,3 +141,16 @@ def test_the_re_planner_refuses_gains_that_fly_the_gradient_mpc():
     gains = MissionGains.default(Ship.default()).replace(avoidance="gmpc")
     with pytest.raises(ValueError, match="mission.mpc.run_batch"):
         run_batch(None, None, gains, None, None, None, 0, 0.1, None, None, None)
+
+
+@pytest.mark.parametrize("change, match", [(dict(lr=float("nan")), "lr"), (dict(d_safe=-1.0), "d_safe"), (dict(iterations=0), "iterations"),
+                                           (dict(T_u=0.0), "T_u")])
+def test_mpc_options_refuse_nonsense_parameters_in_one_line(change, match):
+    from berthjax.mission.mpc import MPCOptions
+
+    p = G.GMPCParams.default()
+    bad = p.replace(**{k: (v if isinstance(v, int) else jnp.float32(v)) for k, v in change.items()})
+    with pytest.raises(ValueError, match=match) as e:
+        MPCOptions(params=bad)
+    assert "\n" not in str(e.value)
+    assert MPCOptions(params=p).params is p

@@ -47,6 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import gradient_mpc as G
+from ..environment import current_body
 from ..path import project
 from ..simulate import PlantState, Ship
 from .batch import WORLD_AXES, simulate_batch
@@ -79,6 +80,8 @@ class MPCOptions:
             raise ValueError(f"MPCOptions.method must be 'gradient' or 'sample', got {self.method!r}")
         if not (np.isfinite(self.segment_s) and self.segment_s > 0):
             raise ValueError(f"MPCOptions.segment_s must be a finite number of seconds > 0, got {self.segment_s!r}")
+        if self.params is not None:
+            G.check_params(self.params)
 
 
 @dataclass
@@ -149,9 +152,7 @@ def _slow(world: MissionWorld, x: PlantState):
     """(N,) the smaller of each ship's speed over ground and through the water (m/s), as the
     mission's stop hands over to DP (:mod:`berthjax.mission.step`)."""
     eta, nu = (np.asarray(v, float) for v in jax.device_get((x.eta, x.nu)))
-    env = jax.device_get(world.env)
-    rel = np.asarray(env.current_towards, float) - eta[:, 2]
-    u_c, v_c = np.asarray(env.current_speed, float) * np.cos(rel), np.asarray(env.current_speed, float) * np.sin(rel)
+    u_c, v_c = current_body(jax.tree_util.tree_map(np.asarray, jax.device_get(world.env)), eta[:, 2])
     return np.minimum(np.hypot(nu[:, 0], nu[:, 1]), np.hypot(nu[:, 0] - u_c, nu[:, 1] - v_c))
 
 
