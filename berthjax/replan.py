@@ -262,12 +262,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
             (x, m, rep), rec = M.simulate_batch(ship, world, gains, params, x, m, rep, n_steps=seg, dt=jnp.float32(dt), ideal=ideal,
                                                 record=record, axes=axes, block=block, mesh=mesh)
             done += seg
-            if on_segment is not None:
-                on_segment(done, x, m)
-            if record:
-                recs.append(jax.device_get(rec))
-            if progress is not None:
-                progress(min(done, n_total) * dt, n_total * dt)
+            M.after_segment(done, x, m, rec, recs=recs, on_segment=on_segment, progress=progress, n_total=n_total, dt=dt)
         first = False
         mh = jax.tree_util.tree_map(host, m)
         stopping = np.asarray(mh.stop, bool)

@@ -52,6 +52,18 @@ def simulate_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params:
                            axes=axes, block=block, mesh=mesh, guidance=guidance)
 
 
+def after_segment(done: int, x: PlantState, m: MissionState, rec, *, recs, on_segment, progress, n_total: int, dt: float) -> None:
+    """What a driver that scans a batch in segments (:mod:`berthjax.replan`, :mod:`berthjax.mission.mpc`)
+    does after each one: ``on_segment(done, x, m)`` if given, the segment's record copied to the host into
+    ``recs`` (None: not recording), and ``progress(simulated s, total s)`` if given."""
+    if on_segment is not None:
+        on_segment(done, x, m)
+    if recs is not None:
+        recs.append(jax.device_get(rec))
+    if progress is not None:
+        progress(min(done, n_total) * dt, n_total * dt)
+
+
 def idle_reports(n: int, dtype) -> StepReport:
     """N idle step reports (:meth:`StepReport.idle`, leading axis N): a batch's report before its first step."""
     one = StepReport.idle(dtype)

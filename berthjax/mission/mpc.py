@@ -50,7 +50,7 @@ from .. import gradient_mpc as G
 from ..environment import current_body
 from ..path import project
 from ..simulate import PlantState, Ship
-from .batch import WORLD_AXES, simulate_batch
+from .batch import WORLD_AXES, after_segment, simulate_batch
 from .speed import speed_setpoint, _path_end
 from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
                     STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOP_REASONS, _has_polygons)
@@ -245,10 +245,5 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         (x, m, rep), rec = simulate_batch(ship, world, gains, params, x, m, rep, n_steps=steps, dt=jnp.float32(dt), record=record,
                                           ideal=ideal, mesh=mesh, **kw)
         done += steps
-        if on_segment is not None:
-            on_segment(done, x, m)
-        if record:
-            recs.append(jax.device_get(rec))
-        if progress is not None:
-            progress(min(done, n_total) * dt, n_total * dt)
+        after_segment(done, x, m, rec, recs=recs, on_segment=on_segment, progress=progress, n_total=n_total, dt=dt)
     return (x, m, rep), recs, log
