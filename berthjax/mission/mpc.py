@@ -50,6 +50,7 @@ from .. import gradient_mpc as G
 from ..environment import current_body
 from ..path import project
 from ..simulate import PlantState, Ship
+from ..vessel import current_ned
 from .batch import WORLD_AXES, after_segment, simulate_batch
 from .speed import speed_setpoint, _path_end
 from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
@@ -121,7 +122,7 @@ def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantStat
                      circles=world.circles.replace(mask=world.circles.mask & known_c), polygons=polys, tg_pos=tg_pos, tg_vel=tg_vel,
                      tg_mask=tg_mask, turn_speeds=speeds, turn_rates=rates, L=ship.vessel.L, B=ship.vessel.B,
                      last_offset=m.mpc.offset, beta0=chi - eta[2],
-                     v_current=world.env.current_speed * jnp.stack([jnp.cos(world.env.current_towards), jnp.sin(world.env.current_towards)]))
+                     v_current=jnp.stack(current_ned(world.env)))
 
 
 @partial(jax.jit, static_argnames=("method",))
