@@ -82,7 +82,7 @@ from .land import LandField, sample_sdf
 from .path import Path, project
 from .pytree import pytree_dataclass, static_field
 
-__all__ = ["GMPCParams", "check_params", "Problem", "predict", "cost", "cost_parts", "optimise", "plan", "sample_plan", "schedule",
+__all__ = ["GMPCParams", "TUNABLE", "with_overrides", "batch_axes", "check_params", "Problem", "predict", "cost", "cost_parts", "optimise", "plan", "sample_plan", "schedule",
            "nominal_theta", "shift"]
 
 
@@ -149,6 +149,8 @@ class GMPCParams:
         return float(self.dt_pred) * self.n_knots * self.knot_steps
 
 
+TUNABLE = ("d_safe", "d_land", "soft", "w_path", "w_speed", "w_smooth")  # the cost's margins and weights a tuner sets (berthjax tune harbour)
+
 _POSITIVE = ("dt_pred", "T_u", "a_max", "k_chi", "delta", "offset_max", "soft", "soft_traffic", "e_ref", "offset_ref", "lr")
 _NON_NEGATIVE = ("d_safe", "d_land", "d_traffic", "w_path", "w_speed", "w_smooth", "w_port", "start_offset")
 
@@ -167,6 +169,24 @@ def check_params(p: GMPCParams) -> GMPCParams:
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"GMPCParams.{name} must be a whole number >= 1, got {v!r}")
     return p
+
+
+def with_overrides(p: GMPCParams, overrides: dict | None) -> GMPCParams:
+    """``p`` with the :data:`TUNABLE` entries of ``overrides`` (name → number, or an (N,) array: one
+    value per mission of a batch, :func:`berthjax.mission.mpc.decide`); None or {} gives ``p``.
+    An unknown name is a ValueError naming it."""
+    if not overrides:
+        return p
+    bad = sorted(set(overrides) - set(TUNABLE))
+    if bad:
+        raise ValueError(f"GMPCParams: '{bad[0]}' cannot be overridden (tunable: {', '.join(TUNABLE)})")
+    return p.replace(**{k: jnp.asarray(v, jnp.float32) for k, v in overrides.items()})
+
+
+def batch_axes(p: GMPCParams):
+    """vmap ``in_axes`` for ``p``: 0 on the leaves with a leading batch axis (per-mission
+    overrides), None on the shared scalars."""
+    return jax.tree_util.tree_map(lambda v: 0 if jnp.ndim(v) == 1 else None, p)
 
 
 @pytree_dataclass

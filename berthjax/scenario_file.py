@@ -371,7 +371,7 @@ def resolve_gains(path: str) -> str:
 
 
 def load_gains(path: str, gains):
-    """Apply a gains file (TOML tables dp, ref, los, low_level, vpm and a top-level wind_ff; a path, or
+    """Apply a gains file (TOML tables dp, ref, los, low_level, vpm, gmpc and a top-level wind_ff; a path, or
     the name of a shipped one such as ``vpm_tuned``, :func:`berthjax.shipped.gains_names`) to a
     :class:`berthjax.mission.MissionGains`; returns the new gains.  Unknown tables/keys, wrong
     lengths and non-finite or negative values are errors naming the file and key."""
@@ -380,9 +380,9 @@ def load_gains(path: str, gains):
     path = resolve_gains(path)
     raw = _read_toml(path, "gains file")
     _no_huge_integer(path, raw)
-    unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta"})
+    unknown = sorted(set(raw) - set(_GAIN_KEYS) - {"wind_ff", "meta", "gmpc"})
     if unknown:
-        raise ScenarioError(f"{path}: unknown key '{unknown[0]}' (tables: {', '.join(_GAIN_KEYS)}, wind_ff)")
+        raise ScenarioError(f"{path}: unknown key '{unknown[0]}' (tables: {', '.join(_GAIN_KEYS)}, gmpc, wind_ff)")
     out = gains
     for table, keys in _GAIN_KEYS.items():
         if table not in raw:
@@ -409,6 +409,18 @@ def load_gains(path: str, gains):
         out = out.replace(**{table: sub.replace(**changes)})
     if "wind_ff" in raw:
         out = out.replace(wind_ff=jnp.asarray(_num(path, "wind_ff", raw["wind_ff"], nonneg=True), jnp.float32))
+    if "gmpc" in raw:  # overrides of the gradient MPC's cost (berthjax.gradient_mpc.TUNABLE; MissionGains.gmpc)
+        from .gradient_mpc import TUNABLE
+
+        t = _table(path, "gmpc", raw["gmpc"], set(TUNABLE))
+        ov = dict(out.gmpc or {})
+        for k in TUNABLE:
+            if k in t:
+                v = _num(path, f"gmpc.{k}", t[k], nonneg=True)
+                if k in ("soft",) and not v > 0:
+                    raise ScenarioError(f"{path}: 'gmpc.{k}' must be > 0 (got {v})")
+                ov[k] = jnp.asarray(v, jnp.float32)
+        out = out.replace(gmpc=ov or None)
     return out
 
 
@@ -424,6 +436,9 @@ def gains_to_toml(gains, comment: str = "") -> str:
             if k == "fov_deg":
                 v = np.degrees(v)
             lines.append(f"{k} = {[float(x) for x in v]!r}" if n else f"{k} = {float(v)!r}")
+    if getattr(gains, "gmpc", None):
+        lines.append("\n[gmpc]")
+        lines += [f"{k} = {float(np.asarray(v))!r}" for k, v in gains.gmpc.items()]
     return "\n".join(lines) + "\n"
 
 

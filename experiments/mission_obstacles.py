@@ -44,38 +44,13 @@ import numpy as np
 
 from berthjax import mission as M
 from berthjax.costmap import distance_to_obstacles
-from berthjax.environment import Environment
+from berthjax.field_missions import WEATHER, detours as _detours, field_world, obstacle_clearance as _obstacle_clearance
 from berthjax.maps import load_map
 from berthjax.mission.mpc import MPCOptions, run_batch as run_mpc
 from berthjax.obstacle_fields import draw_field, passable
 from berthjax.replan import ReplanOptions, run_batch
 from berthjax.runner import batch_world, expand, prepare
 from berthjax.scenario_file import load_scenario, shipped_scenarios
-from berthjax.vpm import Circles, Polygons
-
-WEATHER = {"calm": Environment.calm(), "weather": Environment.from_degrees(0.3, 45.0, 10.0, 200.0)}
-
-
-def field_world(world: M.MissionWorld, fld, env) -> M.MissionWorld:
-    """The world with the field's circles and polygons in its obstacle slots (circles K, polygons P)."""
-    c = world.circles
-    K = c.radii.shape[0]
-    cen = np.full((K, 2), 1e7, np.float32)
-    rad = np.ones(K, np.float32)
-    msk = np.zeros(K, bool)
-    for j, (n_, e_, r_) in enumerate(fld.circles):
-        cen[j], rad[j], msk[j] = (n_, e_), r_, True
-    w = world.replace(circles=Circles(jnp.asarray(cen), jnp.asarray(rad), jnp.asarray(msk)), env=env)
-    if world.polygons is not None and world.polygons.mask.shape[-1] > 0:
-        P, V = world.polygons.vmask.shape
-        verts = np.zeros((P, V, 2), np.float32)
-        vm = np.zeros((P, V), bool)
-        pm = np.zeros(P, bool)
-        for j, poly in enumerate(fld.polygons):
-            a = np.asarray(poly, np.float32)
-            verts[j, : len(a)], verts[j, len(a):], vm[j, : len(a)], pm[j] = a, a[-1], True, True
-        w = w.replace(polygons=Polygons(jnp.asarray(verts), jnp.asarray(vm), jnp.asarray(pm)))
-    return w
 
 
 def _tight_guidance(ship) -> dict:
@@ -91,38 +66,6 @@ def _tight_guidance(ship) -> dict:
     params = M.MissionParams.for_ship(ship).replace(turn_radii=f(cap.turn_radii), vpm_trigger=f(cap.blocking_margin),
                                                      traffic_omega_max=f(cap.omega_max))
     return {"gains": gains, "params": params}
-
-
-def _obstacle_clearance(prep, worlds, records):
-    """Smallest hull clearance (m) to the unforeseen obstacles over each mission's record."""
-    from berthjax.geometry import hull_circle_clearance, hull_polygon_clearance
-
-    L, B = prep.ship.vessel.L, prep.ship.vessel.B
-    eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)  # (N, T, 3)
-    out = []
-    for i, w in enumerate(worlds):
-        e = jnp.asarray(eta[i, ::10])
-        d = jax.vmap(lambda q: jnp.min(jnp.where(w.circles.mask, hull_circle_clearance(q, L, B, w.circles.centres, w.circles.radii), jnp.inf)))(e)
-        if w.polygons is not None and w.polygons.mask.shape[-1] > 0:
-            dp = jax.vmap(lambda q: jnp.min(jnp.where(w.polygons.mask, hull_polygon_clearance(q, L, B, w.polygons), jnp.inf)))(e)
-            d = jnp.minimum(d, dp)
-        out.append(float(jnp.min(d)))
-    return np.array(out)
-
-
-def _detours(prep, records) -> np.ndarray:
-    """Largest distance (m) of each mission's track from the original plan, before it comes within
-    300 m of P_b^i (the detour round the unforeseen obstacles)."""
-    eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)[:, ::10, :2]
-    pts = prep.plan_points
-    bi = prep.berth_initial[:2]
-    out = []
-    for tr in eta:
-        far = np.hypot(tr[:, 0] - bi[0], tr[:, 1] - bi[1]) > 300.0
-        q = tr[far] if far.any() else tr[:1]
-        d = np.min(np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1]), axis=1)
-        out.append(float(d.max()))
-    return np.array(out)
 
 
 def main(argv=None) -> int:

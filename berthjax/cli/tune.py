@@ -1,4 +1,4 @@
-"""``berthjax tune dp|vpm|pathfollow``: gradient tuners (berthjax.tuning) → a gains file."""
+"""``berthjax tune dp|vpm|pathfollow|harbour``: gradient tuners (berthjax.tuning) → a gains file."""
 
 from __future__ import annotations
 
@@ -40,6 +40,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         _check_count("--batch", args.batch, 1, MAX_BATCH)
     if args.ship and args.what != "dp":
         raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
+    if args.what != "harbour" and any(v is not None for v in (args.scenario, args.weather, args.heldout)):
+        raise UserError(f"--scenario, --weather and --heldout apply to 'tune harbour' only (not tune {args.what})")
+    if args.what == "harbour":
+        if any(v is not None for v in (args.quay_weight, args.start, args.duration, args.lr)):
+            raise UserError("--quay-weight, --start, --duration and --lr apply to 'tune dp' only (not tune harbour)")
+        from .tune_harbour import tune_harbour
+
+        return tune_harbour(args)
     if args.what != "vpm" and (args.estimator != "ad" or args.sigma is not None or args.pairs is not None
                                or args.temperature is not None):
         raise UserError(f"--estimator, --sigma, --pairs and --temperature apply to 'tune vpm' only (tune {args.what} uses the exact "
@@ -303,15 +311,20 @@ def _tune_vpm_random(args, cfg, ship, t0, tty) -> int:
 def register(sub) -> None:
     """Add ``berthjax tune`` and its flags to the subcommand parsers."""
     t = sub.add_parser("tune", help="tune gains by gradient descent through the simulator (optax)")
-    t.add_argument("what", choices=("dp", "vpm", "pathfollow"), help="which controller")
-    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, vpm 12, pathfollow 12)")
-    t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields); "
-                                            "pathfollow tunes on the thesis's three paths")
+    t.add_argument("what", choices=("dp", "vpm", "pathfollow", "harbour"),
+                   help="which controller (harbour: the gradient MPC's cost through whole harbour missions)")
+    t.add_argument("--steps", type=int, help="optimiser steps (default: dp 150, vpm 12, pathfollow 12; harbour 8 batches of "
+                                            "missions)")
+    t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields, harbour 8 "
+                                            "training fields); pathfollow tunes on the thesis's three paths")
+    t.add_argument("--scenario", help="harbour: the shipped harbour mission whose fields it tunes on (default demo)")
+    t.add_argument("--weather", help="harbour: calm or weather (0.3 m/s current + 10 m/s wind; the default)")
+    t.add_argument("--heldout", type=int, help="harbour: held-out fields flown with the result (default 16; 0 = none)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--ship", help="tune dp for this ship (a ship file, e.g. from berthjax identify; default the seed's ship)")
     t.add_argument("--method", choices=("adam", "random", "cma"), default="adam",
-                   help="vpm only: Adam through the rollouts (default), random search or CMA-ES (pip install 'berthjax[tune]') "
-                        "with --steps loss evaluations")
+                   help="vpm, harbour: Adam through the rollouts (default; harbour: on the smoothed estimate), random search "
+                        "or CMA-ES (pip install 'berthjax[tune]') with --steps loss evaluations (harbour: batches)")
     t.add_argument("--estimator", choices=("ad", "smoothed", "blend", "relaxed"), default="ad",
                    help="vpm, --method adam: the gradient — ad (exact, blind to switches; default), smoothed "
                         "(randomised smoothing, antithetic pairs), blend (α-order, Suh et al. 2022) or relaxed (exact, through "

@@ -70,7 +70,7 @@ class MPCOptions:
     """segment_s: the decision period (s; the scan runs a segment between decisions); method
     "gradient" (:func:`berthjax.gradient_mpc.plan`) or "sample" (:func:`~berthjax.gradient_mpc.sample_plan`);
     params: the MPC's :class:`~berthjax.gradient_mpc.GMPCParams` (None: the default, with the
-    mission's LOS lookahead)."""
+    mission's LOS lookahead and the overrides of ``MissionGains.gmpc``)."""
 
     segment_s: float = 30.0
     method: str = "gradient"
@@ -129,10 +129,11 @@ def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantStat
 def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCParams, x: PlantState, m: MissionState, warm, known_c,
            known_p, t, method: str = "gradient"):
     """One decision for a batch (leading axis N on x, m, warm (N, n_knots, 2), known masks and the
-    world's per-mission leaves of :data:`~berthjax.mission.batch.WORLD_AXES`): (MPCCommand (N,),
+    world's per-mission leaves of :data:`~berthjax.mission.batch.WORLD_AXES`, and of ``p`` those of
+    shape (N,), :func:`berthjax.gradient_mpc.batch_axes`): (MPCCommand (N,),
     next warm starts, the chosen schedules' J (N,), the nominal schedule's obstacle and traffic barriers (N,), (N,))."""
 
-    def one(w, xx, mm, th0, kc, kp):
+    def one(p, w, xx, mm, th0, kc, kp):
         pr = problem(ship, w, params, xx, mm, kc, kp, t, p.delta)
         nominal = G.nominal_theta(p)
         nom = G.cost_parts(p, pr, nominal)
@@ -146,7 +147,7 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
         return cmd, jnp.where(engaged, G.shift(th), nominal), J, nom["obstacles"], nom["traffic"]
 
     axes = WORLD_AXES if world.traffic is None else WORLD_AXES.replace(traffic=None)
-    return jax.vmap(one, in_axes=(axes, 0, 0, 0, 0, 0))(world, x, m, warm, known_c, known_p)
+    return jax.vmap(one, in_axes=(G.batch_axes(p), axes, 0, 0, 0, 0, 0))(p, world, x, m, warm, known_c, known_p)
 
 
 def _slow(world: MissionWorld, x: PlantState):
@@ -176,7 +177,7 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         raise ValueError(f"run_batch: gains.avoidance must be 'gmpc', got {gains.avoidance!r}")
     if m0.mpc is None:
         raise ValueError("run_batch: the initial mission state has no MPC command (make it with gains.avoidance = 'gmpc')")
-    p = options.params or G.GMPCParams.default(float(ship.vessel.L), float(gains.los.delta))
+    p = options.params or G.with_overrides(G.GMPCParams.default(float(ship.vessel.L), float(gains.los.delta)), gains.gmpc)
     n = int(jax.tree_util.tree_leaves(x0)[0].shape[0])
     G_ = params.guidance_every
     seg = max(1, int(round(options.segment_s / dt)))

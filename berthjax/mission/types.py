@@ -240,7 +240,13 @@ class MissionGains:
     :func:`berthjax.avoidance.thesis_vpm_command`: point distances, heading, the waypoint one
     sensor range ahead, every obstacle in the local space, none of the harbour add-ons, no
     clustering) over the same path following, speed profile and DP — the baseline the harbour
-    method is measured against (``experiments/mission_obstacles.py --method thesis``)."""
+    method is measured against (``experiments/mission_obstacles.py --method thesis``).
+
+    ``gmpc`` (default None = :meth:`berthjax.gradient_mpc.GMPCParams.default` for the ship) a dict
+    of overrides of the gradient MPC's cost parameters (:data:`berthjax.gradient_mpc.TUNABLE`: names
+    → values), which :func:`berthjax.mission.mpc.run_batch` applies — the ``[gmpc]`` table of a
+    gains file, as ``berthjax tune harbour`` writes it.  A value with a leading axis of the batch's
+    size gives every mission its own (a tuner's perturbed candidates flown side by side)."""
 
     los: LOSParams
     low_level: LowLevelGains
@@ -252,6 +258,7 @@ class MissionGains:
     dp_law: Any = static_field(default=None)
     relax: Any = None
     avoidance: str = static_field(default="harbour")
+    gmpc: Any = None
 
     @classmethod
     def default(cls, ship: Ship) -> "MissionGains":
