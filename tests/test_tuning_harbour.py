@@ -147,3 +147,30 @@ def test_the_gains_file_carries_the_gmpc_table(tmp_path):
     bad.write_text("[gmpc]\nsoft = 0\n")
     with pytest.raises(ScenarioError, match="gmpc.soft"):
         load_gains(str(bad), g)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--scenario", "atlantis"], "--scenario 'atlantis'"),
+    (["--weather", "fog"], "--weather 'fog'"),
+    (["--estimator", "relaxed"], "smoothed (zeroth-order) estimate only"),
+    (["--method", "random", "--pairs", "2"], "--sigma and --pairs apply to --method adam"),
+    (["--batch", "0"], "--batch"),
+    (["--sigma", "nan"], "--sigma"),
+    (["--lr", "0.1"], "apply to 'tune dp' only"),
+    (["--resume"], "no checkpoint"),
+])
+def test_tune_harbour_refuses_bad_input_in_one_line_before_any_work(argv, needle, tmp_path, capsys):
+    from berthjax.cli import main
+
+    out = tmp_path / "g.toml"
+    rc = main(["tune", "harbour", "--out", str(out), *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and needle in err[0], err
+    assert not out.exists()
+
+
+def test_the_harbour_flags_belong_to_tune_harbour(tmp_path, capsys):
+    from berthjax.cli import main
+
+    rc = main(["tune", "vpm", "--scenario", "demo", "--out", str(tmp_path / "g.toml")])
+    assert rc == 2 and "apply to 'tune harbour' only" in capsys.readouterr().err
