@@ -4,7 +4,7 @@ avoidance methods on the same fields.
 
     python experiments/mission_obstacles.py [--fields 32] [--seed 0] [--mirror] [--method replan,vpm,thesis,gmpc,gmpc-sample]
         [--scenarios demo,kiel] [--polygons 0.3] [--allocation scale|redistribute] [--tight-guidance] [--only 6,15]
-        [--resume-margins 60,40,20] [--step-off 60|off]
+        [--resume-margins 60,40,20] [--step-off 60|off] [--gains FILE]
 
 Fields: :func:`berthjax.obstacle_fields.draw_field` (1–3 obstacles of radius 20–80 m within ±120 m
 of the route; ``--polygons`` the fraction that are polygons), each classified *passable* or not by
@@ -50,7 +50,7 @@ from berthjax.mission.mpc import MPCOptions, run_batch as run_mpc
 from berthjax.obstacle_fields import draw_field, passable
 from berthjax.replan import ReplanOptions, run_batch
 from berthjax.runner import batch_world, expand, prepare
-from berthjax.scenario_file import load_scenario, shipped_scenarios
+from berthjax.scenario_file import load_gains, load_scenario, shipped_scenarios
 
 
 def _tight_guidance(ship) -> dict:
@@ -95,6 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--step-off", default=None, metavar="M|off",
                     help="a paused ship held closer than the check's clearance steps off this far first (ReplanOptions.step_off_m; "
                          "default 60; off is the law before 9a7802c)")
+    ap.add_argument("--gains", default=None, metavar="FILE",
+                    help="a gains file applied to every mission (e.g. the [gmpc] table of berthjax tune harbour for --method gmpc)")
     ap.add_argument("--only", default="", metavar="I,J,…",
                     help="fly only these fields (0-based indices of the --fields drawn; the draw is the same) — to look again at a few")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
@@ -124,7 +126,7 @@ def main(argv=None) -> int:
               "check_clearance_m": ReplanOptions().safe_clearance if a.check_clearance is None else a.check_clearance,
               "only": a.only or None, "turn_on_spot_deg": a.turn_on_spot,
               "resume_land_margin_m": list(resume_opts.get("resume_land_margin_m", ReplanOptions().resume_land_margin_m)),
-              "step_off_m": resume_opts.get("step_off_m", ReplanOptions().step_off_m), "cases": {}}
+              "step_off_m": resume_opts.get("step_off_m", ReplanOptions().step_off_m), "gains": a.gains, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -139,6 +141,7 @@ def main(argv=None) -> int:
             prep = prepare(spec, harbour=harbour, **_tight_guidance(spec.build_ship()))
         else:
             prep = prepare(spec, harbour=harbour)
+        base_gains = load_gains(a.gains, prep.gains) if a.gains else prep.gains  # e.g. a [gmpc] table from berthjax tune harbour
         opts = spec.planner.options(harbour, float(prep.ship.vessel.B))
         goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
         rng = np.random.default_rng([a.seed, sum(map(ord, name)), int(a.mirror)])
@@ -171,11 +174,11 @@ def main(argv=None) -> int:
                     ropts = ReplanOptions(turn_on_spot_deg=a.turn_on_spot, **resume_opts)
                     if a.check_clearance is not None:
                         ropts = dataclasses.replace(ropts, safe_clearance=a.check_clearance)
-                    (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
+                    (x, m, _), recs, log = run_batch(prep.ship, wb, base_gains, prep.params, x0, m0, n, float(spec.dt), harbour, goal, opts,
                                                      options=ropts, record=True)
                     replans, reasons, stops = log.replans.tolist(), log.reasons, log.stops.tolist()
                 elif method.startswith("gmpc"):  # the gradient MPC (gmpc) or its sampling version on the same cost (gmpc-sample)
-                    gains = prep.gains.replace(avoidance="gmpc")
+                    gains = base_gains.replace(avoidance="gmpc")
                     m0g = m0.replace(mpc=expand(M.MPCCommand.idle(), len(worlds)))
                     (x, m, _), recs, mlog = run_mpc(prep.ship, wb, gains, prep.params, x0, m0g, n, float(spec.dt),
                                                     MPCOptions(method="sample" if method == "gmpc-sample" else "gradient"), record=True)
@@ -184,7 +187,7 @@ def main(argv=None) -> int:
                                 "mpc_resumes": int(mlog.resumes.sum()),
                                 "mpc_solve_s": mlog.solve_s}
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
-                    gains = prep.gains if method == "vpm" else prep.gains.replace(avoidance="thesis")
+                    gains = base_gains if method == "vpm" else base_gains.replace(avoidance="thesis")
                     recs = []
                     x, m, rep = x0, m0, None
                     seg = 300

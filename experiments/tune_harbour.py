@@ -41,7 +41,8 @@ def _summary(ev: dict) -> dict:
             "fields": int(len(ev["loss"])), "collisions": int((ev["clearance_m"] <= 0).sum()),
             "clearance_min_m": float(ev["clearance_m"].min()), "clearance_p1_m": float(np.percentile(ev["clearance_m"], 1)),
             "missed": int((ev["passable"] & ~ev["berthed"]).sum()), "detour_median_m": float(np.median(ev["detour_m"])),
-            "time_median_s": float(np.median(np.where(ev["berthed"], ev["t_end_s"], np.nan))) if ev["berthed"].any() else None,
+            "time_median_s": float(np.median(ev["t_end_s"][ev["berthed"]])) if ev["berthed"].any() else None,
+            "per_field": {k: np.asarray(ev[k]).tolist() for k in ("status", "clearance_m", "detour_m", "t_end_s", "loss")},
             "statuses": {s: int((ev["status"] == s).sum()) for s in sorted(set(ev["status"].tolist()))}, "wall_s": ev["wall_s"]}
 
 
@@ -58,7 +59,12 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", nargs="+", default=["smoothed", "random", "cma"])
     ap.add_argument("--out", default=os.path.join("docs", "tune_harbour", "report.json"))
     ap.add_argument("--fig", default=os.path.join("docs", "tune_harbour", "compare.png"))
+    ap.add_argument("--figure-only", action="store_true", help="redraw --fig from the --out report, flying nothing")
     a = ap.parse_args(argv)
+    if a.figure_only:
+        with open(a.out) as f:
+            figure(json.load(f), a.fig)
+        return 0
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}", "argv": sys.argv[1:],
               "scenario": a.scenario, "weather": a.weather, "batch": a.batch, "pairs": a.pairs, "budget_s": a.budget, "seeds": {}}
@@ -109,20 +115,22 @@ def figure(report: dict, path: str) -> None:
     import matplotlib.pyplot as plt
 
     seeds = sorted(report["seeds"], key=int)
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.6))
-    for s in seeds:
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1, 1.25]})
+    styles = ["-", "--", ":", "-.", (0, (5, 1))]
+    for j, s in enumerate(seeds):
         r = report["seeds"][s]
         for meth, m in r["methods"].items():
             if "trace" not in m:
                 continue
             t = [0.0] + [p["wall_s"] for p in m["trace"]]
-            b = [r["start_loss"] if meth == "smoothed" else np.nan] + [p["best_loss"] for p in m["trace"]]
-            ax.step(t, b, where="post", color=COLORS.get(meth, "k"), alpha=0.7, label=LABELS.get(meth, meth) if s == seeds[0] else None)
-    ax.set_xlabel("wall time (s, warm)")
-    ax.set_ylabel("best training loss")
-    ax.set_yscale("log")
-    ax.set_title(f"{report['scenario']} ({report['weather']}): {report['batch']} training fields per seed, {len(seeds)} seeds")
-    ax.legend()
+            b = [r["start_loss"] if meth == "smoothed" else m["trace"][0]["best_loss"]] + [p["best_loss"] for p in m["trace"]]
+            ax.step(t, b, where="post", color=COLORS.get(meth, "k"), ls=styles[j % len(styles)], alpha=0.8,
+                    label=f"{LABELS.get(meth, meth)}, seed {s}")
+    ax.set_xlabel("wall time (s, warm; one batch = 40 missions)")
+    ax.set_ylabel("best training loss (mean over the training fields)")
+    ax.set_ylim(1.0, None)
+    ax.set_title(f"{report['scenario']} port ({report['weather']}): {report['batch']} training fields per seed", fontsize=10)
+    ax.legend(fontsize=6, ncol=3, loc="upper right")
     names = ["default"] + [m for m in ("smoothed", "random", "cma") if any(m in report["seeds"][s]["methods"] for s in seeds)]
     w = 0.8 / len(names)
     for j, name in enumerate(names):
@@ -137,14 +145,14 @@ def figure(report: dict, path: str) -> None:
                    label=LABELS.get(name, "default cost") + ("" if tag == "heldout" else ", mirrored port"))
     bx.set_xticks(np.arange(len(seeds)))
     bx.set_xticklabels([f"seed {s}" for s in seeds])
-    bx.set_ylabel("held-out loss (mean over fields)")
-    bx.set_yscale("log")
-    bx.set_title("each pick on held-out fields: the port (plain) and mirrored (hatched)")
+    bx.set_ylabel("held-out loss (mean over 16 fields)")
+    bx.set_ylim(1.0, None)
+    bx.set_title("each pick on held-out fields: the port (plain), the mirrored port (hatched)", fontsize=10)
     handles, labels = bx.get_legend_handles_labels()
     seen = {}
-    for h, l in zip(handles, labels):
-        seen.setdefault(l, h)
-    bx.legend(seen.values(), seen.keys(), fontsize=7)
+    for h, lab in zip(handles, labels):
+        seen.setdefault(lab, h)
+    bx.legend(seen.values(), seen.keys(), fontsize=7, loc="upper left", ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
