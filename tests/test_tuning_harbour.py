@@ -174,3 +174,21 @@ def test_the_harbour_flags_belong_to_tune_harbour(tmp_path, capsys):
 
     rc = main(["tune", "vpm", "--scenario", "demo", "--out", str(tmp_path / "g.toml")])
     assert rc == 2 and "apply to 'tune harbour' only" in capsys.readouterr().err
+
+
+def test_the_shipped_gmpc_tuned_gains_are_the_reported_pick():
+    """scenarios/gains/gmpc_tuned.toml is CMA-ES's seed-0 pick in docs/tune_harbour/report.json, exactly."""
+    import pathlib
+
+    from berthjax.mission import MissionGains
+    from berthjax.scenario_file import load_gains
+    from berthjax.simulate import Ship
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    pick = json.loads((root / "docs" / "tune_harbour" / "report.json").read_text())["seeds"]["0"]["methods"]["cma"]["best"]
+    g = load_gains("gmpc_tuned", MissionGains.default(Ship.default()))
+    assert set(g.gmpc) == set(TUNABLE)
+    for k, v in pick.items():
+        assert float(g.gmpc[k]) == pytest.approx(v, rel=1e-6)
+    d = MissionGains.default(Ship.default())
+    assert float(g.vpm.A_o) == float(d.vpm.A_o) and np.allclose(np.asarray(g.dp.Kp), np.asarray(d.dp.Kp))  # nothing else changes
