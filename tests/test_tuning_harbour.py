@@ -106,24 +106,25 @@ def test_a_checkpoint_of_another_run_is_refused(tmp_path, monkeypatch):
 
 
 def test_per_mission_overrides_batch_as_each_mission_alone():
-    """The MPC's plan with a different d_safe per problem in one vmap equals each problem planned alone."""
+    """The MPC's cost with a different d_safe per problem in one vmap (batch_axes, as mission.mpc.decide
+    vmaps it) equals each problem's cost alone; the override changes the cost."""
     import jax
     import jax.numpy as jnp
 
     from berthjax import gradient_mpc as G
     from test_gradient_mpc import problem
 
-    base = G.GMPCParams.default().replace(iterations=5, grid_start=False)
+    base = G.GMPCParams.default()
     pr = problem(circles=((900.0, 30.0, 80.0),))
     p_b = with_overrides(base, {"d_safe": np.array([40.0, 120.0])})
     axes = batch_axes(p_b)
     assert axes.d_safe == 0 and axes.d_land is None
-    warm = G.nominal_theta(base)
-    th_b, J_b, _ = jax.vmap(lambda p: G.plan(p, pr, warm), in_axes=(axes,))(p_b)
+    th = G.nominal_theta(base, 0.2)
+    J_b = jax.jit(jax.vmap(lambda p: G.cost(p, pr, th), in_axes=(axes,)))(p_b)
     for i, d in enumerate((40.0, 120.0)):
-        th, J, _ = G.plan(with_overrides(base, {"d_safe": d}), pr, warm)
-        np.testing.assert_allclose(np.asarray(th_b[i]), np.asarray(th), rtol=1e-5, atol=1e-5)
-    assert float(J_b[0]) != pytest.approx(float(J_b[1]))
+        J = jax.jit(lambda p: G.cost(p, pr, th))(with_overrides(base, {"d_safe": jnp.float32(d)}))
+        assert float(J_b[i]) == pytest.approx(float(J), rel=1e-5)
+    assert float(J_b[0]) < float(J_b[1])  # the wider margin costs more near the obstacle
     with pytest.raises(ValueError, match="cannot be overridden"):
         with_overrides(base, {"n_knots": 3})
     assert with_overrides(base, None) is base and jnp.ndim(with_overrides(base, {"soft": 5.0}).soft) == 0

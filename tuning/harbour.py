@@ -182,8 +182,10 @@ class _Adam:
 
 
 def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
-    """A generator over batches: yields (C, F, 6) logits to fly and receives their (C, F) losses;
-    the method's whole state lives in it, so feeding recorded losses replays a run exactly."""
+    """A generator over batches, two yields a batch: it yields ((C, F, 6) logits to fly, a record),
+    is sent their (C, F) losses, and yields the method's record of the step (Adam's gradient and
+    non-finite pairs) before the next batch.  The method's whole state lives in it, so feeding
+    recorded losses replays a run exactly."""
     rng = np.random.default_rng([cfg.seed, 21])
     D = z0.size
     if cfg.method == "smoothed":
@@ -265,6 +267,8 @@ def tune_harbour(fs: FieldSet, cfg: HarbourTuneConfig, resume: bool = False,
                 save_checkpoint(cfg.checkpoint_path, len(history), np.zeros(1), np.zeros(1), history, ident)
             if progress is not None:
                 progress(k + 1, float(cand[0]), rec)
+    if best_z is None:  # no finite loss at all: the start
+        best_z = z0
     return to_overrides(best_z), history
 
 
