@@ -417,7 +417,7 @@ def load_gains(path: str, gains):
         for k in TUNABLE:
             if k in t:
                 v = _num(path, f"gmpc.{k}", t[k], nonneg=True)
-                if k in ("soft",) and not v > 0:
+                if k == "soft" and not v > 0:
                     raise ScenarioError(f"{path}: 'gmpc.{k}' must be > 0 (got {v})")
                 ov[k] = jnp.asarray(v, jnp.float32)
         out = out.replace(gmpc=ov or None)

@@ -48,7 +48,9 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import jax.numpy as jnp
 import numpy as np
+import optax
 
 from berthjax.field_missions import FieldSet, fly_gmpc
 from berthjax.gradient_mpc import TUNABLE, GMPCParams
@@ -162,23 +164,10 @@ class HarbourTuneConfig:
         return 1 + 2 * self.pairs
 
 
-class _Adam:
-    """Adam with global-norm clipping on the logits (Kingma & Ba 2015), in numpy: the host loop's
-    optimiser (the same rule as optax.chain(clip_by_global_norm, adam))."""
-
-    def __init__(self, lr, clip, z0):
-        self.lr, self.clip = lr, clip
-        self.m, self.v, self.t = np.zeros_like(z0), np.zeros_like(z0), 0
-
-    def step(self, z, g):
-        n = float(np.linalg.norm(g))
-        if n > self.clip:
-            g = g * (self.clip / n)
-        self.t += 1
-        self.m = 0.9 * self.m + 0.1 * g
-        self.v = 0.999 * self.v + 0.001 * g * g
-        mh, vh = self.m / (1 - 0.9 ** self.t), self.v / (1 - 0.999 ** self.t)
-        return z - self.lr * mh / (np.sqrt(vh) + 1e-8)
+def _adam(lr: float, clip: float):
+    """Adam with global-norm clipping on the logits (Kingma & Ba 2015; optax, as the other tuners):
+    the host loop's optimiser, stepping on the estimate ĝ."""
+    return optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
 
 
 def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
@@ -189,15 +178,19 @@ def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
     rng = np.random.default_rng([cfg.seed, 21])
     D = z0.size
     if cfg.method == "smoothed":
-        z, opt = z0.copy(), _Adam(cfg.lr, cfg.clip, z0)
+        opt = _adam(cfg.lr, cfg.clip)
+        z = jnp.asarray(z0, jnp.float32)
+        state = opt.init(z)
         est = EstimatorConfig("smoothed", cfg.sigma, cfg.sigma_final, cfg.pairs)
         for k in range(cfg.batches):
             s = sigma_at(est, k, cfg.batches)
             w = rng.standard_normal((cfg.pairs, F, D))
-            zs = np.concatenate([np.broadcast_to(z, (1, F, D)), z + s * w, z - s * w])
-            L = yield zs, {"sigma": s, "z": z.tolist()}
+            zn = np.asarray(z, float)
+            zs = np.concatenate([np.broadcast_to(zn, (1, F, D)), zn + s * w, zn - s * w])
+            L = yield zs, {"sigma": s, "z": zn.tolist()}
             g, bad = smoothed_gradient(L[1:1 + cfg.pairs], L[1 + cfg.pairs:], w, s)
-            z = opt.step(z, g)
+            upd, state = opt.update(jnp.asarray(g, jnp.float32), state, z)
+            z = optax.apply_updates(z, upd)
             yield {"grad": g.tolist(), "nonfinite": bad}
     elif cfg.method == "random":
         for k in range(cfg.batches):
