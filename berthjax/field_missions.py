@@ -9,8 +9,9 @@ the study's seed holds the study's fields — each judged passable by the planne
 one batch through :func:`berthjax.mission.mpc.run_batch` — the loop ``berthjax run`` flies for a
 scenario with ``avoidance = "gmpc"`` — each mission with its own overrides of the MPC's cost
 (``MissionGains.gmpc``), and measures per mission what the harbour-avoidance issue asks: the outcome,
-the hull's smallest clearance to the unforeseen obstacles (:func:`obstacle_clearance`), the detour
-from the original plan (:func:`detours`) and the time to berth.
+the hull's smallest clearance to the unforeseen obstacles (:func:`obstacle_clearance`) and to land
+in transit (:func:`land_clearance`), the detour from the original plan (:func:`detours`) and the
+time to berth.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from .obstacle_fields import ObstacleField, draw_field, passable
 from .runner import Prepared, batch_world, expand, prepare
 from .scenario_file import load_scenario, shipped_scenarios
 
-__all__ = ["WEATHER", "FieldSet", "field_set", "field_world", "obstacle_clearance", "detours", "fly_gmpc", "DETOUR_NEAR_BERTH_M"]
+__all__ = ["WEATHER", "FieldSet", "field_set", "field_world", "obstacle_clearance", "land_clearance", "detours", "fly_gmpc",
+           "DETOUR_NEAR_BERTH_M"]
 
 WEATHER = {"calm": Environment.calm(), "weather": Environment.from_degrees(0.3, 45.0, 10.0, 200.0)}
 DETOUR_NEAR_BERTH_M = 300.0  # the detour is measured until the track comes this close to P_b^i (m)
@@ -73,6 +75,22 @@ def obstacle_clearance(prep: Prepared, worlds: list, records: list, stride: int 
             d = jnp.minimum(d, dp)
         out.append(float(jnp.min(d)))
     return np.array(out)
+
+
+def land_clearance(prep: Prepared, records: list, stride: int = 10) -> np.ndarray:
+    """(N,) the smallest hull clearance (m; the hull outline against the map's signed-distance field,
+    :func:`berthjax.mission.clearance_parts`) to land of each mission while in TRANSIT, every
+    ``stride``-th step — the approach and berthing phases end at the quay, so they are left out, as
+    in ``experiments/transit_clearance.py``; +inf for a mission that never was in transit."""
+    eta = np.concatenate([np.asarray(r.x.eta) for r in records], axis=1)[:, ::stride]  # (N, T, 3)
+    phase = np.concatenate([np.asarray(r.phase) for r in records], axis=1)[:, ::stride]
+    land = np.asarray(_land_clearances(prep.ship, prep.world, jnp.asarray(eta)))
+    return np.where(phase == M.TRANSIT, land, np.inf).min(axis=1)
+
+
+@jax.jit
+def _land_clearances(ship, world, eta):
+    return jax.vmap(jax.vmap(lambda e: M.clearance_parts(ship, world, e)[0]))(eta)
 
 
 def detours(prep: Prepared, records: list, stride: int = 10) -> np.ndarray:
@@ -145,9 +163,9 @@ def fly_gmpc(fs: FieldSet, index, overrides: dict | None = None) -> dict:
     """Fly the fields ``fs.fields[i]`` for i in ``index`` (repeats allowed) as one batch with the
     gradient MPC; ``overrides``: ``MissionGains.gmpc`` for the batch — each value a number or an
     array with one entry per mission.  Returns per-mission numpy arrays: ``status`` (outcome
-    strings), ``berthed``, ``passable``, ``clearance_m`` (:func:`obstacle_clearance`), ``detour_m``
-    (:func:`detours`), ``t_end_s`` (when the mission ended; the duration if it did not) and
-    ``wall_s`` (the batch's)."""
+    strings), ``berthed``, ``passable``, ``clearance_m`` (:func:`obstacle_clearance`),
+    ``land_clearance_m`` (:func:`land_clearance`), ``detour_m`` (:func:`detours`), ``t_end_s`` (when
+    the mission ended; the duration if it did not) and ``wall_s`` (the batch's)."""
     import time
 
     from .mission.mpc import run_batch
@@ -169,4 +187,5 @@ def fly_gmpc(fs: FieldSet, index, overrides: dict | None = None) -> dict:
     t_end = np.asarray(m.t_end, float)
     t_end = np.where(t_end < 0, fs.n_total * fs.dt, t_end)
     return {"status": status, "berthed": status == "berthed", "passable": fs.passable[index],
-            "clearance_m": obstacle_clearance(prep, worlds, recs), "detour_m": detours(prep, recs), "t_end_s": t_end, "wall_s": wall}
+            "clearance_m": obstacle_clearance(prep, worlds, recs), "land_clearance_m": land_clearance(prep, recs),
+            "detour_m": detours(prep, recs), "t_end_s": t_end, "wall_s": wall}

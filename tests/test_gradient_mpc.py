@@ -124,6 +124,22 @@ def test_the_mission_flies_round_an_obstacle_in_the_channel_with_the_gradient_mp
     assert np.all(np.isfinite(eta))
     d = jax.vmap(lambda e: hull_circle_clearance(e, 294.0, 37.9, jnp.asarray([[1800.0, 500.0]]), jnp.asarray([100.0]))[0])(jnp.asarray(eta))
     assert float(jnp.min(d)) >= 20.0
+    # the harbour tuner's land clearance in transit (field_missions.land_clearance) against the
+    # channel's walls at east = 200 m and 800 m: the hull rectangle's nearest corner, in transit
+    from berthjax.field_missions import land_clearance
+
+    tr = out["trajectory"]
+    rec = jax.tree_util.tree_map(lambda a: np.asarray(a)[None], tr)
+    got = land_clearance(prep, [rec])
+    assert got.shape == (1,) and np.isfinite(got[0])
+    transit = (np.asarray(tr.phase) == M.TRANSIT)[::10]
+    e = eta[::10][transit]
+    cx, cy = np.meshgrid([-147.0, 147.0], [-18.95, 18.95])
+    east = e[:, 1, None] + cx.reshape(-1) * np.sin(e[:, 2, None]) + cy.reshape(-1) * np.cos(e[:, 2, None])
+    want = float(np.min(np.minimum(east - 200.0, 800.0 - east)))
+    assert abs(got[0] - want) <= 10.0, (got, want)  # the map's 10 m cells
+    never = rec.replace(phase=np.full_like(np.asarray(rec.phase), M.BERTH))
+    assert land_clearance(prep, [never])[0] == np.inf
     wb = batch_world([prep.world])
     plain = prep.gains.replace(avoidance="harbour")
     with pytest.raises(ValueError, match="avoidance must be 'gmpc'"):

@@ -31,12 +31,63 @@ def test_the_mission_loss_weighs_collision_missed_passage_detour_and_time():
     res = {"clearance_m": np.array([100.0, -5.0, 100.0, 100.0]), "passable": np.array([True, True, True, False]),
            "berthed": np.array([True, False, False, False]), "detour_m": np.array([100.0, 100.0, 100.0, 0.0]),
            "t_end_s": np.array([2700.0, 900.0, 500.0, 400.0])}
-    L = H.mission_loss(res, 4000.0)
+    L = H.mission_loss(res, 4000.0, land_weight=0.0)
     assert L[0] == pytest.approx(10 * np.log1p(np.exp(-16.0)) + 0.1 + 0.9, rel=1e-9)
     assert L[1] > 50.0  # collided: the clearance penalty and the missed passage
     assert L[2] == pytest.approx(L[0] - 0.9 + 5.0 + 4000.0 / 3000.0, rel=1e-6)  # stopped on a passable field
     assert L[3] == pytest.approx(L[0] - 0.1 - 0.9 + 4000.0 / 3000.0, rel=1e-6)  # stopped where nothing passes: no penalty
     assert np.all(np.isfinite(L))
+    # land in transit: the same soft penalty, weighted land_weight; never in transit (+inf) costs nothing
+    res["land_clearance_m"] = np.array([np.inf, 100.0, 20.0, -1.0])
+    L0 = H.mission_loss(res, 4000.0, land_weight=0.0)
+    np.testing.assert_allclose(L0, L)
+    dl = H.mission_loss(res, 4000.0) - L0
+    assert dl[0] == 0.0 and dl[1] == pytest.approx(10 * np.log1p(np.exp(-16.0)), rel=1e-6)
+    assert dl[2] == pytest.approx(10 * np.log(2.0), rel=1e-9) and dl[3] > 40.0
+    assert np.all(np.isfinite(H.mission_loss(res, 4000.0, land_weight=3.0)))
+    with pytest.raises(ValueError, match="land_weight"):
+        H.HarbourTuneConfig(land_weight=float("nan"))
+
+
+def test_candidates_on_several_ports_fly_one_batch_per_port_and_concatenate(monkeypatch):
+    """Two field sets: each flies its own batch (C × F1 missions with their own candidates' values),
+    and the (C, 2·F1) losses are set-major, each set scored on its own duration."""
+    flown = []
+
+    def fake_fly(fs, index, ov):
+        flown.append((fs.label, list(index), ov["d_safe"].copy()))
+        n = len(index)
+        return {"status": np.full(n, "berthed"), "berthed": np.ones(n, bool), "passable": np.ones(n, bool),
+                "clearance_m": np.full(n, 100.0), "land_clearance_m": np.full(n, 100.0), "detour_m": np.zeros(n),
+                "t_end_s": np.full(n, 300.0 if fs.label == "a" else 600.0), "wall_s": 0.0}
+
+    monkeypatch.setattr(H, "fly_gmpc", fake_fly)
+    sets = [types.SimpleNamespace(label=lab, n_total=100, dt=1.0) for lab in ("a", "b")]
+    zs = np.stack([H.default_z(), H.default_z() + 1.0])
+    L, res = H.candidate_losses(sets, zs, [3, 5])
+    assert L.shape == (2, 4) and res["status"].shape == (8,)
+    assert [f[:2] for f in flown] == [("a", [3, 5, 3, 5]), ("b", [3, 5, 3, 5])]
+    d0, d1 = H.to_overrides(zs)["d_safe"]
+    np.testing.assert_allclose(flown[0][2], [d0, d0, d1, d1])
+    np.testing.assert_allclose(L[:, 2:] - L[:, :2], 0.1, atol=1e-6)  # 600 s against 300 s to berth
+
+
+def test_evaluate_flies_each_port_in_chunks_and_concatenates(monkeypatch):
+    flown = []
+
+    def fake_fly(fs, index, ov):
+        flown.append((fs.label, list(index)))
+        n = len(index)
+        return {"status": np.full(n, "berthed"), "berthed": np.ones(n, bool), "passable": np.ones(n, bool),
+                "clearance_m": np.full(n, 100.0), "land_clearance_m": np.full(n, np.inf), "detour_m": np.zeros(n),
+                "t_end_s": np.asarray(index, float), "wall_s": 1.0}
+
+    monkeypatch.setattr(H, "fly_gmpc", fake_fly)
+    sets = [types.SimpleNamespace(label=lab, fields=[None] * 3, n_total=100, dt=1.0) for lab in ("a", "b")]
+    ev = H.evaluate(sets, H.to_overrides(H.default_z()), chunk=2)
+    assert flown == [("a", [0, 1]), ("a", [2]), ("b", [0, 1]), ("b", [2])]
+    np.testing.assert_allclose(ev["t_end_s"], [0, 1, 2, 0, 1, 2])
+    assert ev["loss"].shape == (6,) and np.all(np.isfinite(ev["loss"])) and ev["wall_s"] == 4.0
 
 
 def test_the_smoothed_estimate_recovers_a_linear_slope_and_drops_non_finite_pairs():
@@ -66,7 +117,8 @@ def _switched(zs, fields):
     q = np.sum((zs - target - 0.05 * f) ** 2, axis=-1)
     L = q + 2.0 * (zs[..., 0] < 0.0)
     C, F = L.shape
-    res = {"clearance_m": np.full(C * F, 50.0), "passable": np.ones(C * F, bool), "berthed": np.ones(C * F, bool)}
+    res = {"clearance_m": np.full(C * F, 50.0), "passable": np.ones(C * F, bool), "berthed": np.ones(C * F, bool),
+           "status": np.full(C * F, "berthed")}
     return L, res
 
 
@@ -74,7 +126,7 @@ def _switched(zs, fields):
 def test_every_method_tunes_and_a_resumed_run_ends_identical(method, tmp_path, monkeypatch):
     if method == "cma":
         pytest.importorskip("cma")
-    monkeypatch.setattr(H, "candidate_losses", lambda fs, zs, fields: _switched(
+    monkeypatch.setattr(H, "candidate_losses", lambda fs, zs, fields, *_: _switched(
         zs if np.ndim(zs) == 3 else np.broadcast_to(np.asarray(zs)[:, None], (len(zs), len(fields), 6)), fields))
     ck = tmp_path / "ck.json"
     cfg = H.HarbourTuneConfig(method=method, batches=10, fields=(0, 1, 2), pairs=2, popsize=5, checkpoint_path=str(ck))
@@ -94,8 +146,34 @@ def test_every_method_tunes_and_a_resumed_run_ends_identical(method, tmp_path, m
     assert best2 == best
 
 
+def test_a_budget_cut_adam_run_anneals_sigma_over_the_budget_and_resumes_identical(tmp_path, monkeypatch):
+    """With a wall-time budget that ends the run long before its batch count, σ follows the budget
+    spent (the cosine to σ_final), and a resumed run replays the recorded progress exactly."""
+    clock = {"t": 0.0}
+    monkeypatch.setattr(H.time, "perf_counter", lambda: clock["t"])
+
+    def fake(fs, zs, fields, *_):
+        clock["t"] += 1.0  # each batch costs 1 s of the fake clock
+        return _switched(zs, fields)
+
+    monkeypatch.setattr(H, "candidate_losses", fake)
+    ck = tmp_path / "ck.json"
+    cfg = H.HarbourTuneConfig(method="smoothed", batches=100, budget_s=6.0, fields=(0, 1), pairs=1, checkpoint_path=str(ck))
+    _, hist = H.tune_harbour(_fake_fs(), cfg)
+    sig = [r["sigma"] for r in hist]
+    assert len(hist) == 6 and sig[0] == pytest.approx(cfg.sigma) and all(a > b for a, b in zip(sig, sig[1:]))
+    assert sig[-1] < 0.25 and hist[-1]["progress"] == pytest.approx(5 / 6)  # by the batch count alone σ would be 0.599
+    raw = json.loads(ck.read_text())
+    from berthjax.tuning.checkpoint import save_checkpoint
+
+    save_checkpoint(str(ck), 3, np.zeros(1), np.zeros(1), raw["history"][:3], raw["identity"])
+    clock["t"] = 100.0  # another process, another clock: the spent time comes from the checkpoint
+    _, hist2 = H.tune_harbour(_fake_fs(), cfg, resume=True)
+    assert [r["losses"] for r in hist2] == [r["losses"] for r in hist] and [r["sigma"] for r in hist2] == sig
+
+
 def test_a_checkpoint_of_another_run_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(H, "candidate_losses", lambda fs, zs, fields: _switched(zs, fields))
+    monkeypatch.setattr(H, "candidate_losses", lambda fs, zs, fields, *_: _switched(zs, fields))
     ck = tmp_path / "ck.json"
     H.tune_harbour(_fake_fs(), H.HarbourTuneConfig(method="random", batches=2, fields=(0,), checkpoint_path=str(ck)))
     with pytest.raises(ValueError, match="another run"):
@@ -159,6 +237,10 @@ def test_the_gains_file_carries_the_gmpc_table(tmp_path):
     (["--sigma", "nan"], "--sigma"),
     (["--lr", "0.1"], "apply to 'tune dp' only"),
     (["--resume"], "no checkpoint"),
+    (["--scenario", "demo,atlantis"], "--scenario 'atlantis'"),
+    (["--scenario", "kiel,kiel"], "named twice"),
+    (["--land-weight", "nan"], "--land-weight nan"),
+    (["--land-weight", "-1"], "--land-weight -1"),
 ])
 def test_tune_harbour_refuses_bad_input_in_one_line_before_any_work(argv, needle, tmp_path, capsys):
     from berthjax.cli import main
@@ -174,6 +256,8 @@ def test_the_harbour_flags_belong_to_tune_harbour(tmp_path, capsys):
     from berthjax.cli import main
 
     rc = main(["tune", "vpm", "--scenario", "demo", "--out", str(tmp_path / "g.toml")])
+    assert rc == 2 and "apply to 'tune harbour' only" in capsys.readouterr().err
+    rc = main(["tune", "dp", "--land-weight", "5", "--out", str(tmp_path / "g.toml")])
     assert rc == 2 and "apply to 'tune harbour' only" in capsys.readouterr().err
 
 

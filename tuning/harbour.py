@@ -30,10 +30,14 @@ batches: 1 + 2P candidates on the same F fields per batch.
 
 **Loss per mission** (dimensionless, the hard loop's): soft collision penalty
 10·softplus((20 m − c)/5 m) on the hull's smallest clearance c to the unforeseen obstacles (20 m:
-the harbour-avoidance issue's target); a stop penalty of 5 for a passable field not berthed
+the harbour-avoidance issue's target) and the same, weighted ``land_weight`` (default 10; 0 gives
+the loss of the first comparison, ``docs/tune_harbour/report.json``), on the hull's smallest
+clearance to land in transit (:func:`berthjax.field_missions.land_clearance`; the issue's "land
+clearance ≥ 20 m while avoiding"); a stop penalty of 5 for a passable field not berthed
 (stopped, collided or timed out: a missed passage); the detour d/1000 m from the original plan
 (:func:`berthjax.field_missions.detours`); the time T/3000 s to berth (the duration if it did
-not).  The loss of a candidate is its mean over the fields.
+not).  The loss of a candidate is its mean over the fields — of one port, or of several
+(:func:`tune_harbour` takes a list of field sets: the same field indices on each).
 
 **Resume.**  The checkpoint (:mod:`berthjax.tuning.checkpoint`, plain JSON) holds every batch's
 per-mission losses; a resumed run replays them through the method (Adam's steps, the random
@@ -46,7 +50,7 @@ import math
 import os
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import jax.numpy as jnp
 import numpy as np
@@ -65,6 +69,7 @@ BOUNDS = {"d_safe": (20.0, 200.0), "d_land": (15.0, 150.0), "soft": (2.0, 50.0),
           "w_smooth": (0.005, 0.5)}
 METHODS = ("smoothed", "random", "cma")
 CLEARANCE_M = 20.0
+LAND_WEIGHT = 10.0
 
 
 def _logit(u):
@@ -97,24 +102,42 @@ def default_z(ship_length: float = 294.0) -> np.ndarray:
     return from_overrides({k: float(getattr(p, k)) for k in TUNABLE})
 
 
-def mission_loss(res: dict, duration_s: float) -> np.ndarray:
-    """(N,) the loss of each mission of :func:`berthjax.field_missions.fly_gmpc`'s result (module docstring)."""
+def mission_loss(res: dict, duration_s: float, land_weight: float = LAND_WEIGHT) -> np.ndarray:
+    """(N,) the loss of each mission of :func:`berthjax.field_missions.fly_gmpc`'s result (module
+    docstring); ``land_weight`` = 0 drops the land term (the loss of ``docs/tune_harbour/report.json``)."""
     c = np.asarray(res["clearance_m"], float)
     collide = 10.0 * np.logaddexp(0.0, (CLEARANCE_M - c) / 5.0)
+    if land_weight:
+        c_land = np.minimum(np.asarray(res["land_clearance_m"], float), 1e6)  # +inf: never in transit
+        collide = collide + land_weight * np.logaddexp(0.0, (CLEARANCE_M - c_land) / 5.0)
     missed = 5.0 * (np.asarray(res["passable"]) & ~np.asarray(res["berthed"]))
     t = np.where(res["berthed"], res["t_end_s"], duration_s)
     return collide + missed + np.asarray(res["detour_m"], float) / 1000.0 + t / 3000.0
 
 
-def candidate_losses(fs: FieldSet, zs: np.ndarray, fields) -> tuple[np.ndarray, dict]:
+def _sets(fs) -> list:
+    return list(fs) if isinstance(fs, (list, tuple)) else [fs]
+
+
+def candidate_losses(fs: FieldSet | Sequence[FieldSet], zs: np.ndarray, fields, land_weight: float = LAND_WEIGHT
+                     ) -> tuple[np.ndarray, dict]:
     """Fly every candidate of ``zs`` (C, 6) logits — or (C, F, 6), one per field — on every field of
-    ``fields`` (F indices into ``fs``) in one batch: ((C, F) losses, the batch's per-mission result)."""
+    ``fields`` (indices into each field set of ``fs``: F = their number × the sets') in one batch per
+    set: ((C, F) losses, the batches' per-mission results, concatenated; set-major along F)."""
+    sets = _sets(fs)
     zs = np.asarray(zs, float)
-    C, F = zs.shape[0], len(fields)
+    fields = [int(f) for f in fields]
+    C, F1 = zs.shape[0], len(fields)
+    F = F1 * len(sets)
     zz = zs if zs.ndim == 3 else np.broadcast_to(zs[:, None, :], (C, F, zs.shape[-1]))
-    ov = {k: v.reshape(-1) for k, v in to_overrides(zz).items()}
-    res = fly_gmpc(fs, [f for _ in range(C) for f in fields], ov)
-    return mission_loss(res, fs.n_total * fs.dt).reshape(C, F), res
+    losses, parts = [], []
+    for j, one in enumerate(sets):
+        ov = {k: v.reshape(-1) for k, v in to_overrides(zz[:, j * F1:(j + 1) * F1]).items()}
+        res = fly_gmpc(one, [f for _ in range(C) for f in fields], ov)
+        losses.append(mission_loss(res, one.n_total * one.dt, land_weight).reshape(C, F1))
+        parts.append({k: np.asarray(v).reshape(C, F1) for k, v in res.items() if k != "wall_s"})
+    res = {k: np.concatenate([p[k] for p in parts], axis=1).reshape(-1) for k in parts[0]}
+    return np.concatenate(losses, axis=1), res
 
 
 def smoothed_gradient(L_plus: np.ndarray, L_minus: np.ndarray, w: np.ndarray, sigma: float) -> tuple[np.ndarray, int]:
@@ -133,7 +156,8 @@ class HarbourTuneConfig:
     wall time too (None: no limit; a budget-cut run is not reproducible batch for batch, a
     count-limited one is); fields: the training field indices; lr, clip: Adam's; sigma →
     sigma_final: the smoothing scale (logits, cosine); seed: the perturbations', draws' and
-    CMA-ES's stream; popsize: CMA-ES's population (a multiple of 1 + 2·pairs fills whole batches)."""
+    CMA-ES's stream; popsize: CMA-ES's population (a multiple of 1 + 2·pairs fills whole batches);
+    land_weight: the loss's land term (:func:`mission_loss`)."""
 
     method: str = "smoothed"
     batches: int = 8
@@ -147,6 +171,7 @@ class HarbourTuneConfig:
     seed: int = 0
     popsize: int = 10
     cma_sigma0: float = 0.6
+    land_weight: float = LAND_WEIGHT
     checkpoint_path: str | None = None
     checkpoint_every: int = 1
 
@@ -158,6 +183,8 @@ class HarbourTuneConfig:
             raise ValueError(f"batches = {self.batches!r} must be a whole number ≥ 1")
         if not self.fields:
             raise ValueError("fields: at least one training field")
+        if not (math.isfinite(self.land_weight) and self.land_weight >= 0):
+            raise ValueError(f"land_weight = {self.land_weight!r} must be a finite number ≥ 0")
 
     @property
     def per_batch(self) -> int:
@@ -171,19 +198,22 @@ def _adam(lr: float, clip: float):
 
 
 def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
-    """A generator over batches, two yields a batch: it yields ((C, F, 6) logits to fly, a record),
-    is sent their (C, F) losses, and yields the method's record of the step (Adam's gradient and
-    non-finite pairs) before the next batch.  The method's whole state lives in it, so feeding
-    recorded losses replays a run exactly."""
+    """A generator over batches, primed by ``next``; two sends a batch: it is sent the run's progress
+    in [0, 1] and yields ((C, F, 6) logits to fly, a record), is sent their (C, F) losses, and yields
+    the method's record of the step (Adam's gradient and non-finite pairs).  The method's whole
+    state lives in it, so feeding recorded progress and losses replays a run exactly.  Adam's σ
+    follows the progress (the cosine from σ to σ_final: over the batches, or over the wall-time
+    budget when that ends the run first)."""
     rng = np.random.default_rng([cfg.seed, 21])
     D = z0.size
+    progress = yield None
     if cfg.method == "smoothed":
         opt = _adam(cfg.lr, cfg.clip)
         z = jnp.asarray(z0, jnp.float32)
         state = opt.init(z)
         est = EstimatorConfig("smoothed", cfg.sigma, cfg.sigma_final, cfg.pairs)
         for k in range(cfg.batches):
-            s = sigma_at(est, k, cfg.batches)
+            s = sigma_at(est, progress * (cfg.batches - 1), cfg.batches)
             w = rng.standard_normal((cfg.pairs, F, D))
             zn = np.asarray(z, float)
             zs = np.concatenate([np.broadcast_to(zn, (1, F, D)), zn + s * w, zn - s * w])
@@ -191,12 +221,12 @@ def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
             g, bad = smoothed_gradient(L[1:1 + cfg.pairs], L[1 + cfg.pairs:], w, s)
             upd, state = opt.update(jnp.asarray(g, jnp.float32), state, z)
             z = optax.apply_updates(z, upd)
-            yield {"grad": g.tolist(), "nonfinite": bad}
+            progress = yield {"grad": g.tolist(), "nonfinite": bad}
     elif cfg.method == "random":
         for k in range(cfg.batches):
             zs = _logit(rng.uniform(0.0, 1.0, (cfg.per_batch, D)))  # log-uniform within BOUNDS
             L = yield np.broadcast_to(zs[:, None, :], (cfg.per_batch, F, D)), {}
-            yield {}
+            progress = yield {}
     else:
         try:
             import cma
@@ -216,34 +246,53 @@ def _proposer(cfg: HarbourTuneConfig, z0: np.ndarray, F: int):
             told += [float(v) if np.isfinite(v) else 1e30 for v in np.mean(L, axis=1)]
             if not pending:
                 es.tell(gen, told)
-            yield {}
+            progress = yield {}
 
 
-def tune_harbour(fs: FieldSet, cfg: HarbourTuneConfig, resume: bool = False,
+def _progress(k: int, cfg: HarbourTuneConfig, spent_s: float) -> float:
+    """How far the run is before batch ``k`` (0-based), in [0, 1]: the batches done, or the budget's
+    wall time spent (``spent_s``) where that is further — a budget-cut run anneals σ too."""
+    p = k / (cfg.batches - 1) if cfg.batches > 1 else 0.0
+    if cfg.budget_s:
+        p = max(p, spent_s / cfg.budget_s)
+    return float(min(p, 1.0))
+
+
+def tune_harbour(fs: FieldSet | Sequence[FieldSet], cfg: HarbourTuneConfig, resume: bool = False,
                  progress: Callable[[int, float, dict], None] | None = None, z0: np.ndarray | None = None):
-    """Tune the MPC's cost (module docstring) by ``cfg.method`` on ``fs``'s fields ``cfg.fields``
-    from ``z0`` (default: the default cost, :func:`default_z`).  Returns (the overrides of the best
-    candidate flown — for Adam the iterates θ, never a perturbed point; for the searches their
-    candidates —, history: per batch the wall time, the losses (C,), the best so far and its
-    parameters, and the method's record (σ, gradient, non-finite pairs for Adam))."""
+    """Tune the MPC's cost (module docstring) by ``cfg.method`` on the fields ``cfg.fields`` of the
+    field set ``fs`` — or of each of a list of them (one port and weather each: every candidate's loss
+    is its mean over all of them) — from ``z0`` (default: the default cost, :func:`default_z`).
+    Returns (the overrides of the best candidate flown — for Adam the iterates θ, never a perturbed
+    point; for the searches their candidates —, history: per batch the wall time, the losses (C,),
+    the best so far and its parameters, and the method's record (σ, gradient, non-finite pairs for
+    Adam))."""
+    sets = _sets(fs)
+    if not sets:
+        raise ValueError("tune_harbour: at least one field set")
     fields = [int(f) for f in cfg.fields]
-    F = len(fields)
-    z0 = default_z(float(fs.prep.ship.vessel.L)) if z0 is None else np.asarray(z0, float)
-    ident = run_identity("harbour", cfg) | {"fields": [fs.label, *map(str, fields)]}
+    F = len(fields) * len(sets)
+    z0 = default_z(float(sets[0].prep.ship.vessel.L)) if z0 is None else np.asarray(z0, float)
+    ident = run_identity("harbour", cfg) | {"fields": [*(s_.label for s_ in sets), *map(str, fields)]}
     history: list = []
     if resume and cfg.checkpoint_path and os.path.isfile(cfg.checkpoint_path):
         _, _, _, history = load_checkpoint(cfg.checkpoint_path, np.zeros(1), np.zeros(1), ident)
     gen = _proposer(cfg, z0, F)
+    next(gen)
     best, best_z = np.inf, None
     t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
     for k in range(cfg.batches):
-        zs, info = next(gen)
-        if k < len(history):  # replay a recorded batch: the method sees the losses it saw
+        if k < len(history):  # replay a recorded batch: the method sees the progress and losses it saw
+            prog = float(history[k].get("progress", _progress(k, cfg, 0.0)))
+            zs, info = gen.send(prog)
             L = np.asarray(history[k]["mission_losses"], float)
         else:
-            if cfg.budget_s is not None and history and history[-1]["wall_s"] >= cfg.budget_s:
+            spent = history[-1]["wall_s"] if history else 0.0
+            if cfg.budget_s is not None and history and spent >= cfg.budget_s:
                 break
-            L, res = candidate_losses(fs, zs, fields)
+            prog = _progress(k, cfg, spent)
+            zs, info = gen.send(prog)
+            L, res = candidate_losses(sets, zs, fields, cfg.land_weight)
         cand = L.mean(axis=1)
         pick = [0] if cfg.method == "smoothed" else list(range(len(cand)))  # Adam's iterate, not its perturbations
         for i in pick:
@@ -253,7 +302,8 @@ def tune_harbour(fs: FieldSet, cfg: HarbourTuneConfig, resume: bool = False,
         if k >= len(history):
             rec = {"batch": k + 1, "wall_s": time.perf_counter() - t0, "losses": cand.tolist(), "best_loss": best,
                    "best": {n: float(v) for n, v in to_overrides(best_z).items()}, "mission_losses": L.tolist(),
-                   "collisions": int(np.sum(res["clearance_m"] <= 0.0)), "missed": int(np.sum(res["passable"] & ~res["berthed"])),
+                   "collisions": int(np.sum(res["status"] == "collided")), "progress": prog,
+                   "missed": int(np.sum(res["passable"] & ~res["berthed"])),
                    **info, **extra}
             history.append(rec)
             if cfg.checkpoint_path and ((k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.batches):
@@ -265,17 +315,20 @@ def tune_harbour(fs: FieldSet, cfg: HarbourTuneConfig, resume: bool = False,
     return to_overrides(best_z), history
 
 
-def evaluate(fs: FieldSet, overrides: dict | None, fields=None, chunk: int = 40) -> dict:
-    """Per-field results of one parameter set on ``fields`` (default: all of ``fs``) — the arrays of
-    :func:`berthjax.field_missions.fly_gmpc` plus ``loss`` — flown ``chunk`` at a time."""
-    fields = list(range(len(fs.fields))) if fields is None else [int(f) for f in fields]
+def evaluate(fs: FieldSet | Sequence[FieldSet], overrides: dict | None, fields=None, chunk: int = 40,
+             land_weight: float = LAND_WEIGHT) -> dict:
+    """Per-field results of one parameter set on ``fields`` (default: all) of the field set ``fs`` —
+    or of each of a list of them, concatenated set-major — the arrays of
+    :func:`berthjax.field_missions.fly_gmpc` plus ``loss`` (:func:`mission_loss`), flown ``chunk`` at a time."""
     parts = []
-    for i in range(0, len(fields), chunk):
-        idx = fields[i:i + chunk]
-        ov = None if overrides is None else {k: np.full(len(idx), float(v)) for k, v in overrides.items()}
-        r = fly_gmpc(fs, idx, ov)
-        r["loss"] = mission_loss(r, fs.n_total * fs.dt)
-        parts.append(r)
+    for one in _sets(fs):
+        idx_all = list(range(len(one.fields))) if fields is None else [int(f) for f in fields]
+        for i in range(0, len(idx_all), chunk):
+            idx = idx_all[i:i + chunk]
+            ov = None if overrides is None else {k: np.full(len(idx), float(v)) for k, v in overrides.items()}
+            r = fly_gmpc(one, idx, ov)
+            r["loss"] = mission_loss(r, one.n_total * one.dt, land_weight)
+            parts.append(r)
     out = {k: np.concatenate([np.atleast_1d(p[k]) for p in parts]) for k in parts[0] if k != "wall_s"}
     out["wall_s"] = float(sum(p["wall_s"] for p in parts))
     return out

@@ -40,8 +40,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         _check_count("--batch", args.batch, 1, MAX_BATCH)
     if args.ship and args.what != "dp":
         raise UserError(f"--ship applies to 'tune dp' only (tune {args.what} tunes the mission's own ship)")
-    if args.what != "harbour" and any(v is not None for v in (args.scenario, args.weather, args.heldout)):
-        raise UserError(f"--scenario, --weather and --heldout apply to 'tune harbour' only (not tune {args.what})")
+    if args.what != "harbour" and any(v is not None for v in (args.scenario, args.weather, args.heldout, args.land_weight)):
+        raise UserError(f"--scenario, --weather, --heldout and --land-weight apply to 'tune harbour' only (not tune {args.what})")
     if args.what == "harbour":
         if any(v is not None for v in (args.quay_weight, args.start, args.duration, args.lr)):
             raise UserError("--quay-weight, --start, --duration and --lr apply to 'tune dp' only (not tune harbour)")
@@ -317,9 +317,12 @@ def register(sub) -> None:
                                             "missions)")
     t.add_argument("--batch", type=int, help="randomised scenarios per step (dp default 16, vpm 8 obstacle fields, harbour 8 "
                                             "training fields); pathfollow tunes on the thesis's three paths")
-    t.add_argument("--scenario", help="harbour: the shipped harbour mission whose fields it tunes on (default demo)")
+    t.add_argument("--scenario", help="harbour: the shipped harbour mission(s) whose fields it tunes on, comma-separated "
+                                      "(default demo; demo,kiel: --batch fields on each)")
     t.add_argument("--weather", help="harbour: calm or weather (0.3 m/s current + 10 m/s wind; the default)")
-    t.add_argument("--heldout", type=int, help="harbour: held-out fields flown with the result (default 16; 0 = none)")
+    t.add_argument("--heldout", type=int, help="harbour: held-out fields flown with the result, per mission (default 16; 0 = none)")
+    t.add_argument("--land-weight", type=float, help="harbour: weight of the loss's penalty on the hull's land clearance in "
+                                                   "transit under 20 m (default 10; 0: the first comparison's loss)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--ship", help="tune dp for this ship (a ship file, e.g. from berthjax identify; default the seed's ship)")
     t.add_argument("--method", choices=("adam", "random", "cma"), default="adam",

@@ -4,6 +4,7 @@ unforeseen-obstacle fields (:mod:`berthjax.tuning.harbour`) → a gains file wit
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -47,14 +48,20 @@ def tune_harbour(args: argparse.Namespace) -> int:
     from ..mission import MissionGains
     from ..scenario_file import gains_to_toml, shipped_scenarios
 
-    scen = args.scenario or "demo"
-    if scen not in shipped_scenarios():
-        raise UserError(f"--scenario {scen!r}: not a shipped harbour mission (one of {', '.join(sorted(shipped_scenarios()))})")
+    scens = (args.scenario or "demo").split(",")
+    for scen in scens:
+        if scen not in shipped_scenarios():
+            raise UserError(f"--scenario {scen!r}: not a shipped harbour mission (one of {', '.join(sorted(shipped_scenarios()))})")
+    if len(set(scens)) != len(scens):
+        raise UserError(f"--scenario {args.scenario!r}: a mission named twice")
     weather = args.weather or "weather"
     if weather not in WEATHER:
         raise UserError(f"--weather {weather!r}: one of {', '.join(WEATHER)}")
+    land_weight = HarbourTuneConfig.land_weight if args.land_weight is None else args.land_weight
+    if not (math.isfinite(land_weight) and 0.0 <= land_weight <= 1000.0):
+        raise UserError(f"--land-weight {land_weight!r}: must be a finite number in [0, 1000]")
     kw = {"method": {"adam": "smoothed"}.get(args.method, args.method), "batches": steps, "fields": tuple(range(batch)),
-          "seed": args.seed, "checkpoint_path": ckpt}
+          "seed": args.seed, "checkpoint_path": ckpt, "land_weight": land_weight}
     if args.pairs is not None:
         kw["pairs"] = args.pairs
     if args.sigma is not None:
@@ -64,8 +71,8 @@ def tune_harbour(args: argparse.Namespace) -> int:
     quiet = getattr(args, "quiet", False)
     tty = sys.stderr.isatty() and not quiet
     if not quiet:
-        print(f"tune harbour: drawing {batch} training fields on {scen} ({weather}) …", file=sys.stderr, flush=True)
-    fs = field_set(scen, batch, args.seed, weather=weather)
+        print(f"tune harbour: drawing {batch} training fields on {', '.join(scens)} ({weather}) …", file=sys.stderr, flush=True)
+    sets = [field_set(scen, batch, args.seed, weather=weather) for scen in scens]
 
     def progress(k, loss, rec):
         if quiet:
@@ -77,23 +84,25 @@ def tune_harbour(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
 
     try:
-        best, hist = run(fs, cfg, resume=args.resume, progress=progress)
+        best, hist = run(sets, cfg, resume=args.resume, progress=progress)
     except ValueError as e:  # a checkpoint of another run
         raise UserError(str(e)) from None
     if tty:
         print(file=sys.stderr)
     n_held = 16 if args.heldout is None else args.heldout
     held = ""
-    if n_held:
+    for scen in scens if n_held else ():
         hs = field_set(scen, n_held, HELD_OUT_SEED + args.seed, weather=weather)
-        ev = evaluate(hs, best)
-        held = (f"\n{n_held} held-out fields on {scen} ({weather}, seed {HELD_OUT_SEED + args.seed}): loss {ev['loss'].mean():.3f}, "
-                f"berthed {int(ev['berthed'].sum())} of {int(ev['passable'].sum())} passable, "
-                f"{int((ev['clearance_m'] <= 0).sum())} collisions, clearance min {ev['clearance_m'].min():.1f} m")
+        ev = evaluate(hs, best, land_weight=land_weight)
+        held += (f"\n{n_held} held-out fields on {scen} ({weather}, seed {HELD_OUT_SEED + args.seed}): loss {ev['loss'].mean():.3f}, "
+                 f"berthed {int(ev['berthed'].sum())} of {int(ev['passable'].sum())} passable, "
+                 f"{int((ev['status'] == 'collided').sum())} collisions, obstacle clearance min {ev['clearance_m'].min():.1f} m, "
+                 f"land clearance in transit min {ev['land_clearance_m'].min():.1f} m")
     nonfinite = sum(r.get("nonfinite", 0) for r in hist)
-    g = MissionGains.default(fs.prep.ship).replace(gmpc={k: float(v) for k, v in best.items()})
-    comment = (f"berthjax tune harbour --method {args.method} --steps {steps} --batch {batch} --seed {args.seed} --scenario {scen} "
-               f"--weather {weather}: {time.perf_counter() - t0:.0f} s, {len(hist)} batches, best training loss "
+    g = MissionGains.default(sets[0].prep.ship).replace(gmpc={k: float(v) for k, v in best.items()})
+    comment = (f"berthjax tune harbour --method {args.method} --steps {steps} --batch {batch} --seed {args.seed} "
+               f"--scenario {','.join(scens)} --weather {weather} --land-weight {land_weight:g}: {time.perf_counter() - t0:.0f} s, "
+               f"{len(hist)} batches, best training loss "
                f"{min(r['best_loss'] for r in hist):.3f}, {nonfinite} non-finite pairs; "
                + ", ".join(f"{k} = {v:.4g}" for k, v in best.items()) + held
                + "\nfly it with a scenario whose avoidance = \"gmpc\": berthjax run FILE --gains THIS")
