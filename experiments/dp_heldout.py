@@ -89,7 +89,7 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, "w") as fh:
         json.dump(out, fh, indent=1)
-    print(f"| set | cases | max\\|ψ−ψ_d\\| ≤ 0.5° | final pos ≤ 0.1 m | final ψ ≤ 0.1° | \\|v\\| within 5 m ≤ 0.1 m/s | settled ≤ 600 s | all |")
+    print("| set | cases | max\\|ψ−ψ_d\\| ≤ 0.5° | final pos ≤ 0.1 m | final ψ ≤ 0.1° | \\|v\\| within 5 m ≤ 0.1 m/s | settled ≤ 600 s | all |")
     print("|---|---|---|---|---|---|---|---|")
     for name, rec in out["sets"].items():
         cells = [f"{rec[k]['max']:.3g} ({rec[k]['misses']} miss)" for k in TARGETS]

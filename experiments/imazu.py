@@ -64,7 +64,7 @@ def contact_sheet(method: str, path: str, L: float, B: float) -> None:
     for ax, case in zip(axes.ravel(), sorted(IMAZU)):
         r = encounter(imazu_case(case), duration=IMAZU_DURATION_S, method=method)
         tr = r["trajectory"]
-        eta, tg, t = tr["eta"], tr["targets"], tr["t"]
+        eta, tg = tr["eta"], tr["targets"]
         ax.plot(eta[:, 1], eta[:, 0], "k", lw=1.2)
         for j in range(tg.shape[1]):
             ax.plot(tg[:, j, 1], tg[:, j, 0], f"C{j + 1}--", lw=0.9)

@@ -2,7 +2,6 @@
 no file over ~500 lines without the reason in its docstring, and the tuners score the loops that run."""
 
 import ast
-import os
 import pathlib
 
 import pytest

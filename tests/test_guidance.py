@@ -7,7 +7,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import berthjax as bj
 from berthjax.guidance import LOSParams, los_yaw_rate
 from berthjax.low_level import LowLevelGains, surge_speed_pi, yaw_rate_control
 from berthjax.path import circle_path, make_path, project, straight_path
