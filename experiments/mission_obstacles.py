@@ -97,17 +97,18 @@ def main(argv=None) -> int:
                          "default 60; off is the law before 9a7802c)")
     ap.add_argument("--mpc-segment", type=float, default=None, metavar="S",
                     help="gmpc: the decision period (s; default MPCOptions.segment_s, 30)")
+    ap.add_argument("--mpc-replan", type=float, default=None, metavar="S",
+                    help="gmpc: a pause that has lasted S seconds is handed to the A* re-planner (MPCOptions.replan_after_s)")
     ap.add_argument("--gains", default=None, metavar="FILE",
                     help="a gains file applied to every mission (e.g. the [gmpc] table of berthjax tune harbour for --method gmpc)")
     ap.add_argument("--only", default="", metavar="I,J,…",
                     help="fly only these fields (0-based indices of the --fields drawn; the draw is the same) — to look again at a few")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "out", "mission_obstacles.json"))
     a = ap.parse_args(argv)
-    if a.mpc_segment is not None:
-        try:
-            MPCOptions(segment_s=a.mpc_segment)
-        except ValueError as e:
-            ap.error(f"--mpc-segment: {e}")
+    try:
+        MPCOptions(**({} if a.mpc_segment is None else {"segment_s": a.mpc_segment}), replan_after_s=a.mpc_replan)
+    except ValueError as e:
+        ap.error(f"--mpc-segment / --mpc-replan: {e}")
     methods = [s for s in a.method.split(",") if s]
     if not methods or set(methods) - {"replan", "vpm", "thesis", "gmpc", "gmpc-sample"}:
         ap.error(f"--method: a comma-separated list of replan, vpm, thesis, gmpc, gmpc-sample, got {a.method!r}")
@@ -134,7 +135,8 @@ def main(argv=None) -> int:
               "only": a.only or None, "turn_on_spot_deg": a.turn_on_spot,
               "resume_land_margin_m": list(resume_opts.get("resume_land_margin_m", ReplanOptions().resume_land_margin_m)),
               "step_off_m": resume_opts.get("step_off_m", ReplanOptions().step_off_m), "gains": a.gains,
-              "mpc_segment_s": MPCOptions().segment_s if a.mpc_segment is None else a.mpc_segment, "cases": {}}
+              "mpc_segment_s": MPCOptions().segment_s if a.mpc_segment is None else a.mpc_segment,
+              "mpc_replan_after_s": a.mpc_replan, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -190,10 +192,12 @@ def main(argv=None) -> int:
                     m0g = m0.replace(mpc=expand(M.MPCCommand.idle(), len(worlds)))
                     (x, m, _), recs, mlog = run_mpc(prep.ship, wb, gains, prep.params, x0, m0g, n, float(spec.dt),
                                                     MPCOptions(method="sample" if method == "gmpc-sample" else "gradient",
-                                                               **({} if a.mpc_segment is None else {"segment_s": a.mpc_segment})), record=True)
-                    replans, reasons, stops = [0] * len(worlds), mlog.reasons, mlog.stops.tolist()
+                                                               replan_after_s=a.mpc_replan,
+                                                               **({} if a.mpc_segment is None else {"segment_s": a.mpc_segment})), record=True,
+                                                    replan=(harbour, goal, opts))
+                    replans, reasons, stops = mlog.replans.tolist(), mlog.reasons, mlog.stops.tolist()
                     mpc_info = {"mpc_engaged_decisions": int(mlog.engaged.sum()), "mpc_decisions": int(mlog.decisions.sum()),
-                                "mpc_resumes": int(mlog.resumes.sum()),
+                                "mpc_resumes": int(mlog.resumes.sum()), "mpc_replans": int(mlog.replans.sum()),
                                 "mpc_solve_s": mlog.solve_s}
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = base_gains if method == "vpm" else base_gains.replace(avoidance="thesis")

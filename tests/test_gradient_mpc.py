@@ -170,3 +170,47 @@ def test_mpc_options_refuse_nonsense_parameters_in_one_line(change, match):
         MPCOptions(params=bad)
     assert "\n" not in str(e.value)
     assert MPCOptions(params=p).params is p
+
+
+@pytest.mark.slow
+def test_a_pause_handed_to_the_re_planner_goes_on_along_a_route_round_what_was_sensed():
+    """``MPCOptions.replan_after_s``: the shipped port in calm water with the harbour validation's
+    seed-5 field 23 (an obstacle of 75 m radius 130 m off the route just after the start) and the
+    tuned cost (``gmpc_tuned``): the MPC brakes and pauses within 150 s; 60 s into the pause A* plans
+    round the sensed obstacles from the hold, and the mission goes on along that route — under way
+    at 330 s, the path its own, the hull clear of every obstacle, never NaN.  Without ``replan``
+    the option is refused in one line, and a negative period too."""
+    from berthjax import mission as M
+    from berthjax.field_missions import WEATHER, field_world, obstacle_clearance
+    from berthjax.mission.mpc import MPCOptions, run_batch
+    from berthjax.obstacle_fields import ObstacleField
+    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.scenario_file import load_gains, load_scenario, shipped_scenarios
+
+    spec = load_scenario(shipped_scenarios()["demo"])
+    spec.circles, spec.avoidance = [], "gmpc"
+    prep = prepare(spec)
+    fld = ObstacleField(circles=((1672.763, 1444.915, 20.955), (2422.817, 2095.722, 28.807), (831.765, 1140.079, 74.848)))
+    worlds = [field_world(prep.world, fld, WEATHER["calm"])]
+    wb = batch_world(worlds)
+    gains = load_gains("gmpc_tuned", prep.gains).replace(avoidance="gmpc")
+    x0 = expand(prep.x0, 1)
+    n = 3300
+    m0 = M.init_batch(prep.ship, wb, gains, x0, n, int(prep.m0.phase), block=spec.block)
+    opts = MPCOptions(replan_after_s=60.0)
+    with pytest.raises(ValueError, match="replan=") as e:
+        run_batch(prep.ship, wb, gains, prep.params, x0, m0, n, float(spec.dt), opts)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="replan_after_s"):
+        MPCOptions(replan_after_s=-1.0)
+    goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+    planner = spec.planner.options(prep.harbour, float(prep.ship.vessel.B))
+    (x, m, _), recs, log = run_batch(prep.ship, wb, gains, prep.params, x0, m0, n, float(spec.dt), opts, record=True,
+                                     block=spec.block, replan=(prep.harbour, goal, planner))
+    assert log.stops[0] == 1 and log.replans[0] == 1 and log.resumes[0] >= 1 and log.reasons[0] == ""
+    m, x = jax.device_get((m, x))
+    assert int(m.status[0]) == M.RUNNING and not bool(m.stop[0]) and not bool(m.dp_on[0])
+    assert float(np.hypot(x.nu[0, 0], x.nu[0, 1])) > 0.5  # under way again
+    eta = np.concatenate([np.asarray(r.x.eta)[:, 0] for r in recs])
+    assert np.all(np.isfinite(eta))
+    assert float(obstacle_clearance(prep, worlds, recs)[0]) > 20.0

@@ -32,6 +32,17 @@ there.  A pause of ``PAUSE_S`` without one is the mission's stop: it ends ``stop
 MPC's slow or stopped schedule is a wait: it lasts while the target is near and the mission goes on
 when it has passed.
 
+**Re-planning a pause** (:attr:`MPCOptions.replan_after_s`, off by default).  The MPC's decision is
+local: paused, it waits for a way its 30 s schedule can see, and a pause of ``PAUSE_S`` ends the
+mission ``stopped`` on fields where a way round exists.  With the option set (and ``replan`` given
+to :func:`run_batch`), a pause that has lasted ``replan_after_s`` is handed to the A* re-planner
+once: :func:`berthjax.reroute.replan_route` from the hold, on the map with every obstacle sensed
+so far burnt in (the re-planner's inflations, :class:`berthjax.replan.ReplanOptions`); a route
+becomes that mission's path (the batch's path becomes a per-mission leaf), the projection and
+the integral LOS restart on it, the MPC's warm start goes back to the nominal schedule, and the
+mission resumes, the MPC engaging again as it meets what it senses.  No route: the pause runs
+on to its stop.  Unlike :mod:`berthjax.replan`, nothing checks the route ahead in the closed loop.
+
 Not differentiable across decisions (each decision is a solve; the scan between them is), and the
 whole mission is not tuned through it here.
 """
@@ -70,11 +81,15 @@ class MPCOptions:
     """segment_s: the decision period (s; the scan runs a segment between decisions); method
     "gradient" (:func:`berthjax.gradient_mpc.plan`) or "sample" (:func:`~berthjax.gradient_mpc.sample_plan`);
     params: the MPC's :class:`~berthjax.gradient_mpc.GMPCParams` (None: the default, with the
-    mission's LOS lookahead and the overrides of ``MissionGains.gmpc``)."""
+    mission's LOS lookahead and the overrides of ``MissionGains.gmpc``); replan_after_s: a pause
+    that has lasted this long (s) is handed to the A* re-planner (module docstring, "Re-planning a
+    pause"; None, the default: never — the loop every gradient-MPC number in the README before
+    this option was measured with)."""
 
     segment_s: float = 30.0
     method: str = "gradient"
     params: G.GMPCParams | None = None
+    replan_after_s: float | None = None
 
     def __post_init__(self):
         if self.method not in ("gradient", "sample"):
@@ -83,12 +98,15 @@ class MPCOptions:
             raise ValueError(f"MPCOptions.segment_s must be a finite number of seconds > 0, got {self.segment_s!r}")
         if self.params is not None:
             G.check_params(self.params)
+        if self.replan_after_s is not None and not (np.isfinite(self.replan_after_s) and self.replan_after_s >= 0):
+            raise ValueError(f"MPCOptions.replan_after_s must be a finite number of seconds ≥ 0 or None, got {self.replan_after_s!r}")
 
 
 @dataclass
 class MPCLog:
     """Per mission: decisions taken, decisions with the MPC in command, pauses (held by DP), resumes,
-    the stop's reason ("" = none); and the solver's wall time over all decisions (s)."""
+    the stop's reason ("" = none), pauses handed to the re-planner that found a route (counted in
+    the resumes too); and the solver's wall time over all decisions (s)."""
 
     decisions: np.ndarray
     engaged: np.ndarray
@@ -96,6 +114,7 @@ class MPCLog:
     resumes: np.ndarray
     reasons: list
     solve_s: float = 0.0
+    replans: np.ndarray | None = None
 
 
 def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantState, m: MissionState, known_c, known_p, t,
@@ -147,6 +166,8 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
         return cmd, jnp.where(engaged, G.shift(th), nominal), J, nom["obstacles"], nom["traffic"]
 
     axes = WORLD_AXES if world.traffic is None else WORLD_AXES.replace(traffic=None)
+    if world.path.points.ndim == 3:  # one path per mission (re-planned pauses)
+        axes = axes.replace(path=0)
     return jax.vmap(one, in_axes=(G.batch_axes(p), axes, 0, 0, 0, 0, 0))(p, world, x, m, warm, known_c, known_p)
 
 
@@ -160,12 +181,13 @@ def _slow(world: MissionWorld, x: PlantState):
 
 def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0, m0, n_total: int, dt: float,
               options: MPCOptions | None = None, record: bool = False, progress: Callable[[float, float], None] | None = None,
-              ideal: bool = False, block: int | None = None, mesh=None, on_segment: Callable | None = None):
+              ideal: bool = False, block: int | None = None, mesh=None, on_segment: Callable | None = None, replan=None):
     """Run a batch of missions (world from :func:`berthjax.runner.batch_world`) with the gradient MPC
     (module docstring) to termination or ``n_total`` steps: a decision before every segment, then
     the segment's scan.  ``gains.avoidance`` must be "gmpc" and ``m0`` made with those gains.
     ``ideal``, ``block``, ``mesh`` as :func:`berthjax.mission.simulate_batch`; ``on_segment(steps_done,
-    x, m)`` after every segment.
+    x, m)`` after every segment; ``replan`` (harbour map, goal (north, east) m, planner options):
+    what :attr:`MPCOptions.replan_after_s` plans with (required when that is set).
 
     Returns ((x, m, rep) final, records (list per segment, or None), MPCLog)."""
     import time
@@ -187,8 +209,25 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     P = world.polygons.mask.shape[-1] if has_p else 0
     known_c, known_p = np.zeros((n, K), bool), np.zeros((n, P), bool)
     warm = jnp.broadcast_to(G.nominal_theta(p), (n, p.n_knots, 2))
-    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n)
+    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n, replans=np.zeros(n, int))
     paused: dict = {}  # mission → steps done when its pause began
+    replan_on = options.replan_after_s is not None
+    if replan_on:
+        if replan is None:
+            raise ValueError("run_batch: MPCOptions.replan_after_s needs replan=(harbour, goal, planner options)")
+        from ..reroute import replan_route, route_path, sensed_field, stack_paths
+        from ..replan import ReplanOptions
+
+        harbour, goal, planner = replan
+        path0 = world.path
+        n_pts = int(path0.points.shape[0])
+        spacing = float(np.median(np.diff(np.asarray(path0.s)[: int(path0.n_valid)])))
+        sigma = max(50.0, 2.0 * harbour.resolution)
+        paths = [path0] * n
+        world = world.replace(path=stack_paths(paths))
+        ropts = ReplanOptions()
+        replanned_in_pause: set = set()
+    axes = (None, WORLD_AXES.replace(path=0) if replan_on else WORLD_AXES, None, None)
     x, m, rep = x0, m0, None
     recs = [] if record else None
     done = 0
@@ -223,21 +262,43 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
                 & (np.asarray(b_obs) > RELEASE) & (np.asarray(b_tr) <= RELEASE))  # for a static obstacle, not for traffic
         c = None
         for i in np.flatnonzero(halt):
+            if replan_on:
+                replanned_in_pause.discard(i)
             c = jax.device_get(world.circles) if c is None else c
             d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
                          np.inf)
             stop[i], reason[i], obst[i], hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
             paused[i] = done
             log.stops[i] += 1
+        replan_idx: list = []
         for i in [j for j in paused if running[j] and not halt[j]]:
             if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here
                 stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
                 log.resumes[i] += 1
                 del paused[i]
+            elif replan_on and i not in replanned_in_pause and (done - paused[i]) * dt >= options.replan_after_s:
+                replanned_in_pause.add(i)
+                c = jax.device_get(world.circles) if c is None else c
+                fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]), [], [], [])
+                route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, ropts)
+                if route is not None:  # a way round what was sensed: follow it from the hold
+                    paths[i] = route_path(route, n_pts, sigma, spacing)
+                    replan_idx.append(i)
+                    stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
+                    log.resumes[i] += 1
+                    log.replans[i] += 1
+                    del paused[i]
             elif (done - paused[i]) * dt >= PAUSE_S:
                 reason[i] = STOP_BLOCKED
                 log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
                 del paused[i]
+        if replan_idx:
+            world = world.replace(path=stack_paths(paths))
+            idx_, e_int = np.array(mh.idx), np.array(mh.e_int)
+            idx_[replan_idx], e_int[replan_idx] = 0, 0.0
+            m = m.replace(idx=jnp.asarray(idx_, m.idx.dtype), e_int=jnp.asarray(e_int, m.e_int.dtype))
+            warm = warm.at[np.asarray(replan_idx)].set(G.nominal_theta(p))
+            cmd = cmd.replace(active=np.where(np.isin(np.arange(n), replan_idx), False, np.asarray(cmd.active)))
         m = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
                       stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
                       integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
@@ -245,7 +306,7 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         steps = -(-steps // G_) * G_
         kw = {} if block is None else {"block": block}
         (x, m, rep), rec = simulate_batch(ship, world, gains, params, x, m, rep, n_steps=steps, dt=jnp.float32(dt), record=record,
-                                          ideal=ideal, mesh=mesh, **kw)
+                                          ideal=ideal, mesh=mesh, axes=axes, **kw)
         done += steps
         after_segment(done, x, m, rec, recs=recs, on_segment=on_segment, progress=progress, n_total=n_total, dt=dt)
     return (x, m, rep), recs, log
