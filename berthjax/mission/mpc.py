@@ -279,7 +279,10 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
             elif replan_on and i not in replanned_in_pause and (done - paused[i]) * dt >= options.replan_after_s:
                 replanned_in_pause.add(i)
                 c = jax.device_get(world.circles) if c is None else c
-                fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]), [], [], [])
+                pg = jax.device_get(world.polygons) if has_p else None
+                fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]),
+                                   np.asarray(pg.vertices[i]) if has_p else [], np.asarray(pg.vmask[i]) if has_p else [],
+                                   known_p[i] & np.asarray(pg.mask[i]) if has_p else [])
                 route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, ropts)
                 if route is not None:  # a way round what was sensed: follow it from the hold
                     paths[i] = route_path(route, n_pts, sigma, spacing)
