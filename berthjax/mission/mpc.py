@@ -270,12 +270,15 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
             stop[i], reason[i], obst[i], hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
             paused[i] = done
             log.stops[i] += 1
+        def resume(i):
+            stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
+            log.resumes[i] += 1
+            del paused[i]
+
         replan_idx: list = []
         for i in [j for j in paused if running[j] and not halt[j]]:
             if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here
-                stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
-                log.resumes[i] += 1
-                del paused[i]
+                resume(i)
             elif replan_on and i not in replanned_in_pause and (done - paused[i]) * dt >= options.replan_after_s:
                 replanned_in_pause.add(i)
                 c = jax.device_get(world.circles) if c is None else c
@@ -287,10 +290,8 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
                 if route is not None:  # a way round what was sensed: follow it from the hold
                     paths[i] = route_path(route, n_pts, sigma, spacing)
                     replan_idx.append(i)
-                    stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
-                    log.resumes[i] += 1
                     log.replans[i] += 1
-                    del paused[i]
+                    resume(i)
             elif (done - paused[i]) * dt >= PAUSE_S:
                 reason[i] = STOP_BLOCKED
                 log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
