@@ -76,7 +76,8 @@ from .lookahead import host, rollout
 from .maps import HarbourMap
 from .mission.types import STOP_HOLD_RADIUS
 from .planner import PlannerOptions
-from .reroute import is_astern, obstacle_centre, replan_route, route_distance, route_path, sensed_field, stack_paths
+from .reroute import (is_astern, obstacle_centre, replan_route, route_distance, route_path, route_shape, sensed_field,
+                      stack_paths)
 from ._xp import wrap_angle
 from .stop_and_go import resume as _resume, route_course
 from .geometry import Circles, Polygons
@@ -215,9 +216,7 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
     seg = max(1, int(round(options.segment_s / dt)))
     seg = -(-seg // G) * G
     path0 = world.path
-    n_pts = int(path0.points.shape[0])
-    spacing = float(np.median(np.diff(np.asarray(path0.s)[: int(path0.n_valid)])))
-    sigma = max(50.0, 2.0 * harbour.resolution)
+    n_pts, sigma, spacing = route_shape(path0, harbour)
     paths = [path0] * n
     world = world.replace(path=jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), path0))
     axes = (None, M.WORLD_AXES.replace(path=0), None, None)

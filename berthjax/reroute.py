@@ -20,7 +20,7 @@ from .path import Path, make_path
 from .pathproc import resample
 from .planner import PlannerOptions, PlanError, plan
 
-__all__ = ["replan_route", "sensed_field", "route_path", "stack_paths", "route_distance", "obstacle_centre", "is_astern"]
+__all__ = ["replan_route", "sensed_field", "route_path", "route_shape", "stack_paths", "route_distance", "obstacle_centre", "is_astern"]
 
 
 def sensed_field(c_cen, c_rad, c_known, p_verts, p_vmask, p_known) -> ObstacleField:
@@ -74,6 +74,14 @@ def replan_route(harbour: HarbourMap, opts: PlannerOptions, fld: ObstacleField, 
                 route = np.concatenate([lead_pts, route])
             return route
     return None
+
+
+def route_shape(path0: Path, harbour: HarbourMap) -> tuple[int, float, float]:
+    """What :func:`route_path` needs to make a re-planned route a path like the mission's first one
+    ``path0``: (its array size, the smoothing σ in m — 50 m or two map cells —, its sample spacing in m)."""
+    n_pts = int(path0.points.shape[0])
+    spacing = float(np.median(np.diff(np.asarray(path0.s)[: int(path0.n_valid)])))
+    return n_pts, max(50.0, 2.0 * harbour.resolution), spacing
 
 
 def route_path(route: np.ndarray, n_pts: int, sigma_m: float, spacing: float) -> Path:

@@ -215,14 +215,12 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     if replan_on:
         if replan is None:
             raise ValueError("run_batch: MPCOptions.replan_after_s needs replan=(harbour, goal, planner options)")
-        from ..reroute import replan_route, route_path, sensed_field, stack_paths
+        from ..reroute import replan_route, route_path, route_shape, sensed_field, stack_paths
         from ..replan import ReplanOptions
 
         harbour, goal, planner = replan
         path0 = world.path
-        n_pts = int(path0.points.shape[0])
-        spacing = float(np.median(np.diff(np.asarray(path0.s)[: int(path0.n_valid)])))
-        sigma = max(50.0, 2.0 * harbour.resolution)
+        n_pts, sigma, spacing = route_shape(path0, harbour)
         paths = [path0] * n
         world = world.replace(path=stack_paths(paths))
         ropts = ReplanOptions()
