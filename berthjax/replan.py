@@ -76,10 +76,10 @@ from .lookahead import host, rollout
 from .maps import HarbourMap
 from .mission.types import STOP_HOLD_RADIUS
 from .planner import PlannerOptions
-from .reroute import (is_astern, obstacle_centre, replan_route, route_distance, route_path, route_shape, sensed_field,
+from .reroute import (replan_route, route_distance, route_path, route_shape, sensed_field,
                       stack_paths)
 from ._xp import wrap_angle
-from .stop_and_go import resume as _resume, route_course
+from .stop_and_go import lift_caps, resume as _resume, route_course
 from .geometry import Circles, Polygons
 from .vpm import VPMParams, local_space
 
@@ -278,20 +278,10 @@ def run_batch(ship, world: M.MissionWorld, gains: M.MissionGains, params: M.Miss
         known_c |= vc
         if has_p:
             known_p |= vp
-        lift = [i for i, k in slowed.items() if is_astern(eta[i], obstacle_centre(k, c, p, i, K, p_cen if has_p else None),
-                                                           0.5 * float(ship.vessel.L)) and (done - last_lift[i]) * dt >= options.lift_every_s]
-        if lift:  # … if the check flies the route at speed safely from here (it was checked slowed only)
-            last_lift[lift] = done
-            sc = rollout(ship, world, gains, params, x, m, rep, lift, {i: (None, -1) for i in lift}, "lift", known_c, known_p, has_p,
-                         options, seg, dt, ideal, axes, block, mesh, new_path=False)
-            lift = [i for i in lift if sc[i] >= 0.0]
-        if lift:  # the obstacle a ship was slowed for is astern: the cap goes
-            cap = np.array(mh.u_cap)
-            for i in lift:
-                cap[i] = np.inf
-                del slowed[i]
-            m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
-            mh = mh.replace(u_cap=cap)
+        m, lifted = lift_caps(ship, world, gains, params, x, m, rep, slowed, last_lift, eta, c, p, K, p_cen if has_p else None, known_c,
+                              known_p, has_p, options, seg, dt, ideal, axes, block, mesh, done)
+        if lifted:
+            mh = mh.replace(u_cap=host(m.u_cap))
         speed = np.hypot(nu[:, 0], nu[:, 1])
         r_now = nu[:, 2]
         for i in [i for i in turning if i not in paused or not running[i]]:

@@ -303,19 +303,24 @@ def replans(prep: Prepared) -> bool:
 
 
 def run_mission(prep: Prepared, ideal: bool | None = None, segment_s: float = 100.0, record: bool = True,
-                progress: Callable[[float, float, str], None] | None = None, replan: bool | None = None) -> dict:
+                progress: Callable[[float, float, str], None] | None = None, replan: bool | None = None,
+                mpc_options=None) -> dict:
     """Run the prepared mission to termination or ``duration``; returns metrics + ``trajectory``.
 
     ``replan`` (default :func:`replans`): re-plan round sensed obstacles between segments and stop
     where no passage is left (:mod:`berthjax.replan`); False flies the mission's VPM alone.  A
     mission whose avoidance is ``"gmpc"`` flies the gradient MPC (:mod:`berthjax.mission.mpc`,
-    a decision every 30 s) and never re-plans."""
+    a decision every 30 s) with ``mpc_options`` (:class:`~berthjax.mission.mpc.MPCOptions`;
+    default: no re-planning; :meth:`~berthjax.mission.mpc.MPCOptions.checked`: with checked routes,
+    which needs the harbour map)."""
     spec = prep.spec
     ideal = (not spec.thrust_allocation) if ideal is None else ideal
     dt = float(spec.dt)
     n_total = int(round(spec.duration / dt))
     if prep.gains.avoidance == "gmpc":  # the gradient MPC decides between segments (berthjax.mission.mpc); no re-planning
-        return _run_mpc(prep, ideal, record, progress, n_total, dt)
+        return _run_mpc(prep, ideal, record, progress, n_total, dt, mpc_options)
+    if mpc_options is not None:
+        raise ValueError(f"{prep.spec.path}: MPC options apply to a mission whose avoidance is 'gmpc', not {prep.gains.avoidance!r}")
     if replan is None:
         replan = replans(prep)
     if replan:
@@ -372,11 +377,17 @@ def _first_mission_track(recs, m, n_total: int, dt: float):
     return jax.tree_util.tree_map(lambda a: a[:keep], r)
 
 
-def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, dt: float) -> dict:
+def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, dt: float, options=None) -> dict:
     """:func:`run_mission` through :func:`berthjax.mission.mpc.run_batch` (a batch of one)."""
     from .mission.mpc import run_batch
 
     spec = prep.spec
+    replan = None
+    if options is not None and (options.replan_after_s is not None or options.check_handback or options.plan_first):
+        if prep.harbour is None:
+            raise ValueError(f"{spec.path}: the gradient MPC's checked routes need a harbour map")
+        replan = (prep.harbour, (float(prep.berth_initial[0]), float(prep.berth_initial[1])),
+                  spec.planner.options(prep.harbour, float(prep.ship.vessel.B)))
     world1 = batch_world([prep.world])
     x0 = expand(prep.x0)
     m0 = M.init_batch(prep.ship, world1, prep.gains, x0, n_total, int(prep.m0.phase), block=spec.block)
@@ -384,8 +395,8 @@ def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, 
     if progress is not None:
         prog = lambda t, total: progress(t, total, "")  # noqa: E731
     t_wall = time.perf_counter()
-    (x, m, _), recs, log = run_batch(prep.ship, world1, prep.gains, prep.params, x0, m0, n_total, dt, record=record, progress=prog,
-                                     ideal=ideal, block=spec.block)
+    (x, m, _), recs, log = run_batch(prep.ship, world1, prep.gains, prep.params, x0, m0, n_total, dt, options, record=record,
+                                     progress=prog, ideal=ideal, block=spec.block, replan=replan)
     wall = time.perf_counter() - t_wall
     x, m = jax.device_get(jax.tree_util.tree_map(lambda a: a[0], (x, m)))
     traj = _first_mission_track(recs, m, n_total, dt) if record else None
@@ -394,6 +405,10 @@ def _run_mpc(prep: Prepared, ideal: bool, record: bool, progress, n_total: int, 
     out["mpc_decisions"] = int(log.decisions[0])
     out["mpc_engaged_decisions"] = int(log.engaged[0])
     out["mpc_solve_s"] = log.solve_s
+    if replan is not None:  # the routes A* gave it: pauses re-planned, hand-backs and engagements replaced
+        out["mpc_replans"] = int(log.replans[0])
+        out["mpc_handback_routes"] = int(log.handbacks[0])
+        out["mpc_planned_first"] = int(log.planned_first[0])
     out["wall_time_s"] = wall
     out["thrust_allocation"] = not ideal
     out["trajectory"] = traj

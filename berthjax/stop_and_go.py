@@ -16,10 +16,10 @@ import numpy as np
 
 from . import mission as M
 from ._xp import wrap_angle
-from .lookahead import rollout
-from .reroute import replan_route, route_path, sensed_field
+from .lookahead import host, rollout
+from .reroute import is_astern, obstacle_centre, replan_route, route_path, sensed_field
 
-__all__ = ["resume", "route_course", "route_off_land"]
+__all__ = ["resume", "lift_caps", "route_course", "route_off_land"]
 
 
 def route_course(points: np.ndarray, ahead_m: float) -> float:
@@ -201,3 +201,29 @@ def resume(ship, world, gains, params, x, m, rep, held, paused, slowed, paths, r
                      e_int=jnp.asarray(e_int, m.e_int.dtype),
                      integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype), planned_c=jnp.asarray(planned_c),
                      planned_p=jnp.asarray(planned_p), u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
+
+
+def lift_caps(ship, world, gains, params, x, m, rep, slowed, last_lift, eta, c, p, K, p_cen, known_c, known_p, has_p, options, seg, dt,
+              ideal, axes, block, mesh, done, eligible=None):
+    """The speed cap of a ship slowed for obstacle k (``slowed`` {mission: k}, updated here) goes once
+    k is more than half a hull length astern and the predictive check flies the rest of its route
+    from here at speed clear (``"lift"``; the route was checked slowed only, and another obstacle
+    may lie ahead) — tried at most once per ``options.lift_every_s`` (``last_lift``, steps done at
+    each mission's last try, updated here), for the missions ``eligible`` (a boolean array; None:
+    all).  Returns (the mission state with those caps lifted, the missions lifted)."""
+    L2 = 0.5 * float(ship.vessel.L)
+    lift = [i for i, k in slowed.items() if (eligible is None or eligible[i])
+            and is_astern(eta[i], obstacle_centre(k, c, p, i, K, p_cen), L2) and (done - last_lift[i]) * dt >= options.lift_every_s]
+    if not lift:
+        return m, []
+    last_lift[lift] = done
+    sc = rollout(ship, world, gains, params, x, m, rep, lift, {i: (None, -1) for i in lift}, "lift", known_c, known_p, has_p, options,
+                 seg, dt, ideal, axes, block, mesh, new_path=False)
+    lift = [i for i in lift if sc[i] >= 0.0]
+    if lift:
+        cap = np.array(host(m.u_cap))
+        for i in lift:
+            cap[i] = np.inf
+            del slowed[i]
+        m = m.replace(u_cap=jnp.asarray(cap, m.u_cap.dtype))
+    return m, lift

@@ -99,6 +99,12 @@ def main(argv=None) -> int:
                     help="gmpc: the decision period (s; default MPCOptions.segment_s, 30)")
     ap.add_argument("--mpc-replan", type=float, default=None, metavar="S",
                     help="gmpc: a pause that has lasted S seconds is handed to the A* re-planner (MPCOptions.replan_after_s)")
+    ap.add_argument("--mpc-check-handback", action="store_true",
+                    help="gmpc: when the MPC hands back, fly the LOS's way back ahead; predicted to touch, a route round what was sensed "
+                         "(MPCOptions.check_handback)")
+    ap.add_argument("--mpc-plan-first", action="store_true",
+                    help="gmpc: when the MPC engages for an obstacle, a route round what was sensed first where one flies clear "
+                         "(MPCOptions.plan_first)")
     ap.add_argument("--gains", default=None, metavar="FILE",
                     help="a gains file applied to every mission (e.g. the [gmpc] table of berthjax tune harbour for --method gmpc)")
     ap.add_argument("--only", default="", metavar="I,J,…",
@@ -136,7 +142,8 @@ def main(argv=None) -> int:
               "resume_land_margin_m": list(resume_opts.get("resume_land_margin_m", ReplanOptions().resume_land_margin_m)),
               "step_off_m": resume_opts.get("step_off_m", ReplanOptions().step_off_m), "gains": a.gains,
               "mpc_segment_s": MPCOptions().segment_s if a.mpc_segment is None else a.mpc_segment,
-              "mpc_replan_after_s": a.mpc_replan, "cases": {}}
+              "mpc_replan_after_s": a.mpc_replan, "mpc_check_handback": a.mpc_check_handback,
+              "mpc_plan_first": a.mpc_plan_first, "cases": {}}
     for name in names:
         spec = load_scenario(shipped_scenarios()[name])
         if a.allocation is not None:
@@ -192,12 +199,14 @@ def main(argv=None) -> int:
                     m0g = m0.replace(mpc=expand(M.MPCCommand.idle(), len(worlds)))
                     (x, m, _), recs, mlog = run_mpc(prep.ship, wb, gains, prep.params, x0, m0g, n, float(spec.dt),
                                                     MPCOptions(method="sample" if method == "gmpc-sample" else "gradient",
-                                                               replan_after_s=a.mpc_replan,
+                                                               replan_after_s=a.mpc_replan, check_handback=a.mpc_check_handback, plan_first=a.mpc_plan_first,
                                                                **({} if a.mpc_segment is None else {"segment_s": a.mpc_segment})), record=True,
                                                     replan=(harbour, goal, opts))
                     replans, reasons, stops = mlog.replans.tolist(), mlog.reasons, mlog.stops.tolist()
                     mpc_info = {"mpc_engaged_decisions": int(mlog.engaged.sum()), "mpc_decisions": int(mlog.decisions.sum()),
                                 "mpc_resumes": int(mlog.resumes.sum()), "mpc_replans": int(mlog.replans.sum()),
+                                "mpc_handback_checks": mlog.handback_checks, "mpc_handback_routes": int(mlog.handbacks.sum()),
+                                "mpc_planned_first": int(mlog.planned_first.sum()),
                                 "mpc_solve_s": mlog.solve_s}
                 else:  # vpm: the mission's harbour VPM alone; thesis: the thesis's VPM as it stands (MissionGains.avoidance)
                     gains = base_gains if method == "vpm" else base_gains.replace(avoidance="thesis")

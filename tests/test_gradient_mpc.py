@@ -102,6 +102,7 @@ def test_a_polygon_and_traffic_enter_the_cost():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("gmpc-channel")  # one worker: the channel's MPC and segment programs compiled once
 def test_the_mission_flies_round_an_obstacle_in_the_channel_with_the_gradient_mpc():
     """The re-planning test's 600 m channel and its 100 m obstacle on the route, a scenario with
     ``avoidance = "gmpc"`` flown by :func:`berthjax.runner.run_mission` (no re-planning): berthed, the
@@ -214,3 +215,78 @@ def test_a_pause_handed_to_the_re_planner_goes_on_along_a_route_round_what_was_s
     eta = np.concatenate([np.asarray(r.x.eta)[:, 0] for r in recs])
     assert np.all(np.isfinite(eta))
     assert float(obstacle_clearance(prep, worlds, recs)[0]) > 20.0
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("gmpc-channel")  # one worker: the channel's MPC and segment programs compiled once
+def test_an_obstacle_a_route_was_planned_round_engages_the_mpc_only_as_the_last_resort():
+    """``berthjax.mission.mpc.decide``: in the re-planning test's channel, an obstacle 500 m dead ahead
+    engages the MPC; marked as one the route was planned round (``MissionState.planned_c``, set by
+    the MPC's re-plans) it does not; one 30 m off the hull (inside ``vpm_planned_clearance``, 40 m)
+    engages it either way."""
+    from berthjax import mission as M
+    from berthjax.mission.mpc import decide
+    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.scenario_file import MissionSpec
+    from test_replan import channel
+
+    hm = channel()
+
+    def engaged(circle, planned: bool) -> bool:
+        prep = prepare(MissionSpec(name="channel", duration=600.0, circles=[circle], avoidance="gmpc"), harbour=hm)
+        wb = batch_world([prep.world])
+        x0 = expand(prep.x0, 1)
+        m0 = M.init_batch(prep.ship, wb, prep.gains, x0, 6000, int(prep.m0.phase))
+        m0 = m0.replace(planned_c=jnp.full_like(m0.planned_c, planned))
+        p = G.with_overrides(G.GMPCParams.default(294.0, float(prep.gains.los.delta)), prep.gains.gmpc)
+        warm = jnp.broadcast_to(G.nominal_theta(p), (1, p.n_knots, 2))
+        known_c = jnp.ones(m0.planned_c.shape, bool)
+        known_p = jnp.zeros(m0.planned_p.shape, bool)
+        cmd, *_ = decide(prep.ship, wb, prep.params, p, x0, m0, warm, known_c, known_p, jnp.float32(0.0))
+        assert np.all(np.isfinite(np.asarray(cmd.offset))) and np.all(np.isfinite(np.asarray(cmd.factor)))
+        return bool(np.asarray(cmd.active)[0])
+
+    ahead = (800.0, 500.0, 100.0)  # the start is at (300, 500), heading north
+    assert engaged(ahead, planned=False)
+    assert not engaged(ahead, planned=True)
+    close = (400.0, 500.0 + 18.95 + 30.0 + 60.0, 60.0)  # 30 m off the starboard side
+    assert engaged(close, planned=True)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("gmpc-channel")  # one worker: the channel's MPC and segment programs compiled once
+def test_with_plan_first_the_mpc_hands_an_obstacle_it_engages_for_to_a_checked_route():
+    """``MPCOptions.plan_first`` (and ``check_handback``) in the channel with a 100 m obstacle on the
+    route 900 m ahead: the MPC engages for it once; A* plans round it from there, the route flies clear in
+    the check and becomes the mission's path; the MPC then stands down (the obstacle was planned
+    round) and the ship passes ≥ 20 m clear on the new route, never NaN."""
+    from berthjax import mission as M
+    from berthjax.geometry import hull_circle_clearance
+    from berthjax.mission.mpc import MPCOptions, run_batch
+    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.scenario_file import MissionSpec
+    from test_replan import channel
+
+    hm = channel()
+    spec = MissionSpec(name="channel", duration=2600.0, circles=[(1200.0, 500.0, 100.0)], avoidance="gmpc")
+    prep = prepare(spec, harbour=hm)
+    wb = batch_world([prep.world])
+    x0 = expand(prep.x0, 1)
+    n = 6000
+    m0 = M.init_batch(prep.ship, wb, prep.gains, x0, n, int(prep.m0.phase))
+    goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+    planner = spec.planner.options(hm, float(prep.ship.vessel.B))
+    opts = MPCOptions(plan_first=True, check_handback=True)
+    with pytest.raises(ValueError, match="plan_first") as e:
+        run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), opts)
+    assert "\n" not in str(e.value)
+    (x, m, _), recs, log = run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), opts, record=True,
+                                     replan=(hm, goal, planner))
+    assert log.planned_first[0] == 1 and log.stops[0] == 0 and log.handbacks[0] == 0
+    assert 1 <= log.engaged[0] <= 2  # the decision that engaged it (and at most the next, before the route is flown)
+    m = jax.device_get(m)
+    assert bool(np.asarray(m.planned_c)[0, 0]) and int(m.status[0]) == M.RUNNING
+    eta = np.concatenate([np.asarray(r.x.eta)[:, 0] for r in recs])
+    assert np.all(np.isfinite(eta)) and eta[-1, 0] > 1200.0, eta[-1]  # abeam of it by 600 s (the route was flown slowed)
+    d = jax.vmap(lambda e: hull_circle_clearance(e, 294.0, 37.9, jnp.asarray([[1200.0, 500.0]]), jnp.asarray([100.0]))[0])(jnp.asarray(eta))
+    assert float(jnp.min(d)) >= 20.0

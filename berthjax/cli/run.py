@@ -11,7 +11,7 @@ from .common import UserError, _check_outputs, _json_writer, _write_together, _r
 
 
 def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress | None, duration: float | None = None,
-             replan: bool | None = None):
+             replan: bool | None = None, mpc_routes: bool = False):
     """Load, prepare and run a mission scenario file (``duration`` overrides its own, s); user errors
     become UserError."""
     from ..maps import MapError
@@ -31,11 +31,20 @@ def _mission(path: str, no_ta: bool, gains_file: str | None, progress: _Progress
         prep = prepare(spec, ship, gains)
     except (ScenarioError, MapError, PlanError) as e:
         raise UserError(str(e)) from None
+    mpc_options = None
+    if mpc_routes:
+        from ..mission.mpc import MPCOptions
+
+        if prep.gains.avoidance != "gmpc":
+            raise UserError(f"--mpc-routes: {path} flies avoidance {prep.gains.avoidance!r}; the option is for avoidance = \"gmpc\"")
+        if prep.harbour is None:
+            raise UserError(f"--mpc-routes: {path} has no harbour map to plan routes on")
+        mpc_options = MPCOptions.checked()
     ideal = True if no_ta else (not spec.thrust_allocation)
     if progress is not None and progress.enabled:
         print(f"{progress.label.strip()}: compiling the mission program (or loading it from the compilation cache) …",
               file=sys.stderr, flush=True)
-    res = run_mission(prep, ideal=ideal, progress=progress, replan=replan)
+    res = run_mission(prep, ideal=ideal, progress=progress, replan=replan, mpc_options=mpc_options)
     if progress is not None:
         progress.close()
     return prep, res
@@ -52,12 +61,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         except ScenarioError as e:
             raise UserError(str(e)) from None
     mode = "ideal actuators" if args.no_ta else "with thrust allocation"
+    if args.mpc_routes and kind != "mission":
+        raise UserError(f"--mpc-routes: {args.scenario!r} is not a mission scenario file (the option is for avoidance = \"gmpc\")")
     if kind == "mission":
         enc = _encounter_file(target)
+        if enc is not None and args.mpc_routes:
+            raise UserError(f"--mpc-routes: {args.scenario!r} is an encounter file (the option is for a mission with avoidance = \"gmpc\")")
         if enc is not None:
             return _run_encounter_file(enc, args)
         prep, res = _mission(target, args.no_ta, args.gains, None if args.quiet else _Progress(prep_label(target), enabled=sys.stderr.isatty()), args.duration,
-                             False if args.no_replan else None)
+                             False if args.no_replan else None, args.mpc_routes)
         metrics = {k: v for k, v in res.items() if k not in ("trajectory", "route")}
         out = _result_json(metrics)
         if not args.quiet:
@@ -184,6 +197,9 @@ def register(sub) -> None:
     r.add_argument("--animate", help="write an animation (GIF) of a mission here")
     r.add_argument("--no-replan", action="store_true",
                    help="fly the mission's VPM alone round unforeseen obstacles: no re-planning, no stop (berthjax.replan)")
+    r.add_argument("--mpc-routes", action="store_true",
+                   help="avoidance = \"gmpc\": the MPC with checked routes — pauses, hand-backs and engagements handed to A* "
+                        "where its route flies clear ahead (berthjax.mission.mpc.MPCOptions.checked)")
     r.add_argument("--duration", type=float, help="stop a mission scenario after this many simulated seconds (default: its own)")
     r.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (and result.json when --out is not given)")
     r.set_defaults(func=cmd_run)

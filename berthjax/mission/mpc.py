@@ -35,13 +35,40 @@ when it has passed.
 **Re-planning a pause** (:attr:`MPCOptions.replan_after_s`, off by default).  The MPC's decision is
 local: paused, it waits for a way its 30 s schedule can see, and a pause of ``PAUSE_S`` ends the
 mission ``stopped`` on fields where a way round exists.  With the option set (and ``replan`` given
-to :func:`run_batch`), a pause that has lasted ``replan_after_s`` is handed to the A* re-planner
-once: :func:`berthjax.reroute.replan_route` from the hold, on the map with every obstacle sensed
-so far burnt in (the re-planner's inflations, :class:`berthjax.replan.ReplanOptions`); a route
-becomes that mission's path (the batch's path becomes a per-mission leaf), the projection and
-the integral LOS restart on it, the MPC's warm start goes back to the nominal schedule, and the
-mission resumes, the MPC engaging again as it meets what it senses.  No route: the pause runs
-on to its stop.  Unlike :mod:`berthjax.replan`, nothing checks the route ahead in the closed loop.
+to :func:`run_batch`), a pause that has lasted ``replan_after_s``, held by DP, is handed to the
+re-planner's stop-and-go (:func:`berthjax.stop_and_go.resume`, the same function
+:mod:`berthjax.replan` flies): A* from the hold on the map with every obstacle sensed so far burnt
+in, the route checked ahead in the mission's closed loop (:mod:`berthjax.lookahead`: the LOS flying
+it, slowed, on the nominal model against what was sensed) — slowed, then one planned farther off
+the land, then at speed; the first that keeps the hull ``safe_clearance`` off everything becomes
+that mission's path (the batch's path becomes a per-mission leaf), the projection and the integral
+LOS restart on it, the MPC's warm start goes back to the nominal schedule, and the mission goes on.
+A slowed route's cap goes once its obstacle is astern and the rest flies clear at speed
+(:func:`berthjax.stop_and_go.lift_caps`).  No safe route: tried again every decision until the
+pause's ``PAUSE_S``; no route at all: the mission's stop at once.
+
+**A checked hand-back** (:attr:`MPCOptions.check_handback`, off by default; needs ``replan``).  The
+MPC hands back when its obstacles fall ``RELEASE`` clear, and the LOS then turns the ship back to
+its path — across whatever the planned path did not know about, the hull's swing included (a
+stern swinging into a pier's end).  With the option, every hand-back is flown ahead first, the LOS
+on the present path in the closed loop (``"keep"``); predicted to touch anything (a hull
+clearance below 0 — not below ``safe_clearance``: the check does not fly the MPC, which takes up
+an obstacle again as it nears it; measured, the stricter test also re-routes ships that pass), A*
+plans a route round what was sensed from where the ship is, flown ahead at speed, then slowed; the
+first that keeps the hull ``safe_clearance`` off everything is taken (else the LOS as before).
+
+**A route first** (:attr:`MPCOptions.plan_first`, off by default; needs ``replan``).  When the MPC
+engages for a sensed obstacle (not for traffic), A* first plans a route round everything sensed
+from where the ship is (with the re-planner's lead-in on the present heading and speed), flown
+ahead at speed, then slowed, as above; the first that flies clear becomes the path and the MPC
+stands down.  No route that flies clear: the MPC flies as it decided.  The MPC then takes what a
+checked route cannot: obstacles met too late for one, traffic, and the last resort.
+
+**Routes the MPC leaves alone.**  An obstacle a re-planned route goes round (any of the three ways above) was
+checked with the LOS flying that route, so it engages the MPC only as the last resort — within
+``MissionParams.vpm_planned_clearance`` of the hull, as it engages the VPM
+(:mod:`berthjax.mission.guidance`); a newly sensed obstacle engages it as always.  Without a
+re-plan nothing is marked, and the loop is the one without these options.
 
 Not differentiable across decisions (each decision is a solve; the scan between them is), and the
 whole mission is not tuned through it here.
@@ -62,7 +89,7 @@ from ..environment import current_body
 from ..path import project
 from ..simulate import PlantState, Ship
 from ..vessel import current_ned
-from .batch import WORLD_AXES, after_segment, simulate_batch
+from .batch import BLOCK, WORLD_AXES, after_segment, simulate_batch
 from .speed import speed_setpoint, _path_end
 from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
                     STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOP_REASONS, _has_polygons)
@@ -84,12 +111,25 @@ class MPCOptions:
     mission's LOS lookahead and the overrides of ``MissionGains.gmpc``); replan_after_s: a pause
     that has lasted this long (s) is handed to the A* re-planner (module docstring, "Re-planning a
     pause"; None, the default: never — the loop every gradient-MPC number in the README before
-    this option was measured with)."""
+    this option was measured with); check_handback: every hand-back to the LOS is flown ahead
+    first, and one predicted to touch is replaced by a route round what was sensed (module
+    docstring, "A checked hand-back"; needs ``replan`` too); plan_first: when the MPC engages for an
+    obstacle, a route round what was sensed first, where one flies clear in the check (module
+    docstring, "A route first"; needs ``replan``)."""
 
     segment_s: float = 30.0
     method: str = "gradient"
     params: G.GMPCParams | None = None
     replan_after_s: float | None = None
+    check_handback: bool = False
+    plan_first: bool = False
+
+    @classmethod
+    def checked(cls, **kw) -> "MPCOptions":
+        """The MPC with checked routes: pauses handed to the re-planner after 60 s, hand-backs
+        checked, and a route first where one flies clear (module docstring) — the set validated in
+        the README ("The gradient MPC with checked routes"); ``kw`` overrides."""
+        return cls(**{"replan_after_s": 60.0, "check_handback": True, "plan_first": True, **kw})
 
     def __post_init__(self):
         if self.method not in ("gradient", "sample"):
@@ -106,7 +146,8 @@ class MPCOptions:
 class MPCLog:
     """Per mission: decisions taken, decisions with the MPC in command, pauses (held by DP), resumes,
     the stop's reason ("" = none), pauses handed to the re-planner that found a route (counted in
-    the resumes too); and the solver's wall time over all decisions (s)."""
+    the resumes too), hand-backs replaced by a route, engagements replaced by a route; the solver's
+    wall time over all decisions (s) and the hand-backs checked ahead (all missions)."""
 
     decisions: np.ndarray
     engaged: np.ndarray
@@ -115,6 +156,9 @@ class MPCLog:
     reasons: list
     solve_s: float = 0.0
     replans: np.ndarray | None = None
+    handbacks: np.ndarray | None = None
+    handback_checks: int = 0
+    planned_first: np.ndarray | None = None
 
 
 def problem(ship: Ship, world: MissionWorld, params: MissionParams, x: PlantState, m: MissionState, known_c, known_p, t,
@@ -155,7 +199,11 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
     def one(p, w, xx, mm, th0, kc, kp):
         pr = problem(ship, w, params, xx, mm, kc, kp, t, p.delta)
         nominal = G.nominal_theta(p)
-        nom = G.cost_parts(p, pr, nominal)
+        # engagement: an obstacle a re-planned route goes round (checked ahead with the LOS flying it)
+        # counts only as the last resort, within vpm_planned_clearance of the hull, as for the VPM
+        kc_e = kc & ~(mm.planned_c & (mm.hull_d_c >= params.vpm_planned_clearance))
+        kp_e = kp & ~(mm.planned_p & (mm.hull_d_p >= params.vpm_planned_clearance)) if kp.size else kp
+        nom = G.cost_parts(p, problem(ship, w, params, xx, mm, kc_e, kp_e, t, p.delta), nominal)
         b_nom = nom["obstacles"] + nom["traffic"]
         pr = pr.replace(give_way=nom["traffic"] > RELEASE)
         th, J, _ = G.plan(p, pr, th0) if method == "gradient" else G.sample_plan(p, pr)
@@ -209,23 +257,33 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     P = world.polygons.mask.shape[-1] if has_p else 0
     known_c, known_p = np.zeros((n, K), bool), np.zeros((n, P), bool)
     warm = jnp.broadcast_to(G.nominal_theta(p), (n, p.n_knots, 2))
-    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n, replans=np.zeros(n, int))
+    log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n, replans=np.zeros(n, int),
+                 handbacks=np.zeros(n, int), planned_first=np.zeros(n, int))
     paused: dict = {}  # mission → steps done when its pause began
     replan_on = options.replan_after_s is not None
-    if replan_on:
-        if replan is None:
-            raise ValueError("run_batch: MPCOptions.replan_after_s needs replan=(harbour, goal, planner options)")
+    routes = replan_on or options.check_handback or options.plan_first  # A* routes for the MPC (module docstring)
+    if routes and replan is None:
+        raise ValueError("run_batch: MPCOptions.replan_after_s, check_handback and plan_first need replan=(harbour, goal, planner options)")
+    if not routes:  # the loop without them, unchanged: the path stays one shared leaf
+        replan = None
+    if replan is not None:
+        from ..lookahead import rollout
+        from ..replan import ReplanOptions, stop_reason_text
         from ..reroute import replan_route, route_path, route_shape, sensed_field, stack_paths
-        from ..replan import ReplanOptions
+        from ..stop_and_go import lift_caps, resume as stop_and_go
 
         harbour, goal, planner = replan
         path0 = world.path
         n_pts, sigma, spacing = route_shape(path0, harbour)
         paths = [path0] * n
         world = world.replace(path=stack_paths(paths))
-        ropts = ReplanOptions()
-        replanned_in_pause: set = set()
-    axes = (None, WORLD_AXES.replace(path=0) if replan_on else WORLD_AXES, None, None)
+        # the re-planner's check, as it flies it; a pause is this module's (PAUSE_S), not its wait
+        ropts = ReplanOptions(wait_s=np.inf, step_off_m=None)
+        slowed: dict = {}  # mission → the obstacle its re-planned route was slowed for
+        last_lift = np.full(n, -10**9)
+        rblock = BLOCK if block is None else block
+    prev_act = np.zeros(n, bool)
+    axes = (None, WORLD_AXES.replace(path=0) if replan is not None else WORLD_AXES, None, None)
     x, m, rep = x0, m0, None
     recs = [] if record else None
     done = 0
@@ -260,47 +318,129 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
                 & (np.asarray(b_obs) > RELEASE) & (np.asarray(b_tr) <= RELEASE))  # for a static obstacle, not for traffic
         c = None
         for i in np.flatnonzero(halt):
-            if replan_on:
-                replanned_in_pause.discard(i)
             c = jax.device_get(world.circles) if c is None else c
             d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
                          np.inf)
             stop[i], reason[i], obst[i], hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
             paused[i] = done
             log.stops[i] += 1
+
         def resume(i):
             stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
             log.resumes[i] += 1
             del paused[i]
 
-        replan_idx: list = []
+        due: list = []  # pauses long enough to hand to the re-planner's stop-and-go
         for i in [j for j in paused if running[j] and not halt[j]]:
             if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here
                 resume(i)
-            elif replan_on and i not in replanned_in_pause and (done - paused[i]) * dt >= options.replan_after_s:
-                replanned_in_pause.add(i)
-                c = jax.device_get(world.circles) if c is None else c
-                pg = jax.device_get(world.polygons) if has_p else None
-                fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]),
-                                   np.asarray(pg.vertices[i]) if has_p else [], np.asarray(pg.vmask[i]) if has_p else [],
-                                   known_p[i] & np.asarray(pg.mask[i]) if has_p else [])
-                route = replan_route(harbour, planner, fld, eta[i], 0.0, goal, ropts)
-                if route is not None:  # a way round what was sensed: follow it from the hold
-                    paths[i] = route_path(route, n_pts, sigma, spacing)
-                    replan_idx.append(i)
-                    log.replans[i] += 1
-                    resume(i)
             elif (done - paused[i]) * dt >= PAUSE_S:
                 reason[i] = STOP_BLOCKED
                 log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
                 del paused[i]
-        if replan_idx:
+            elif replan_on and (done - paused[i]) * dt >= options.replan_after_s:
+                due.append(i)
+        rerouted: list = []  # missions given a new route this decision
+        if replan is not None:
+            c = jax.device_get(world.circles) if c is None else c
+            pg = jax.device_get(world.polygons) if has_p else None
+            speed = np.hypot(*np.asarray(jax.device_get(x.nu))[:, :2].T)
+            held = [i for i in due if dp_on[i] and speed[i] < ropts.resume_speed]
+            back = [i for i in np.flatnonzero(prev_act & ~act & running & ~stop) if i not in paused] if options.check_handback else []
+            # … for an obstacle no route went round yet (the last resort, within vpm_planned_clearance of
+            # one that a route did, is the MPC's: the route is flying less clear than its check said)
+            last_resort = np.zeros(n, bool)
+            if options.plan_first:
+                lim = float(np.asarray(params.vpm_planned_clearance))
+                last_resort = np.any(np.asarray(mh.planned_c) & (np.asarray(mh.hull_d_c) < lim), axis=1)
+                if has_p:
+                    last_resort |= np.any(np.asarray(mh.planned_p) & (np.asarray(mh.hull_d_p) < lim), axis=1)
+            first = ([i for i in np.flatnonzero(act & ~prev_act & running & ~stop & ~last_resort & (np.asarray(b_obs) > ENGAGE)
+                                                & (np.asarray(b_tr) <= RELEASE)) if i not in paused] if options.plan_first else [])
+            if held or back or first:
+                cmd_in = cmd.replace(active=np.where(np.isin(np.arange(n), held + first), False, np.asarray(cmd.active)))
+                mm = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd_in), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
+                               stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
+                               integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
+                chk = (ship, world, gains, params, x, mm, rep)
+                tail = (known_c, known_p, has_p, ropts, seg, dt, ideal, axes, rblock, mesh)
+
+                def route_round(ids):
+                    """A* from where each ship is round what it has sensed, flown ahead at speed, then
+                    slowed; the first that keeps the hull safe_clearance off everything becomes its
+                    path.  Returns the missions given a route."""
+                    nonlocal m
+                    decided: dict = {}
+                    u = np.asarray(jax.device_get(x.nu))[:, 0]
+                    for i in ids:
+                        fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]),
+                                           np.asarray(pg.vertices[i]) if has_p else [], np.asarray(pg.vmask[i]) if has_p else [],
+                                           known_p[i] & np.asarray(pg.mask[i]) if has_p else [])
+                        route = replan_route(harbour, planner, fld, eta[i], float(u[i]), goal, ropts)
+                        if route is not None:
+                            d = np.where(known_c[i] & np.asarray(c.mask[i]),
+                                         np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]), np.inf)
+                            decided[i] = (route_path(route, n_pts, sigma, spacing), int(np.argmin(d)))
+                    pending, taken = list(decided), []
+                    u_cap = np.array(jax.device_get(m.u_cap))
+                    for mode in ("route", "slow"):
+                        if not pending:
+                            break
+                        sc = rollout(*chk, pending, decided, mode, *tail)
+                        for i in [i for i in pending if sc[i] >= 0.0]:
+                            paths[i] = decided[i][0]
+                            taken.append(i)
+                            if mode == "slow":
+                                u_cap[i] = ropts.slow_speed
+                                slowed[i] = decided[i][1]
+                        pending = [i for i in pending if i not in taken]
+                    m = m.replace(u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
+                    rerouted.extend(taken)
+                    return np.asarray(taken, int)
+            if held:  # a pause handed to the re-planner (module docstring): plan from the hold, checked ahead
+                rp = {i: (int(obst[i]), paused[i]) for i in held}
+                reasons_r, replans_r = [""] * n, np.zeros(n, int)
+                mm = stop_and_go(*chk, held, rp, slowed, paths, [None] * n, replans_r, reasons_r, known_c, known_p, c, pg, has_p, K,
+                                 harbour, planner, goal, eta, ropts, seg, dt, ideal, axes, rblock, mesh, n_pts, sigma, spacing, done,
+                                 stop_reason_text=stop_reason_text)
+                for i in held:
+                    if replans_r[i]:  # a route that flies clear: on along it from the hold
+                        rerouted.append(i)
+                        log.replans[i] += 1
+                        resume(i)
+                    elif i not in rp:  # no route at all on the sensed map: the mission's stop
+                        reason[i] = STOP_BLOCKED
+                        log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
+                        del paused[i]
+                m = m.replace(idx=mm.idx, e_int=mm.e_int, u_cap=mm.u_cap)
+                mm = mm.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason), dp_on=jnp.asarray(dp_on),
+                                integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
+                chk = (ship, world.replace(path=stack_paths(paths)), gains, params, x, mm, rep)
+            if back:  # the MPC hands back: the LOS's way back flown ahead; predicted to touch, a route round what was sensed
+                sc = rollout(*chk, back, {i: (None, -1) for i in back}, "keep", *tail, new_path=False)
+                bad = [i for i in back if sc[i] < -ropts.safe_clearance]  # predicted to touch
+                log.handback_checks += len(back)
+                log.handbacks[route_round(bad)] += 1
+            if first:  # the MPC engages for an obstacle: a route round what was sensed first, where one flies clear
+                log.planned_first[route_round(first)] += 1
+        if rerouted:
             world = world.replace(path=stack_paths(paths))
-            idx_, e_int = np.array(mh.idx), np.array(mh.e_int)
-            idx_[replan_idx], e_int[replan_idx] = 0, 0.0
-            m = m.replace(idx=jnp.asarray(idx_, m.idx.dtype), e_int=jnp.asarray(e_int, m.e_int.dtype))
-            warm = warm.at[np.asarray(replan_idx)].set(G.nominal_theta(p))
-            cmd = cmd.replace(active=np.where(np.isin(np.arange(n), replan_idx), False, np.asarray(cmd.active)))
+            idx_, e_int = np.array(jax.device_get(m.idx)), np.array(jax.device_get(m.e_int))
+            idx_[rerouted], e_int[rerouted] = 0, 0.0
+            # what the route was planned round engages the MPC only as the last resort (decide)
+            pc, pp = np.array(jax.device_get(m.planned_c)), np.array(jax.device_get(m.planned_p))
+            pc[rerouted] = known_c[rerouted] & np.asarray(c.mask)[rerouted]
+            if has_p:
+                pp[rerouted] = known_p[rerouted] & np.asarray(pg.mask)[rerouted]
+            m = m.replace(idx=jnp.asarray(idx_, m.idx.dtype), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(pc),
+                          planned_p=jnp.asarray(pp))
+            warm = warm.at[np.asarray(rerouted)].set(G.nominal_theta(p))
+            cmd = cmd.replace(active=np.where(np.isin(np.arange(n), rerouted), False, np.asarray(cmd.active)))
+        if replan is not None and slowed:  # a slowed route's cap goes once its obstacle is astern and the rest flies clear at speed
+            mm = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd))
+            m, _ = lift_caps(ship, world, gains, params, x, mm, rep, slowed, last_lift, eta, c, pg, K, None, known_c, known_p, has_p, ropts,
+                             seg, dt, ideal, axes, rblock, mesh, done, eligible=~np.asarray(cmd.active) & ~stop)
+        prev_act = np.asarray(cmd.active) & running
         m = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
                       stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
                       integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
