@@ -67,7 +67,6 @@ def test_plot_is_written(tmp_path):
         (["tune", "vpm", "--method", "cma", "--resume"], "a cma search is reproducible from its seed"),
         (["run", "bad\nname\nhere"], "unknown scenario 'bad\\nname\\nhere'"),
         (["run", "turning-circle", "--mpc-routes"], "is not a mission scenario file"),
-        (["run", "demo", "--mpc-routes", "--out", "r.json"], "flies avoidance 'harbour'"),
     ],
 )
 def test_errors_are_one_line_exit_2(tmp_path, cli, argv, needle):

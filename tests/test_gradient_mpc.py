@@ -198,7 +198,9 @@ def test_a_pause_handed_to_the_re_planner_goes_on_along_a_route_round_what_was_s
     x0 = expand(prep.x0, 1)
     n = 3300
     m0 = M.init_batch(prep.ship, wb, gains, x0, n, int(prep.m0.phase), block=spec.block)
-    opts = MPCOptions(replan_after_s=60.0)
+    from berthjax.replan import ReplanOptions
+
+    opts = MPCOptions(replan_after_s=60.0, route_check=ReplanOptions(horizon_s=240.0))  # a shorter look ahead than 420 s: test time
     with pytest.raises(ValueError, match="replan=") as e:
         run_batch(prep.ship, wb, gains, prep.params, x0, m0, n, float(spec.dt), opts)
     assert "\n" not in str(e.value)
@@ -276,7 +278,11 @@ def test_with_plan_first_the_mpc_hands_an_obstacle_it_engages_for_to_a_checked_r
     m0 = M.init_batch(prep.ship, wb, prep.gains, x0, n, int(prep.m0.phase))
     goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
     planner = spec.planner.options(hm, float(prep.ship.vessel.B))
-    opts = MPCOptions(plan_first=True, check_handback=True)
+    from berthjax.replan import ReplanOptions
+
+    opts = MPCOptions(plan_first=True, check_handback=True, route_check=ReplanOptions(horizon_s=240.0))
+    with pytest.raises(ValueError, match="route_check"):
+        MPCOptions(route_check={"horizon_s": 240.0})
     with pytest.raises(ValueError, match="plan_first") as e:
         run_batch(prep.ship, wb, prep.gains, prep.params, x0, m0, n, float(spec.dt), opts)
     assert "\n" not in str(e.value)

@@ -76,6 +76,7 @@ whole mission is not tuned through it here.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import partial
 from typing import Callable
@@ -115,7 +116,10 @@ class MPCOptions:
     first, and one predicted to touch is replaced by a route round what was sensed (module
     docstring, "A checked hand-back"; needs ``replan`` too); plan_first: when the MPC engages for an
     obstacle, a route round what was sensed first, where one flies clear in the check (module
-    docstring, "A route first"; needs ``replan``)."""
+    docstring, "A route first"; needs ``replan``); route_check: the re-planner's options
+    (:class:`berthjax.replan.ReplanOptions`) these routes are planned and checked with — the check's
+    horizon, clearance, slowed speed, inflations (None: its defaults); a pause's wait is this
+    module's ``PAUSE_S``, and a paused ship neither steps off nor turns on the spot first."""
 
     segment_s: float = 30.0
     method: str = "gradient"
@@ -123,6 +127,7 @@ class MPCOptions:
     replan_after_s: float | None = None
     check_handback: bool = False
     plan_first: bool = False
+    route_check: object | None = None
 
     @classmethod
     def checked(cls, **kw) -> "MPCOptions":
@@ -138,6 +143,11 @@ class MPCOptions:
             raise ValueError(f"MPCOptions.segment_s must be a finite number of seconds > 0, got {self.segment_s!r}")
         if self.params is not None:
             G.check_params(self.params)
+        if self.route_check is not None:
+            from ..replan import ReplanOptions
+
+            if not isinstance(self.route_check, ReplanOptions):
+                raise ValueError(f"MPCOptions.route_check must be a berthjax.replan.ReplanOptions or None, got {type(self.route_check).__name__}")
         if self.replan_after_s is not None and not (np.isfinite(self.replan_after_s) and self.replan_after_s >= 0):
             raise ValueError(f"MPCOptions.replan_after_s must be a finite number of seconds ≥ 0 or None, got {self.replan_after_s!r}")
 
@@ -278,7 +288,7 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         paths = [path0] * n
         world = world.replace(path=stack_paths(paths))
         # the re-planner's check, as it flies it; a pause is this module's (PAUSE_S), not its wait
-        ropts = ReplanOptions(wait_s=np.inf, step_off_m=None)
+        ropts = dataclasses.replace(options.route_check or ReplanOptions(), wait_s=np.inf, step_off_m=None, turn_on_spot_deg=None)
         slowed: dict = {}  # mission → the obstacle its re-planned route was slowed for
         last_lift = np.full(n, -10**9)
         rblock = BLOCK if block is None else block
