@@ -143,6 +143,9 @@ class MPCOptions:
             raise ValueError(f"MPCOptions.segment_s must be a finite number of seconds > 0, got {self.segment_s!r}")
         if self.params is not None:
             G.check_params(self.params)
+        for name in ("check_handback", "plan_first"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"MPCOptions.{name} must be True or False, got {getattr(self, name)!r}")
         if self.route_check is not None:
             from ..replan import ReplanOptions
 
@@ -213,7 +216,9 @@ def decide(ship: Ship, world: MissionWorld, params: MissionParams, p: G.GMPCPara
         # counts only as the last resort, within vpm_planned_clearance of the hull, as for the VPM
         kc_e = kc & ~(mm.planned_c & (mm.hull_d_c >= params.vpm_planned_clearance))
         kp_e = kp & ~(mm.planned_p & (mm.hull_d_p >= params.vpm_planned_clearance)) if kp.size else kp
-        nom = G.cost_parts(p, problem(ship, w, params, xx, mm, kc_e, kp_e, t, p.delta), nominal)
+        pr_e = pr.replace(circles=w.circles.replace(mask=w.circles.mask & kc_e),
+                          polygons=None if pr.polygons is None else w.polygons.replace(mask=w.polygons.mask & kp_e))
+        nom = G.cost_parts(p, pr_e, nominal)
         b_nom = nom["obstacles"] + nom["traffic"]
         pr = pr.replace(give_way=nom["traffic"] > RELEASE)
         th, J, _ = G.plan(p, pr, th0) if method == "gradient" else G.sample_plan(p, pr)
