@@ -296,3 +296,61 @@ def test_with_plan_first_the_mpc_hands_an_obstacle_it_engages_for_to_a_checked_r
     assert np.all(np.isfinite(eta)) and eta[-1, 0] > 1200.0, eta[-1]  # abeam of it by 600 s (the route was flown slowed)
     d = jax.vmap(lambda e: hull_circle_clearance(e, 294.0, 37.9, jnp.asarray([[1200.0, 500.0]]), jnp.asarray([100.0]))[0])(jnp.asarray(eta))
     assert float(jnp.min(d)) >= 20.0
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("gmpc-channel")  # one worker: the channel's MPC and segment programs compiled once
+def test_a_hand_back_predicted_to_touch_is_replaced_by_a_checked_route():
+    """``MPCOptions.check_handback`` (:meth:`berthjax.mission.mpc_routes.Routes.hand_over`) in the
+    channel: a hand-back whose way back — the LOS on the present path — runs into a sensed 100 m
+    obstacle 500 m dead ahead is predicted to touch, and A*'s route round it, checked at speed,
+    becomes the path (it keeps the obstacle's clearance); with the obstacle 130 m off the path
+    instead, the way back flies clear and the path stays.  Either way the hand-back is counted as
+    checked, and a ship given a route restarts its projection on it."""
+    from berthjax import mission as M
+    from berthjax.mission.mpc import MPCLog, MPCOptions
+    from berthjax.mission.mpc_routes import Pauses, Routes, Stops
+    from berthjax.mission.types import MPCCommand
+    from berthjax.replan import ReplanOptions
+    from berthjax.runner import batch_world, expand, prepare
+    from berthjax.scenario_file import MissionSpec
+    from test_replan import channel
+
+    hm = channel()
+    opts = MPCOptions(check_handback=True, route_check=ReplanOptions(horizon_s=240.0))
+
+    def hand_back(circle):
+        spec = MissionSpec(name="channel", duration=600.0, circles=[circle], avoidance="gmpc")
+        prep = prepare(spec, harbour=hm)
+        wb = batch_world([prep.world])
+        x0 = expand(prep.x0, 1)
+        m0 = M.init_batch(prep.ship, wb, prep.gains, x0, 6000, int(prep.m0.phase))
+        goal = (float(prep.berth_initial[0]), float(prep.berth_initial[1]))
+        planner = spec.planner.options(hm, float(prep.ship.vessel.B))
+        routes = Routes(prep.ship, prep.gains, prep.params, (hm, goal, planner), opts, wb, 1, 300, float(spec.dt), False, None, None)
+        world = routes.world(wb)
+        mh = jax.device_get(m0)
+        st = Stops.of(mh)
+        log = MPCLog(*(np.zeros(1, int),) * 4, [""])
+        cmd = MPCCommand(np.zeros(1, np.float32), np.ones(1, np.float32), np.zeros(1, bool))
+        known = np.ones((1, 1), bool)
+        eta = np.asarray(jax.device_get(x0.eta))
+        m, rerouted, kinds, checks = routes.hand_over(x0, m0, None, world, cmd, st, Pauses(log), [], [0], [], known,
+                                                      np.zeros((1, 0), bool), eta, 0)
+        assert checks == 1 and kinds["replans"] == [] and len(kinds["planned_first"]) == 0
+        return routes, m, rerouted, kinds, cmd, known, wb
+
+    routes, m, rerouted, kinds, cmd, known, _ = hand_back((800.0, 500.0, 100.0))  # the start is at (300, 500), heading north
+    assert rerouted == [0] and kinds["handbacks"].tolist() == [0]
+    pts = np.asarray(routes.paths[0].points)[: int(routes.paths[0].n_valid)]
+    assert np.all(np.isfinite(pts))
+    assert float(np.min(np.hypot(pts[:, 0] - 800.0, pts[:, 1] - 500.0))) > 100.0 + 18.95  # round it, not through it
+    assert np.isinf(float(np.asarray(m.u_cap)[0])) or 0 in routes.slowed  # at speed, or slowed and remembered
+    warm = jnp.zeros((1, 4, 2))
+    m2, warm2, cmd2 = routes.mark(m.replace(idx=jnp.full_like(m.idx, 7)), warm, cmd, rerouted, known, np.zeros((1, 0), bool),
+                                  jnp.ones((4, 2)))
+    assert int(np.asarray(m2.idx)[0]) == 0 and bool(np.asarray(m2.planned_c)[0, 0]) and float(warm2[0, 0, 0]) == 1.0
+    assert not bool(np.asarray(cmd2.active)[0])
+
+    routes, m, rerouted, kinds, _, _, wb = hand_back((800.0, 500.0 + 130.0 + 50.0, 50.0))  # 130 m off the path: the way back is clear
+    assert rerouted == [] and len(kinds["handbacks"]) == 0 and routes.paths[0] is wb.path and not routes.slowed

@@ -55,7 +55,9 @@ record), :mod:`~berthjax.mission.speed` (the speed profile), :mod:`~berthjax.mis
 (the VPM's harbour add-ons), :mod:`~berthjax.mission.traffic` (the SB-MPC inside the mission),
 :mod:`~berthjax.mission.guidance` (the guidance layer), :mod:`~berthjax.mission.transit` (the same layer as a
 controller of the :mod:`berthjax.control` protocol), :mod:`~berthjax.mission.step` (law, supervisor, one step),
-:mod:`~berthjax.mission.scan` (the closed loop) and :mod:`~berthjax.mission.batch` (blocked, sharded batches).
+:mod:`~berthjax.mission.scan` (the closed loop), :mod:`~berthjax.mission.batch` (blocked, sharded batches),
+:mod:`~berthjax.mission.mpc` (the gradient MPC's decisions between segments) and
+:mod:`~berthjax.mission.mpc_routes` (its hand-overs to checked A* routes).
 """
 
 from __future__ import annotations

@@ -32,43 +32,15 @@ there.  A pause of ``PAUSE_S`` without one is the mission's stop: it ends ``stop
 MPC's slow or stopped schedule is a wait: it lasts while the target is near and the mission goes on
 when it has passed.
 
-**Re-planning a pause** (:attr:`MPCOptions.replan_after_s`, off by default).  The MPC's decision is
-local: paused, it waits for a way its 30 s schedule can see, and a pause of ``PAUSE_S`` ends the
-mission ``stopped`` on fields where a way round exists.  With the option set (and ``replan`` given
-to :func:`run_batch`), a pause that has lasted ``replan_after_s``, held by DP, is handed to the
-re-planner's stop-and-go (:func:`berthjax.stop_and_go.resume`, the same function
-:mod:`berthjax.replan` flies): A* from the hold on the map with every obstacle sensed so far burnt
-in, the route checked ahead in the mission's closed loop (:mod:`berthjax.lookahead`: the LOS flying
-it, slowed, on the nominal model against what was sensed) — slowed, then one planned farther off
-the land, then at speed; the first that keeps the hull ``safe_clearance`` off everything becomes
-that mission's path (the batch's path becomes a per-mission leaf), the projection and the integral
-LOS restart on it, the MPC's warm start goes back to the nominal schedule, and the mission goes on.
-A slowed route's cap goes once its obstacle is astern and the rest flies clear at speed
-(:func:`berthjax.stop_and_go.lift_caps`).  No safe route: tried again every decision until the
-pause's ``PAUSE_S``; no route at all: the mission's stop at once.
-
-**A checked hand-back** (:attr:`MPCOptions.check_handback`, off by default; needs ``replan``).  The
-MPC hands back when its obstacles fall ``RELEASE`` clear, and the LOS then turns the ship back to
-its path — across whatever the planned path did not know about, the hull's swing included (a
-stern swinging into a pier's end).  With the option, every hand-back is flown ahead first, the LOS
-on the present path in the closed loop (``"keep"``); predicted to touch anything (a hull
-clearance below 0 — not below ``safe_clearance``: the check does not fly the MPC, which takes up
-an obstacle again as it nears it; measured, the stricter test also re-routes ships that pass), A*
-plans a route round what was sensed from where the ship is, flown ahead at speed, then slowed; the
-first that keeps the hull ``safe_clearance`` off everything is taken (else the LOS as before).
-
-**A route first** (:attr:`MPCOptions.plan_first`, off by default; needs ``replan``).  When the MPC
-engages for a sensed obstacle (not for traffic), A* first plans a route round everything sensed
-from where the ship is (with the re-planner's lead-in on the present heading and speed), flown
-ahead at speed, then slowed, as above; the first that flies clear becomes the path and the MPC
-stands down.  No route that flies clear: the MPC flies as it decided.  The MPC then takes what a
-checked route cannot: obstacles met too late for one, traffic, and the last resort.
-
-**Routes the MPC leaves alone.**  An obstacle a re-planned route goes round (any of the three ways above) was
-checked with the LOS flying that route, so it engages the MPC only as the last resort — within
-``MissionParams.vpm_planned_clearance`` of the hull, as it engages the VPM
-(:mod:`berthjax.mission.guidance`); a newly sensed obstacle engages it as always.  Without a
-re-plan nothing is marked, and the loop is the one without these options.
+**Checked routes** (:attr:`MPCOptions.replan_after_s`, :attr:`~MPCOptions.check_handback`,
+:attr:`~MPCOptions.plan_first`; off by default, :meth:`MPCOptions.checked` all three; they need
+``replan`` given to :func:`run_batch`).  A pause that has lasted ``replan_after_s``, a hand-back
+predicted to touch, and an engagement for a sensed obstacle are handed to A* routes checked ahead
+in the mission's closed loop (:mod:`berthjax.mission.mpc_routes`).  An obstacle a re-planned route
+goes round engages the MPC only as the last resort — within
+``MissionParams.vpm_planned_clearance`` of the hull, as it engages the VPM; a newly sensed
+obstacle engages it as always.  Without the options nothing is marked, the path stays one shared
+leaf, and the loop is the one every gradient-MPC number before them was measured with.
 
 Not differentiable across decisions (each decision is a solve; the scan between them is), and the
 whole mission is not tuned through it here.
@@ -76,7 +48,6 @@ whole mission is not tuned through it here.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import partial
 from typing import Callable
@@ -90,10 +61,11 @@ from ..environment import current_body
 from ..path import project
 from ..simulate import PlantState, Ship
 from ..vessel import current_ned
-from .batch import BLOCK, WORLD_AXES, after_segment, simulate_batch
+from .batch import WORLD_AXES, after_segment, simulate_batch
+from .mpc_routes import Pauses, Routes, Stops
 from .speed import speed_setpoint, _path_end
-from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_BLOCKED,
-                    STOP_HOLD_SPEED, STOP_NONE, STOP_PAUSE, STOP_REASONS, _has_polygons)
+from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_HOLD_SPEED, STOP_PAUSE,
+                    _has_polygons)
 
 __all__ = ["MPCOptions", "MPCLog", "problem", "decide", "run_batch", "ENGAGE", "RELEASE", "STOP_FACTOR", "PAUSE_S", "RESUME_FACTOR"]
 
@@ -110,13 +82,13 @@ class MPCOptions:
     "gradient" (:func:`berthjax.gradient_mpc.plan`) or "sample" (:func:`~berthjax.gradient_mpc.sample_plan`);
     params: the MPC's :class:`~berthjax.gradient_mpc.GMPCParams` (None: the default, with the
     mission's LOS lookahead and the overrides of ``MissionGains.gmpc``); replan_after_s: a pause
-    that has lasted this long (s) is handed to the A* re-planner (module docstring, "Re-planning a
-    pause"; None, the default: never — the loop every gradient-MPC number in the README before
-    this option was measured with); check_handback: every hand-back to the LOS is flown ahead
-    first, and one predicted to touch is replaced by a route round what was sensed (module
-    docstring, "A checked hand-back"; needs ``replan`` too); plan_first: when the MPC engages for an
-    obstacle, a route round what was sensed first, where one flies clear in the check (module
-    docstring, "A route first"; needs ``replan``); route_check: the re-planner's options
+    that has lasted this long (s) is handed to the A* re-planner (:mod:`berthjax.mission.mpc_routes`,
+    "Re-planning a pause"; None, the default: never — the loop every gradient-MPC number in the
+    README before this option was measured with); check_handback: every hand-back to the LOS is
+    flown ahead first, and one predicted to touch is replaced by a route round what was sensed
+    (ibid., "A checked hand-back"); plan_first: when the MPC engages for an obstacle, a route
+    round what was sensed first, where one flies clear in the check (ibid., "A route first"); each
+    of the three needs ``replan`` given to :func:`run_batch`; route_check: the re-planner's options
     (:class:`berthjax.replan.ReplanOptions`) these routes are planned and checked with — the check's
     horizon, clearance, slowed speed, inflations (None: its defaults); a pause's wait is this
     module's ``PAUSE_S``, and a paused ship neither steps off nor turns on the spot first."""
@@ -153,6 +125,11 @@ class MPCOptions:
                 raise ValueError(f"MPCOptions.route_check must be a berthjax.replan.ReplanOptions or None, got {type(self.route_check).__name__}")
         if self.replan_after_s is not None and not (np.isfinite(self.replan_after_s) and self.replan_after_s >= 0):
             raise ValueError(f"MPCOptions.replan_after_s must be a finite number of seconds ≥ 0 or None, got {self.replan_after_s!r}")
+
+    @property
+    def routes(self) -> bool:
+        """Whether any hand-over to A* routes is on (:mod:`berthjax.mission.mpc_routes`)."""
+        return self.replan_after_s is not None or self.check_handback or self.plan_first
 
 
 @dataclass
@@ -242,6 +219,16 @@ def _slow(world: MissionWorld, x: PlantState):
     return np.minimum(np.hypot(nu[:, 0], nu[:, 1]), np.hypot(nu[:, 0] - u_c, nu[:, 1] - v_c))
 
 
+def _last_resort(params: MissionParams, mh, has_p: bool) -> np.ndarray:
+    """(N,) whether a mission is within ``vpm_planned_clearance`` of an obstacle a re-planned route
+    goes round (host-side mission state ``mh``): the MPC's last resort, never handed to a route."""
+    lim = float(np.asarray(params.vpm_planned_clearance))
+    near = np.any(np.asarray(mh.planned_c) & (np.asarray(mh.hull_d_c) < lim), axis=1)
+    if has_p:
+        near |= np.any(np.asarray(mh.planned_p) & (np.asarray(mh.hull_d_p) < lim), axis=1)
+    return near
+
+
 def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: MissionParams, x0, m0, n_total: int, dt: float,
               options: MPCOptions | None = None, record: bool = False, progress: Callable[[float, float], None] | None = None,
               ideal: bool = False, block: int | None = None, mesh=None, on_segment: Callable | None = None, replan=None):
@@ -274,31 +261,16 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
     warm = jnp.broadcast_to(G.nominal_theta(p), (n, p.n_knots, 2))
     log = MPCLog(np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [""] * n, replans=np.zeros(n, int),
                  handbacks=np.zeros(n, int), planned_first=np.zeros(n, int))
-    paused: dict = {}  # mission → steps done when its pause began
-    replan_on = options.replan_after_s is not None
-    routes = replan_on or options.check_handback or options.plan_first  # A* routes for the MPC (module docstring)
-    if routes and replan is None:
+    pauses = Pauses(log)
+    if options.routes and replan is None:
         raise ValueError("run_batch: MPCOptions.replan_after_s, check_handback and plan_first need replan=(harbour, goal, planner options)")
-    if not routes:  # the loop without them, unchanged: the path stays one shared leaf
-        replan = None
-    if replan is not None:
-        from ..lookahead import rollout
-        from ..replan import ReplanOptions, stop_reason_text
-        from ..reroute import replan_route, route_path, route_shape, sensed_field, stack_paths
-        from ..stop_and_go import lift_caps, resume as stop_and_go
-
-        harbour, goal, planner = replan
-        path0 = world.path
-        n_pts, sigma, spacing = route_shape(path0, harbour)
-        paths = [path0] * n
-        world = world.replace(path=stack_paths(paths))
-        # the re-planner's check, as it flies it; a pause is this module's (PAUSE_S), not its wait
-        ropts = dataclasses.replace(options.route_check or ReplanOptions(), wait_s=np.inf, step_off_m=None, turn_on_spot_deg=None)
-        slowed: dict = {}  # mission → the obstacle its re-planned route was slowed for
-        last_lift = np.full(n, -10**9)
-        rblock = BLOCK if block is None else block
+    routes = None  # without them the loop is unchanged: the path stays one shared leaf
+    if options.routes:
+        routes = Routes(ship, gains, params, replan, options, world, n, seg, dt, ideal, block, mesh)
+        world = routes.world(world)
+    c = jax.device_get(world.circles)
     prev_act = np.zeros(n, bool)
-    axes = (None, WORLD_AXES.replace(path=0) if replan is not None else WORLD_AXES, None, None)
+    axes = (None, WORLD_AXES.replace(path=0) if routes is not None else WORLD_AXES, None, None)
     x, m, rep = x0, m0, None
     recs = [] if record else None
     done = 0
@@ -314,151 +286,54 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
             known_p |= vp
         t0 = time.perf_counter()
         cmd, warm, _J, b_obs, b_tr = decide(ship, world, params, p, x, m, warm, jnp.asarray(known_c), jnp.asarray(known_p),
-                                   jnp.float32(done * dt), method=options.method)
+                                            jnp.float32(done * dt), method=options.method)
         cmd = jax.device_get(cmd)
         log.solve_s += time.perf_counter() - t0
         act = np.asarray(cmd.active) & running
         log.decisions += running
         log.engaged += act
+        b_obs, b_tr = np.asarray(b_obs), np.asarray(b_tr)
         # a pause: in command for an obstacle, choosing (almost) no way, and slow already (the MPC has
         # braked it, steering; the mission's stop would brake it straight on) — DP holds it where it
         # is; the MPC's next choice of way (factor ≥ RESUME_FACTOR) resumes it, and a pause of
         # PAUSE_S without one is the mission's stop (it ends ``stopped``)
         factor = np.asarray(cmd.factor)
-        stop, reason, obst, hold, dp_on, integ, dwell = (np.asarray(mh.stop, bool).copy(), np.asarray(mh.stop_reason).copy(),
-                                                         np.asarray(mh.stop_obstacle).copy(), np.asarray(mh.hold).copy(),
-                                                         np.asarray(mh.dp_on, bool).copy(), np.asarray(mh.integ).copy(),
-                                                         np.asarray(mh.dwell).copy())
-        halt = (act & (factor < STOP_FACTOR) & (_slow(world, x) < STOP_HOLD_SPEED) & ~stop
-                & (np.asarray(b_obs) > RELEASE) & (np.asarray(b_tr) <= RELEASE))  # for a static obstacle, not for traffic
-        c = None
+        st = Stops.of(mh)
+        halt = (act & (factor < STOP_FACTOR) & (_slow(world, x) < STOP_HOLD_SPEED) & ~st.stop
+                & (b_obs > RELEASE) & (b_tr <= RELEASE))  # for a static obstacle, not for traffic
         for i in np.flatnonzero(halt):
-            c = jax.device_get(world.circles) if c is None else c
             d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
                          np.inf)
-            stop[i], reason[i], obst[i], hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
-            paused[i] = done
+            st.stop[i], st.reason[i], st.obst[i], st.hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
+            pauses.began[i] = done
             log.stops[i] += 1
-
-        def resume(i):
-            stop[i], reason[i], obst[i], dp_on[i], integ[i], dwell[i] = False, STOP_NONE, -1, False, 0.0, 0.0
-            log.resumes[i] += 1
-            del paused[i]
-
         due: list = []  # pauses long enough to hand to the re-planner's stop-and-go
-        for i in [j for j in paused if running[j] and not halt[j]]:
+        for i in [j for j in pauses.began if running[j] and not halt[j]]:
             if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here
-                resume(i)
-            elif (done - paused[i]) * dt >= PAUSE_S:
-                reason[i] = STOP_BLOCKED
-                log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
-                del paused[i]
-            elif replan_on and (done - paused[i]) * dt >= options.replan_after_s:
+                pauses.resume(st, i)
+            elif (done - pauses.began[i]) * dt >= PAUSE_S:
+                pauses.end(st, i)
+            elif options.replan_after_s is not None and (done - pauses.began[i]) * dt >= options.replan_after_s:
                 due.append(i)
-        rerouted: list = []  # missions given a new route this decision
-        if replan is not None:
-            c = jax.device_get(world.circles) if c is None else c
-            pg = jax.device_get(world.polygons) if has_p else None
-            speed = np.hypot(*np.asarray(jax.device_get(x.nu))[:, :2].T)
-            held = [i for i in due if dp_on[i] and speed[i] < ropts.resume_speed]
-            back = [i for i in np.flatnonzero(prev_act & ~act & running & ~stop) if i not in paused] if options.check_handback else []
-            # … for an obstacle no route went round yet (the last resort, within vpm_planned_clearance of
-            # one that a route did, is the MPC's: the route is flying less clear than its check said)
-            last_resort = np.zeros(n, bool)
-            if options.plan_first:
-                lim = float(np.asarray(params.vpm_planned_clearance))
-                last_resort = np.any(np.asarray(mh.planned_c) & (np.asarray(mh.hull_d_c) < lim), axis=1)
-                if has_p:
-                    last_resort |= np.any(np.asarray(mh.planned_p) & (np.asarray(mh.hull_d_p) < lim), axis=1)
-            first = ([i for i in np.flatnonzero(act & ~prev_act & running & ~stop & ~last_resort & (np.asarray(b_obs) > ENGAGE)
-                                                & (np.asarray(b_tr) <= RELEASE)) if i not in paused] if options.plan_first else [])
-            if held or back or first:
-                cmd_in = cmd.replace(active=np.where(np.isin(np.arange(n), held + first), False, np.asarray(cmd.active)))
-                mm = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd_in), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
-                               stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
-                               integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
-                chk = (ship, world, gains, params, x, mm, rep)
-                tail = (known_c, known_p, has_p, ropts, seg, dt, ideal, axes, rblock, mesh)
-
-                def route_round(ids):
-                    """A* from where each ship is round what it has sensed, flown ahead at speed, then
-                    slowed; the first that keeps the hull safe_clearance off everything becomes its
-                    path.  Returns the missions given a route."""
-                    nonlocal m
-                    decided: dict = {}
-                    u = np.asarray(jax.device_get(x.nu))[:, 0]
-                    for i in ids:
-                        fld = sensed_field(np.asarray(c.centres[i]), np.asarray(c.radii[i]), known_c[i] & np.asarray(c.mask[i]),
-                                           np.asarray(pg.vertices[i]) if has_p else [], np.asarray(pg.vmask[i]) if has_p else [],
-                                           known_p[i] & np.asarray(pg.mask[i]) if has_p else [])
-                        route = replan_route(harbour, planner, fld, eta[i], float(u[i]), goal, ropts)
-                        if route is not None:
-                            d = np.where(known_c[i] & np.asarray(c.mask[i]),
-                                         np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]), np.inf)
-                            decided[i] = (route_path(route, n_pts, sigma, spacing), int(np.argmin(d)))
-                    pending, taken = list(decided), []
-                    u_cap = np.array(jax.device_get(m.u_cap))
-                    for mode in ("route", "slow"):
-                        if not pending:
-                            break
-                        sc = rollout(*chk, pending, decided, mode, *tail)
-                        for i in [i for i in pending if sc[i] >= 0.0]:
-                            paths[i] = decided[i][0]
-                            taken.append(i)
-                            if mode == "slow":
-                                u_cap[i] = ropts.slow_speed
-                                slowed[i] = decided[i][1]
-                        pending = [i for i in pending if i not in taken]
-                    m = m.replace(u_cap=jnp.asarray(u_cap, m.u_cap.dtype))
-                    rerouted.extend(taken)
-                    return np.asarray(taken, int)
-            if held:  # a pause handed to the re-planner (module docstring): plan from the hold, checked ahead
-                rp = {i: (int(obst[i]), paused[i]) for i in held}
-                reasons_r, replans_r = [""] * n, np.zeros(n, int)
-                mm = stop_and_go(*chk, held, rp, slowed, paths, [None] * n, replans_r, reasons_r, known_c, known_p, c, pg, has_p, K,
-                                 harbour, planner, goal, eta, ropts, seg, dt, ideal, axes, rblock, mesh, n_pts, sigma, spacing, done,
-                                 stop_reason_text=stop_reason_text)
-                for i in held:
-                    if replans_r[i]:  # a route that flies clear: on along it from the hold
-                        rerouted.append(i)
-                        log.replans[i] += 1
-                        resume(i)
-                    elif i not in rp:  # no route at all on the sensed map: the mission's stop
-                        reason[i] = STOP_BLOCKED
-                        log.reasons[i] = STOP_REASONS[STOP_BLOCKED].format(k=int(obst[i]))
-                        del paused[i]
-                m = m.replace(idx=mm.idx, e_int=mm.e_int, u_cap=mm.u_cap)
-                mm = mm.replace(stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason), dp_on=jnp.asarray(dp_on),
-                                integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
-                chk = (ship, world.replace(path=stack_paths(paths)), gains, params, x, mm, rep)
-            if back:  # the MPC hands back: the LOS's way back flown ahead; predicted to touch, a route round what was sensed
-                sc = rollout(*chk, back, {i: (None, -1) for i in back}, "keep", *tail, new_path=False)
-                bad = [i for i in back if sc[i] < -ropts.safe_clearance]  # predicted to touch
-                log.handback_checks += len(back)
-                log.handbacks[route_round(bad)] += 1
-            if first:  # the MPC engages for an obstacle: a route round what was sensed first, where one flies clear
-                log.planned_first[route_round(first)] += 1
-        if rerouted:
-            world = world.replace(path=stack_paths(paths))
-            idx_, e_int = np.array(jax.device_get(m.idx)), np.array(jax.device_get(m.e_int))
-            idx_[rerouted], e_int[rerouted] = 0, 0.0
-            # what the route was planned round engages the MPC only as the last resort (decide)
-            pc, pp = np.array(jax.device_get(m.planned_c)), np.array(jax.device_get(m.planned_p))
-            pc[rerouted] = known_c[rerouted] & np.asarray(c.mask)[rerouted]
-            if has_p:
-                pp[rerouted] = known_p[rerouted] & np.asarray(pg.mask)[rerouted]
-            m = m.replace(idx=jnp.asarray(idx_, m.idx.dtype), e_int=jnp.asarray(e_int, m.e_int.dtype), planned_c=jnp.asarray(pc),
-                          planned_p=jnp.asarray(pp))
-            warm = warm.at[np.asarray(rerouted)].set(G.nominal_theta(p))
-            cmd = cmd.replace(active=np.where(np.isin(np.arange(n), rerouted), False, np.asarray(cmd.active)))
-        if replan is not None and slowed:  # a slowed route's cap goes once its obstacle is astern and the rest flies clear at speed
-            mm = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd))
-            m, _ = lift_caps(ship, world, gains, params, x, mm, rep, slowed, last_lift, eta, c, pg, K, None, known_c, known_p, has_p, ropts,
-                             seg, dt, ideal, axes, rblock, mesh, done, eligible=~np.asarray(cmd.active) & ~stop)
+        if routes is not None:
+            free = running & ~st.stop & ~np.isin(np.arange(n), list(pauses.began))
+            # hand-backs, and engagements for an obstacle no route went round yet (the last resort,
+            # within vpm_planned_clearance of one that a route did, is the MPC's: the route is flying
+            # less clear than its check said), not for traffic
+            back = np.flatnonzero(prev_act & ~act & free).tolist() if options.check_handback else []
+            first = (np.flatnonzero(act & ~prev_act & free & ~_last_resort(params, mh, has_p) & (b_obs > ENGAGE)
+                                    & (b_tr <= RELEASE)).tolist() if options.plan_first else [])
+            m, rerouted, kinds, checks = routes.hand_over(x, m, rep, world, cmd, st, pauses, due, back, first, known_c, known_p, eta, done)
+            log.replans[kinds["replans"]] += 1
+            log.handbacks[kinds["handbacks"]] += 1
+            log.planned_first[kinds["planned_first"]] += 1
+            log.handback_checks += checks
+            if rerouted:
+                world = routes.world(world)
+                m, warm, cmd = routes.mark(m, warm, cmd, rerouted, known_c, known_p, G.nominal_theta(p))
+            m = routes.lift(x, m, rep, world, cmd, st.stop, known_c, known_p, eta, done)
         prev_act = np.asarray(cmd.active) & running
-        m = m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd), stop=jnp.asarray(stop), stop_reason=jnp.asarray(reason),
-                      stop_obstacle=jnp.asarray(obst), hold=jnp.asarray(hold, m.hold.dtype), dp_on=jnp.asarray(dp_on),
-                      integ=jnp.asarray(integ, m.integ.dtype), dwell=jnp.asarray(dwell, m.dwell.dtype))
+        m = st.into(m.replace(mpc=jax.tree_util.tree_map(jnp.asarray, cmd)))
         steps = min(seg, n_total - done)
         steps = -(-steps // G_) * G_
         kw = {} if block is None else {"block": block}
