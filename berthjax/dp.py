@@ -28,7 +28,7 @@ from .pytree import pytree_dataclass
 from .reference_model import RefModelParams, RefModelState, ref_model_init, ref_model_matrices, ref_model_step
 from .vessel import wind_force
 
-__all__ = ["DPGains", "dp_control", "hold_force_limit", "DPTrackingParams", "DPTrackingState", "dp_tracking"]
+__all__ = ["DPGains", "dp_control", "hold_force_limit", "approach_force_limit", "DPTrackingParams", "DPTrackingState", "dp_tracking"]
 
 
 @pytree_dataclass
@@ -139,9 +139,40 @@ def hold_force_limit(thr) -> jnp.ndarray:
     (``python experiments/dp_hold.py``; ``tests/test_dp.py`` flies eight of them).
     Holding against the weather needs far less surge force: 10 m/s wind and 0.3 m/s current
     head-on load the seed's ship with 0.05 MN (abeam they load its sway, 0.95 MN, which is not
-    limited)."""
+    limited).  The approach's DP, handed over farther from its target, needs sway and yaw limited
+    too: :func:`approach_force_limit`."""
     big = jnp.asarray(jnp.finfo(jnp.asarray(thr.az_rev).dtype).max, jnp.asarray(thr.az_rev).dtype)
     return jnp.stack([0.8 * jnp.sum(thr.az_rev), big, big])
+
+
+def approach_force_limit(thr) -> jnp.ndarray:
+    """The force limit of the approach's DP (the ship handed over at ``handover_distance`` of path
+    left and driven to the initial berthing point P_b^i), [X, Y, N] in N, N, N·m: |X| as
+    :func:`hold_force_limit`, and |Y|, |N| within 80 % of what the thrusters give in that axis
+    alone — the tunnel at full thrust ``tun_max``, the azimuths' side force balancing its yaw
+    moment (Y) or its sway force (N):
+
+        Y ≤ 0.8 · tun_max · (1 + tun_x / |az_x|),   N ≤ 0.8 · tun_max · (tun_x + |az_x|)
+
+    (the seed's ship: 1.92 MN, 1.54 MN, 208 MN·m), with ``az_x`` the azimuths' mean lever.
+
+    Why.  Handed over while still moving, often at 1 m/s and turned off the berth's heading, the
+    approach's DP demands far more than the thrusters give (Kd·u = 9 MN in surge at 1 m/s; tens of
+    MN in sway and hundreds of MN·m in yaw once the ship lags its reference).  Unlimited, a surge
+    demand beyond the azimuths' astern rating turns them through 180° at every sign change, as in
+    the hold: from random approach hand-overs 250 m short of the target in 0.3 m/s current and
+    10 m/s wind (``python experiments/dp_hold.py --approach 250 --no-limit``, 512 at seed 3, speeds ≤
+    1 m/s) 94 did not settle; a harbour mission (the mirrored Kiel's seed-5 field 10 in the wind,
+    handed over 260 m short at 1 m/s, 50° off the berth's heading) limit-cycled at ±4.6 m/s for an
+    hour.  With the surge force alone limited, the sway and yaw demands still saturate the
+    allocation, which scales the whole command down — the surge force with it, to 1 % — and 2 of
+    the 512 coasted off at 3 m/s (3.2 km).  With all three limited, 0 of 1,024 (seeds 2 and 3) are
+    unsettled, the largest excursion 297 m from the target (it starts 250 m off), and the mission
+    berths."""
+    lever = jnp.mean(jnp.abs(thr.az_x))
+    y = thr.tun_max * (1.0 + thr.tun_x / lever)
+    n = thr.tun_max * (thr.tun_x + lever)
+    return jnp.stack([0.8 * jnp.sum(thr.az_rev), 0.8 * y, 0.8 * n]).astype(jnp.asarray(thr.az_rev).dtype)
 
 
 @pytree_dataclass

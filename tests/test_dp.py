@@ -102,3 +102,33 @@ def test_hold_force_limit_settles_moving_handovers_that_limit_cycle_without_it()
     assert bad[:4].all() and not bad[4:].any(), (late, u_late)  # the cases are real ones
     _, late, u_late, bad = dp_hold.hold_outcomes(states, limit=True)
     assert not bad.any(), (late, u_late)
+
+
+@pytest.mark.slow
+def test_approach_force_limit_settles_approach_hand_overs_that_limit_cycle_without_it():
+    """``experiments/dp_hold.py --approach 250``: of 512 random approach hand-overs 250 m short of the
+    target in weather (seed 3, |u| ≤ 1 m/s), 94 do not settle without a force limit and 2 coast off
+    with the surge force alone limited (the allocation scales it away with the sway and yaw
+    demands; measured).  Four of the 94, one of those two (which settles without a limit) and two
+    that settle either way are flown here, without a limit and with
+    :func:`berthjax.dp.approach_force_limit`."""
+    import importlib.util
+    import os
+
+    from berthjax.dp import approach_force_limit, hold_force_limit
+    from berthjax.simulate import Ship
+
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "experiments", "dp_hold.py")
+    spec = importlib.util.spec_from_file_location("dp_hold", path)
+    dp_hold = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dp_hold)
+    idx = np.array([2, 4, 8, 15, 211, 0, 1])
+    states = tuple(x[idx] for x in dp_hold.handover_states(512, 3, 1.0, approach_m=250.0))
+    assert np.allclose(np.hypot(states[4][:, 0], states[4][:, 1]), 250.0)
+    _, late, u_late, bad = dp_hold.hold_outcomes(states, limit=False)
+    assert bad[:4].all() and not bad[4:].any(), (late, u_late)  # the cases are real ones
+    mx, late, u_late, bad = dp_hold.hold_outcomes(states, limit=True, approach=True)
+    assert not bad.any() and mx.max() < 400.0, (mx, late, u_late)
+    thr = Ship.default().thrusters
+    lim, hold = np.asarray(approach_force_limit(thr)), np.asarray(hold_force_limit(thr))
+    assert lim[0] == hold[0] and 1.0e6 < lim[1] < 2.0e6 and 1.0e8 < lim[2] < 3.0e8  # 1.54 MN, 208 MN·m

@@ -12,7 +12,7 @@ from .. import trig
 from .._xp import wrap_angle
 from ..geometry import hull_circle_clearance, hull_polygon_clearance
 from ..control import Controller, Observation
-from ..dp import dp_control, hold_force_limit
+from ..dp import approach_force_limit, dp_control, hold_force_limit
 from ..environment import current_body
 from ..land import hull_land_nearest
 from ..low_level import low_level_tau
@@ -181,6 +181,7 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
     (7.1, 7.5) after the handover; the phase logic is the supervisor's (:func:`mission_supervisor`)."""
     ref_mats = ref_model_matrices(gains.ref, dt) if ref_mats is None else ref_mats
     hold_lim = hold_force_limit(ship.thrusters)  # once, not per step
+    approach_lim = approach_force_limit(ship.thrusters)
 
     def law(t, x, c, rep):
         m, held = c if multi else (c, None)
@@ -221,8 +222,12 @@ def mission_law(ship: Ship, world: MissionWorld, gains: MissionGains, params: Mi
         target = jnp.where(m.stop, hold, jnp.where(m.phase >= BERTH, world.berth_final, world.berth_initial))
         ref = ref_model_step(gains.ref, ref0, target, dt, ref_mats)
         # holding where a stop ended: the surge force within what the azimuths give either way
-        # without turning (dp.hold_force_limit: a moving hand-over can otherwise limit-cycle)
-        lim = jnp.where(m.stop, hold_lim.astype(dtype), jnp.finfo(dtype).max)
+        # without turning (dp.hold_force_limit: a moving hand-over can otherwise limit-cycle); the
+        # approach's DP to the initial berthing point: that, and sway and yaw within what the
+        # thrusters give in each axis alone (dp.approach_force_limit: else the allocation scales
+        # the surge force away with them)
+        lim = jnp.where(m.stop, hold_lim.astype(dtype), jnp.where(m.phase == APPROACH, approach_lim.astype(dtype),
+                                                                   jnp.finfo(dtype).max))
         if gains.dp_law is None:  # the nonlinear PID (7.5)
             tau_dp, z = dp_control(gains.dp, eta, nu, ref, z0, saturated, dt, tau_wind_hat=gains.wind_ff * tau_wind, tau_max=lim)
             dp_state = m.dp_state
