@@ -109,7 +109,7 @@ def test_approach_force_limit_settles_approach_hand_overs_that_limit_cycle_witho
     """``experiments/dp_hold.py --approach 250``: of 512 random approach hand-overs 250 m short of the
     target in weather (seed 3, |u| ≤ 1 m/s), 94 do not settle without a force limit and 2 coast off
     with the surge force alone limited (the allocation scales it away with the sway and yaw
-    demands; measured).  Four of the 94, one of those two (which settles without a limit) and two
+    demands; measured).  Four of the 94, one of those two (which settles without a limit) and three
     that settle either way are flown here, without a limit and with
     :func:`berthjax.dp.approach_force_limit`."""
     import importlib.util
@@ -122,7 +122,7 @@ def test_approach_force_limit_settles_approach_hand_overs_that_limit_cycle_witho
     spec = importlib.util.spec_from_file_location("dp_hold", path)
     dp_hold = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(dp_hold)
-    idx = np.array([2, 4, 8, 15, 211, 0, 1])
+    idx = np.array([2, 4, 8, 15, 211, 0, 1, 3])  # eight, as the hold test: the unlimited program is the same
     states = tuple(x[idx] for x in dp_hold.handover_states(512, 3, 1.0, approach_m=250.0))
     assert np.allclose(np.hypot(states[4][:, 0], states[4][:, 1]), 250.0)
     _, late, u_late, bad = dp_hold.hold_outcomes(states, limit=False)
