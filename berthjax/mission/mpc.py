@@ -64,8 +64,7 @@ from ..vessel import current_ned
 from .batch import WORLD_AXES, after_segment, simulate_batch
 from .mpc_routes import Pauses, Routes, Stops
 from .speed import speed_setpoint, _path_end
-from .types import (MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_HOLD_SPEED, STOP_PAUSE,
-                    _has_polygons)
+from .types import MPCCommand, MissionGains, MissionParams, MissionState, MissionWorld, RUNNING, STOP_HOLD_SPEED, _has_polygons
 
 __all__ = ["MPCOptions", "MPCLog", "problem", "decide", "run_batch", "ENGAGE", "RELEASE", "STOP_FACTOR", "PAUSE_S", "RESUME_FACTOR"]
 
@@ -302,11 +301,7 @@ def run_batch(ship: Ship, world: MissionWorld, gains: MissionGains, params: Miss
         halt = (act & (factor < STOP_FACTOR) & (_slow(world, x) < STOP_HOLD_SPEED) & ~st.stop
                 & (b_obs > RELEASE) & (b_tr <= RELEASE))  # for a static obstacle, not for traffic
         for i in np.flatnonzero(halt):
-            d = np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
-                         np.inf)
-            st.stop[i], st.reason[i], st.obst[i], st.hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
-            pauses.began[i] = done
-            log.stops[i] += 1
+            pauses.begin(st, i, known_c, c, eta, done)
         due: list = []  # pauses long enough to hand to the re-planner's stop-and-go
         for i in [j for j in pauses.began if running[j] and not halt[j]]:
             if act[i] and factor[i] >= RESUME_FACTOR:  # a way on: path following again from here

@@ -56,9 +56,9 @@ from ..lookahead import rollout
 from ..reroute import replan_route, route_path, route_shape, sensed_field, stack_paths
 from ..stop_and_go import lift_caps, resume as stop_and_go
 from .batch import BLOCK, WORLD_AXES
-from .types import STOP_BLOCKED, STOP_NONE, STOP_REASONS, _has_polygons
+from .types import STOP_BLOCKED, STOP_NONE, STOP_PAUSE, STOP_REASONS, _has_polygons
 
-__all__ = ["Stops", "Routes"]
+__all__ = ["Stops", "Pauses", "Routes", "sensed_distances"]
 
 
 @dataclass
@@ -90,6 +90,13 @@ class Stops:
                          integ=jnp.asarray(self.integ, m.integ.dtype), dwell=jnp.asarray(self.dwell, m.dwell.dtype))
 
 
+def sensed_distances(c, known_c, i: int, eta) -> np.ndarray:
+    """(K,) the distance (m) from ship ``i``'s position (``eta`` (N, 3)) to the edge of each circle of
+    the host-side circles ``c`` that it has sensed (``known_c`` (N, K)); inf for the others."""
+    return np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
+                    np.inf)
+
+
 @dataclass
 class Pauses:
     """A batch's pauses under the MPC (:mod:`berthjax.mission.mpc`, "Pause and stop"): ``began``
@@ -98,6 +105,14 @@ class Pauses:
 
     log: object
     began: dict = dataclasses.field(default_factory=dict)
+
+    def begin(self, st: Stops, i: int, known_c, c, eta, done: int) -> None:
+        """Mission ``i`` pauses: DP holds it where it is (``eta[i]``), its stop's obstacle the nearest
+        sensed one (−1: none)."""
+        d = sensed_distances(c, known_c, i, eta)
+        st.stop[i], st.reason[i], st.obst[i], st.hold[i] = True, STOP_PAUSE, int(np.argmin(d)) if np.isfinite(d).any() else -1, eta[i]
+        self.began[i] = done
+        self.log.stops[i] += 1
 
     def resume(self, st: Stops, i: int) -> None:
         """Mission ``i`` goes on from its pause: path following again, DP off."""
@@ -149,11 +164,6 @@ class Routes:
     def _tail(self, known_c, known_p):
         return (known_c, known_p, self.has_p, self.ropts, self.seg, self.dt, self.ideal, self.axes, self.block, self.mesh)
 
-    def _nearest(self, i: int, known_c, eta) -> np.ndarray:
-        c = self.c
-        return np.where(known_c[i] & np.asarray(c.mask[i]), np.hypot(*(np.asarray(c.centres[i]) - eta[i, :2]).T) - np.asarray(c.radii[i]),
-                        np.inf)
-
     def route_round(self, chk, ids, x, m, known_c, known_p, eta):
         """A* from where each ship of ``ids`` is (with the re-planner's lead-in on its heading and
         speed) round what it has sensed, flown ahead at speed, then slowed; the first that keeps
@@ -169,7 +179,7 @@ class Routes:
                                known_p[i] & np.asarray(pg.mask[i]) if has_p else [])
             route = replan_route(self.harbour, self.planner, fld, eta[i], float(u[i]), self.goal, self.ropts)
             if route is not None:
-                decided[i] = (route_path(route, self.n_pts, self.sigma, self.spacing), int(np.argmin(self._nearest(i, known_c, eta))))
+                decided[i] = (route_path(route, self.n_pts, self.sigma, self.spacing), int(np.argmin(sensed_distances(c, known_c, i, eta))))
         pending, taken = list(decided), []
         u_cap = np.array(jax.device_get(m.u_cap))
         for mode in ("route", "slow"):
