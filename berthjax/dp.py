@@ -152,9 +152,11 @@ def approach_force_limit(thr) -> jnp.ndarray:
     alone — the tunnel at full thrust ``tun_max``, the azimuths' side force balancing its yaw
     moment (Y) or its sway force (N):
 
-        Y ≤ 0.8 · tun_max · (1 + tun_x / |az_x|),   N ≤ 0.8 · tun_max · (tun_x + |az_x|)
+        Y ≤ 0.8 · f_t · |1 − x_t / x_a|,   N ≤ 0.8 · min(tun_max, Σ az_max) · (x_t − x_a)
 
-    (the seed's ship: 1.92 MN, 1.54 MN, 208 MN·m), with ``az_x`` the azimuths' mean lever.
+    with x_t the tunnel's and x_a the azimuths' (mean) lever in {b} (m, aft negative) and f_t the
+    tunnel thrust, ``tun_max`` or less where the azimuths' side force Σ az_max cannot balance it
+    (the seed's ship: 1.92 MN, 1.54 MN, 208 MN·m; an axis whose bound comes out 0 is not limited).
 
     Why.  Handed over while still moving, often at 1 m/s and turned off the berth's heading, the
     approach's DP demands far more than the thrusters give (Kd·u = 9 MN in surge at 1 m/s; tens of
@@ -169,10 +171,17 @@ def approach_force_limit(thr) -> jnp.ndarray:
     the 512 coasted off at 3 m/s (3.2 km).  With all three limited, 0 of 1,024 (seeds 2 and 3) are
     unsettled, the largest excursion 297 m from the target (it starts 250 m off), and the mission
     berths."""
-    lever = jnp.mean(jnp.abs(thr.az_x))
-    y = thr.tun_max * (1.0 + thr.tun_x / lever)
-    n = thr.tun_max * (thr.tun_x + lever)
-    return jnp.stack([0.8 * jnp.sum(thr.az_rev), 0.8 * y, 0.8 * n]).astype(jnp.asarray(thr.az_rev).dtype)
+    x_a = jnp.mean(thr.az_x)  # the azimuths' lever (m, signed; aft is negative)
+    side = jnp.sum(thr.az_max)  # their side force at most (N)
+    # pure sway: f_t·x_t + f_a·x_a = 0, each force within its rating
+    ratio = jnp.abs(thr.tun_x) / jnp.maximum(jnp.abs(x_a), 1e-6)
+    f_t = jnp.minimum(thr.tun_max, side / jnp.maximum(ratio, 1e-6))
+    y = jnp.abs(f_t * (1.0 - thr.tun_x / jnp.where(jnp.abs(x_a) > 1e-6, x_a, -1e-6)))
+    # pure yaw: f_a = −f_t (ThrusterParams requires the tunnel forward of the azimuths: x_t > x_a)
+    n = jnp.minimum(thr.tun_max, side) * (thr.tun_x - x_a)
+    big = jnp.finfo(jnp.asarray(thr.az_rev).dtype).max
+    return jnp.stack([0.8 * jnp.sum(thr.az_rev), jnp.where(y > 0, 0.8 * y, big), jnp.where(n > 0, 0.8 * n, big)]).astype(
+        jnp.asarray(thr.az_rev).dtype)
 
 
 @pytree_dataclass

@@ -132,3 +132,5 @@ def test_approach_force_limit_settles_approach_hand_overs_that_limit_cycle_witho
     thr = Ship.default().thrusters
     lim, hold = np.asarray(approach_force_limit(thr)), np.asarray(hold_force_limit(thr))
     assert lim[0] == hold[0] and 1.0e6 < lim[1] < 2.0e6 and 1.0e8 < lim[2] < 3.0e8  # 1.54 MN, 208 MN·m
+    strong = np.asarray(approach_force_limit(thr.replace(tun_max=jnp.float32(3.0e6))))  # a 3 MN tunnel: 3× in sway and yaw
+    assert strong[0] == lim[0] and strong[1] == pytest.approx(3 * lim[1], rel=1e-5) and strong[2] == pytest.approx(3 * lim[2], rel=1e-5)
