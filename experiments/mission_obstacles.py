@@ -228,6 +228,10 @@ def main(argv=None) -> int:
                 B = float(prep.ship.vessel.B)
                 single = [i for i in range(len(fields)) if len(fields[i]) == 1 and fields[i].circles and st[i] == "berthed"]
                 excess = [detour[i] - (fields[i].circles[0][2] + B + 150.0) for i in single]
+                # traffic (a scenario with [[traffic]]): each mission's least hull-to-hull distance to a target
+                cpa = (np.asarray(m.traffic.min_cpa, float) if m.traffic is not None and m.traffic.min_cpa is not None
+                       else np.full(len(st), np.nan))
+                cpa = np.where(np.isfinite(cpa) & (cpa < 1e6), cpa, np.nan)
                 counts = {k: st.count(k) for k in sorted(set(st))}
                 berthed_p = sum(1 for i in range(len(st)) if ok[i] and st[i] == "berthed")
                 stopped_i = sum(1 for i in range(len(st)) if not ok[i] and st[i] == "stopped")
@@ -238,11 +242,13 @@ def main(argv=None) -> int:
                     "stopped_among_impassable": stopped_i, "wall_s": wall,
                     "obstacle_clearance_p1_m": float(np.percentile(clear, 1)), "obstacle_clearance_min_m": float(clear.min()),
                     "replans": int(np.sum(replans)), "stops": int(np.sum(stops)), **mpc_info,
+                    "traffic_cpa_min_m": float(np.nanmin(cpa)) if np.isfinite(cpa).any() else None,
+                    "traffic_cpa_p1_m": float(np.nanpercentile(cpa, 1)) if np.isfinite(cpa).any() else None,
                     "single_obstacle_fields": len(single),
                     "detour_over_target_max_m": float(max(excess)) if excess else None,
                     "detour_target_met": int(sum(e <= 0 for e in excess)),
                     "per_field": [{"field_index": index[i], "status": st[i], "passable": bool(ok[i]), "obstacle_clearance_m": float(clear[i]), "replans": int(replans[i]),
-                                   "stops": int(stops[i]), "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
+                                   "stops": int(stops[i]), "traffic_cpa_m": None if np.isnan(cpa[i]) else float(cpa[i]), "detour_m": float(detour[i]), "n_obstacles": len(fields[i]),
                                    "reason": reasons[i]} for i in range(len(st))],
                     "closest_fields": [fields[i].to_json() for i in np.argsort(clear)[:3]],
                     "failures": [{"field_index": index[i], "field": fields[i].to_json(), "passable": bool(ok[i]), "status": st[i], "reason": reasons[i],
@@ -251,7 +257,9 @@ def main(argv=None) -> int:
                 _write(a, report)
                 print(f"  {wname:7s} {method:6s}: {counts}; berthed {berthed_p}/{int(ok.sum())} passable, stopped {stopped_i}/"
                       f"{int((~ok).sum())} impassable; obstacle clearance p1 {np.percentile(clear, 1):.0f} m, min {clear.min():.0f} m; "
-                      f"{int(np.sum(replans))} re-plans, {int(np.sum(stops))} stops; detour ≤ r + B + 150 m on {sum(e <= 0 for e in excess)}/{len(single)} single-obstacle fields "
+                      f"{int(np.sum(replans))} re-plans, {int(np.sum(stops))} stops; "
+                      + (f"traffic CPA min {np.nanmin(cpa):.0f} m; " if np.isfinite(cpa).any() else "")
+                      + f"detour ≤ r + B + 150 m on {sum(e <= 0 for e in excess)}/{len(single)} single-obstacle fields "
                       f"({wall:.0f} s)", flush=True)
     _write(a, report)
     return 0
