@@ -30,19 +30,11 @@ import numpy as np
 
 from berthjax.field_missions import field_set
 from berthjax.tuning.harbour import evaluate
-
-HELD_OUT_SEED = 10_000  # experiments/tune_harbour.py's
+from tune_harbour import HELD_OUT_SEED, _read_report  # this folder's script: its held-out draw and report reader
 
 
 def _read(ap, path: str) -> dict:
-    try:
-        with open(path) as f:
-            rep = json.load(f)
-    except (OSError, ValueError) as e:
-        ap.error(f"{path}: cannot be read as a report ({e.__class__.__name__})")
-    if not isinstance(rep, dict) or not isinstance(rep.get("seeds"), dict):
-        ap.error(f"{path}: not a report of experiments/tune_harbour.py (no 'seeds')")
-    return rep
+    return _read_report(ap, "report", path)
 
 
 def paired_interval(a: np.ndarray, b: np.ndarray, n_boot: int = 4000, level: float = 0.9, seed: int = 0):
