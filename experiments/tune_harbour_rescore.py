@@ -68,6 +68,9 @@ def main(argv=None) -> int:
     if a.heldout < 1:
         ap.error(f"--heldout {a.heldout}: must be ≥ 1")
     base = _read(ap, a.report)
+    bad = [sd for sd, r in base["seeds"].items() if not (isinstance(r, dict) and isinstance(r.get("methods"), dict))]
+    if bad or not all(isinstance(base.get(k), str) for k in ("scenario", "weather")):
+        ap.error(f"{a.report}: not a report of experiments/tune_harbour.py (no scenario, weather or methods per seed)")
     # per seed: name -> (the pick's parameters, the report's record of it: its 16-field scores)
     picks = {sd: {m: (r["best"], r) for m, r in s["methods"].items() if "best" in r and m not in a.drop}
              for sd, s in base["seeds"].items()}
@@ -83,6 +86,8 @@ def main(argv=None) -> int:
             if "best" not in r:
                 ap.error(f"--pick {spec}: {path} has no pick of {meth} for seed {sd}")
             picks[sd][name] = (r["best"], r)
+    if not any(a.gradient in p or a.gradient == "default" for p in picks.values()):
+        ap.error(f"--gradient {a.gradient}: no such pick in {a.report} (or --pick)")
     seeds = [str(s) for s in a.seeds] if a.seeds else sorted(picks, key=int)
     if unknown := [s for s in seeds if s not in picks]:
         ap.error(f"--seeds: {', '.join(unknown)} not in {a.report}")
@@ -110,8 +115,8 @@ def main(argv=None) -> int:
                 if prev is not None:
                     r[tag]["first_fields_same_status_as_report"] = int(sum(x == y for x, y in zip(prev, ev["status"][:len(prev)])))
                 loss.append(ev["loss"])
-            r["loss"] = float(np.concatenate(loss).mean())
             r["_all"] = np.concatenate(loss)
+            r["loss"] = float(r["_all"].mean())
             rec[name] = r
             print(f"seed {sd} {name:9s} held out {r['heldout']['loss']:.3f} ({r['heldout']['collided']} coll, "
                   f"{r['heldout']['missed']} missed)  mirrored {r['mirrored']['loss']:.3f} ({r['mirrored']['collided']} coll, "
